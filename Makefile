@@ -1,0 +1,53 @@
+# LiteVLA: `make demo` and `make test` do all the set-up on a fresh machine.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+# Headless MuJoCo rendering through EGL (Mesa) on Debian.
+DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0
+# llama.cpp's native build segfaults on Q4_0/Q8_0/Q4_K models on AMX CPUs: build portable.
+export CMAKE_ARGS ?= -DGGML_NATIVE=OFF
+export MUJOCO_GL ?= egl
+
+.PHONY: setup debian-packages demo test lint train reproduce-table1 reproduce clean
+
+setup: debian-packages $(VENV)/.installed
+
+debian-packages:
+	@if command -v dpkg >/dev/null 2>&1; then \
+	  missing=$$(for p in $(DEBIAN_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	  if [ -n "$$missing" ]; then \
+	    echo "installing Debian packages for headless MuJoCo: $$missing"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
+	  fi; \
+	else echo "no dpkg: install EGL + Mesa (for MUJOCO_GL=egl) with your package manager"; fi
+
+# Reinstalls only when pyproject.toml changes; the first llama-cpp-python build takes ~14 min.
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet --progress-bar off -e '.[all]'
+	touch $@
+
+demo: setup
+	$(VENV)/bin/litevla demo
+
+test: setup
+	$(VENV)/bin/ruff check litevla tests experiments roadmap
+	$(VENV)/bin/ruff format --check litevla tests experiments roadmap
+	$(PY) -m pytest
+
+lint: setup
+	$(VENV)/bin/ruff check litevla tests experiments roadmap
+	$(VENV)/bin/ruff format --check litevla tests experiments roadmap
+
+train: setup
+	@echo "make train: LoRA fine-tuning lands with the training issue; nothing to run yet." && exit 1
+
+reproduce-table1: setup
+	@echo "make reproduce-table1: lands with the reproduction issue; nothing to run yet." && exit 1
+
+reproduce: setup
+	@echo "make reproduce: lands with the reproduction issue; nothing to run yet." && exit 1
+
+clean:
+	rm -rf runs build dist *.egg-info .pytest_cache .ruff_cache

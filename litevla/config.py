@@ -1,0 +1,63 @@
+"""Command-line overrides for the frozen config dataclasses (one per component).
+
+``--set key=value`` is the one way to change a config field from the command line; nested
+configs use dots (``--set operator.forward_speed_mps=0.15``). Values are read as YAML scalars
+and checked against the type of the field's current value, so a typo fails loudly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+ConfigT = TypeVar("ConfigT")
+
+
+def _coerce(name: str, value: Any, current: Any) -> Any:
+    """Make a YAML value fit the field's current type, or say why it cannot."""
+    if isinstance(current, tuple) and isinstance(value, list):
+        value = tuple(value)
+    elif isinstance(current, float) and type(value) is int:
+        value = float(value)
+    elif isinstance(current, Path) and isinstance(value, str):
+        value = Path(value)
+    mismatch = not isinstance(value, type(current)) or isinstance(value, bool) != isinstance(
+        current, bool
+    )
+    if current is not None and mismatch:
+        raise ValueError(
+            f"--set {name}: expected {type(current).__name__}, got {value!r} "
+            f"({type(value).__name__})"
+        )
+    return value
+
+
+def _apply(config: Any, path: list[str], raw: str, full_name: str) -> Any:
+    names = {field.name for field in dataclasses.fields(config)}
+    head = path[0]
+    if head not in names:
+        raise ValueError(
+            f"--set {full_name}: {type(config).__name__} has no field {head!r}; "
+            f"fields: {', '.join(sorted(names))}"
+        )
+    current = getattr(config, head)
+    if len(path) > 1:
+        if not dataclasses.is_dataclass(current):
+            raise ValueError(f"--set {full_name}: {head!r} is not a nested config")
+        return dataclasses.replace(config, **{head: _apply(current, path[1:], raw, full_name)})
+    value = _coerce(full_name, yaml.safe_load(raw), current)
+    return dataclasses.replace(config, **{head: value})
+
+
+def override(config: ConfigT, assignments: Sequence[str]) -> ConfigT:
+    """A copy of ``config`` with each ``key=value`` assignment applied, in order."""
+    for assignment in assignments:
+        key, separator, raw = assignment.partition("=")
+        if not separator or not key:
+            raise ValueError(f"--set expects key=value, got {assignment!r}")
+        config = _apply(config, key.split("."), raw, key)
+    return config

@@ -1,0 +1,49 @@
+"""``--set key=value`` overrides: typed, nested, and loud about typos."""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from litevla.config import override
+
+
+@dataclass(frozen=True)
+class Inner:
+    rate_hz: float = 10.0
+    name: str = "camera"
+
+
+@dataclass(frozen=True)
+class Outer:
+    episodes: int = 4
+    enabled: bool = True
+    size: tuple[int, int] = (224, 224)
+    root: Path = Path("runs")
+    inner: Inner = field(default_factory=Inner)
+
+
+def test_overrides_apply_in_order_with_types_and_nesting():
+    config = override(
+        Outer(),
+        ["episodes=8", "enabled=false", "size=[256, 256]", "root=/tmp/x", "inner.rate_hz=15"],
+    )
+    assert config == Outer(8, False, (256, 256), Path("/tmp/x"), Inner(15.0, "camera"))
+    assert isinstance(config.inner.rate_hz, float)
+    assert Outer().episodes == 4, "the original config is frozen and untouched"
+
+
+@pytest.mark.parametrize(
+    ("assignment", "message"),
+    [
+        ("episode=8", "has no field 'episode'"),
+        ("episodes=eight", "expected int"),
+        ("episodes=true", "expected int"),
+        ("inner.rate_hz=fast", "expected float"),
+        ("episodes.x=1", "not a nested config"),
+        ("episodes", "key=value"),
+    ],
+)
+def test_bad_overrides_name_the_problem(assignment, message):
+    with pytest.raises(ValueError, match=message):
+        override(Outer(), [assignment])
