@@ -1,0 +1,227 @@
+"""The scripted teleoperator: a privileged expert that drives to the episode's target.
+
+It plays the human with the joystick in the paper's data collection. It knows the room (the
+`Arena`) and the robot's pose, plans a path on a grid around walls and obstacles, then
+issues "pure" commands at teleop rate: turn in place while the bearing error is large, drive
+forward with small steering corrections once aligned, back up when something is close in front,
+and hold a stop at the target so that stop frames exist. Small Gaussian noise on the commands
+and occasional hesitation pauses make it look like a person rather than a controller.
+"""
+
+import heapq
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from litevla.sim.robot import TurtleBotSim
+from litevla.sim.world import obstacle_distance, wrap_angle
+
+
+@dataclass(frozen=True)
+class OperatorConfig:
+    """Speeds, thresholds and noise of the scripted teleoperator."""
+
+    control_hz: float = 20.0
+    """Teleop command rate in Hz; `Operator.command` is called once per 1/control_hz s."""
+    forward_mps: float = 0.2
+    """Cruise speed in m/s."""
+    approach_mps: float = 0.1
+    """Speed in m/s once within `approach_within_m` of the target."""
+    approach_within_m: float = 0.45
+    """Distance (robot centre to target surface, m) below which the operator slows down."""
+    backward_mps: float = 0.1
+    """Reversing speed in m/s."""
+    fast_turn_radps: float = 0.5
+    """Turn-in-place rate in rad/s for bearing errors above `fast_turn_above_rad`."""
+    slow_turn_radps: float = 0.25
+    """Turn-in-place rate in rad/s for smaller bearing errors."""
+    fast_turn_above_rad: float = 1.0
+    """Bearing error (rad) above which the operator turns fast."""
+    turn_above_rad: float = 0.3
+    """Bearing error (rad) at which driving gives way to turning in place."""
+    aligned_below_rad: float = 0.08
+    """Bearing error (rad) at which turning in place gives way to driving."""
+    turn_overshoot_rad: float = 0.3
+    """Scale (rad) of how far a turn goes past alignment (half-normal), as a person's would."""
+    steer_gain: float = 1.0
+    """Steering correction while driving, rad/s per rad of bearing error."""
+    max_steer_radps: float = 0.12
+    """Largest steering correction in rad/s, small so the command stays a clean 'forward'."""
+    stop_within_m: float = 0.25
+    """Distance (robot centre to target surface, m) at which the operator stops."""
+    stop_hold_s: float = 4.0
+    """How long (s) the operator holds the stop at the target before ending the episode."""
+    backup_within_m: float = 0.12
+    """Free distance (m) ahead of the bumper below which the operator backs up."""
+    backup_until_m: float = 0.4
+    """Free distance (m) ahead of the bumper at which backing up ends."""
+    rear_clearance_m: float = 0.08
+    """Backing up also ends when the free distance behind falls below this (m)."""
+    planner_cell_m: float = 0.05
+    """Cell size (m) of the planning grid."""
+    planner_margin_m: float = 0.1
+    """Clearance (m) kept between the robot's rim and obstacles by the planned path."""
+    linear_noise_mps: float = 0.005
+    """Standard deviation (m/s) of the noise on the linear command while moving."""
+    angular_noise_radps: float = 0.02
+    """Standard deviation (rad/s) of the noise on the angular command while moving."""
+    hesitations_per_s: float = 0.04
+    """Rate (1/s) of hesitation pauses while driving."""
+    hesitation_s: tuple[float, float] = (0.4, 1.2)
+    """Range (s) of a hesitation pause's length, drawn uniformly."""
+
+
+class PathPlanner:
+    """Cost-to-go over a grid of the room, computed once towards the target (Dijkstra).
+
+    Cells closer to obstacles than the robot radius plus a margin are blocked, and cells near
+    that boundary cost extra, so paths keep a comfortable distance instead of grazing corners.
+    """
+
+    def __init__(self, sim: TurtleBotSim, config: OperatorConfig) -> None:
+        arena = sim.arena
+        self.cell = config.planner_cell_m
+        self.half = arena.size_m / 2
+        n = round(arena.size_m / self.cell)
+        centres = -self.half + (np.arange(n) + 0.5) * self.cell
+        xs, ys = np.meshgrid(centres, centres, indexing="ij")
+        radius = sim.config.base_radius_m + config.planner_margin_m
+        gap = obstacle_distance(arena, xs, ys, include_target=False) - radius
+        self.free = gap > 0
+        penalty = 1.0 + 4.0 * np.clip(1.0 - gap / 0.3, 0.0, 1.0)  # up to 5x within 0.3 m
+        self.centres = centres
+        self.cost_to_go = self._dijkstra(self._cell_of(arena.target.x, arena.target.y), penalty)
+
+    def _index(self, coordinate: np.ndarray) -> np.ndarray:
+        """Grid index of x or y coordinates (m), clipped into the room."""
+        return np.clip((coordinate + self.half) // self.cell, 0, len(self.free) - 1).astype(int)
+
+    def _cell_of(self, x: float, y: float) -> tuple[int, int]:
+        return int(self._index(np.asarray(x))), int(self._index(np.asarray(y)))
+
+    def _dijkstra(self, goal: tuple[int, int], penalty: np.ndarray) -> np.ndarray:
+        n = len(self.free)
+        cost = np.full((n, n), np.inf)
+        cost[goal] = 0.0
+        queue = [(0.0, goal)]
+        steps = [(di, dj, float(np.hypot(di, dj))) for di in (-1, 0, 1) for dj in (-1, 0, 1)]
+        while queue:
+            c, (i, j) = heapq.heappop(queue)
+            if c > cost[i, j]:
+                continue
+            for di, dj, length in steps:
+                a, b = i + di, j + dj
+                if 0 <= a < n and 0 <= b < n and self.free[a, b] and (di or dj):
+                    new = c + length * penalty[a, b]
+                    if new < cost[a, b]:
+                        cost[a, b] = new
+                        heapq.heappush(queue, (new, (a, b)))
+        return cost
+
+    def path(self, x: float, y: float) -> list[tuple[float, float]]:
+        """Corner points from (x, y) to the target, after string-pulling the grid path."""
+        reachable = np.isfinite(self.cost_to_go)
+        start = self._cell_of(x, y)
+        if not reachable[start]:  # e.g. starting closer to a wall than the planning margin
+            i, j = np.nonzero(reachable)
+            nearest = np.argmin((self.centres[i] - x) ** 2 + (self.centres[j] - y) ** 2)
+            start = (int(i[nearest]), int(j[nearest]))
+        cells = [start]
+        while self.cost_to_go[cells[-1]] > 0:
+            i, j = cells[-1]
+            neighbours = [
+                (a, b)
+                for a in range(max(i - 1, 0), min(i + 2, len(self.free)))
+                for b in range(max(j - 1, 0), min(j + 2, len(self.free)))
+            ]
+            cells.append(min(neighbours, key=lambda cell: self.cost_to_go[cell]))
+        points = [(float(self.centres[i]), float(self.centres[j])) for i, j in cells]
+        corners = [points[0]]
+        for previous, point in itertools.pairwise(points):
+            if not self.visible(corners[-1], point):
+                corners.append(previous)
+        return [*corners[1:], points[-1]]
+
+    def visible(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """Whether the straight segment a-b crosses free cells only."""
+        samples = max(2, int(np.hypot(b[0] - a[0], b[1] - a[1]) / (self.cell / 2)))
+        t = np.linspace(0.0, 1.0, samples)
+        i, j = self._index(a[0] + t * (b[0] - a[0])), self._index(a[1] + t * (b[1] - a[1]))
+        return bool(self.free[i, j].all())
+
+
+class Operator:
+    """Issues (linear m/s, angular rad/s) teleop commands for one episode of `sim`."""
+
+    def __init__(self, sim: TurtleBotSim, config: OperatorConfig, rng: np.random.Generator) -> None:
+        self.sim = sim
+        self.config = config
+        self.rng = rng
+        self.planner = PathPlanner(sim, config)
+        pose = sim.pose()
+        self.waypoints = self.planner.path(pose.x, pose.y)
+        self.turn_direction = 0  # +1 or -1 while turning in place (left or right), 0 driving
+        self.turn_until_rad = 0.0
+        self.backing = False
+        self.pause_until_s = 0.0
+        self.hold_until_s: float | None = None
+
+    @property
+    def done(self) -> bool:
+        """Whether the operator has held its stop at the target for `stop_hold_s`."""
+        return self.hold_until_s is not None and self.sim.time_s >= self.hold_until_s
+
+    def command(self) -> tuple[float, float]:
+        """The next teleop command, from the current privileged state."""
+        cfg, sim, now = self.config, self.sim, self.sim.time_s
+        if self.hold_until_s is not None or now < self.pause_until_s:
+            return 0.0, 0.0
+        if sim.distance_to_target() <= cfg.stop_within_m:
+            self.hold_until_s = now + cfg.stop_hold_s
+            return 0.0, 0.0
+        front = min(sim.clearance(bearing) for bearing in (-0.4, 0.0, 0.4))
+        rear = min(sim.clearance(np.pi + bearing) for bearing in (-0.6, 0.0, 0.6))
+        if self.backing and (front >= cfg.backup_until_m or rear < cfg.rear_clearance_m):
+            self.backing = False
+            pose = sim.pose()
+            self.waypoints = self.planner.path(pose.x, pose.y)
+        elif not self.backing and front < cfg.backup_within_m and rear >= cfg.rear_clearance_m:
+            self.backing = True
+        if self.backing:
+            return self._noisy(-cfg.backward_mps, 0.0)
+        linear, angular = self._follow_path()
+        if linear > 0 and self.rng.random() < cfg.hesitations_per_s / cfg.control_hz:
+            self.pause_until_s = now + self.rng.uniform(*cfg.hesitation_s)
+            return 0.0, 0.0
+        return self._noisy(linear, angular)
+
+    def _follow_path(self) -> tuple[float, float]:
+        """Turn in place towards the next path corner, or drive at it with small corrections."""
+        cfg, pose = self.config, self.sim.pose()
+        here = (pose.x, pose.y)
+        seen = [k for k, point in enumerate(self.waypoints) if self.planner.visible(here, point)]
+        if seen:  # head for the farthest corner in sight, which also recovers from drifting
+            del self.waypoints[: seen[-1]]
+        goal_x, goal_y = self.waypoints[0]
+        error = wrap_angle(np.arctan2(goal_y - pose.y, goal_x - pose.x) - pose.yaw)
+        if self.turn_direction == 0:
+            if abs(error) > cfg.turn_above_rad:
+                self.turn_direction = 1 if error > 0 else -1
+                overshoot = abs(self.rng.normal(0.0, cfg.turn_overshoot_rad))
+                self.turn_until_rad = cfg.aligned_below_rad - overshoot
+        elif self.turn_direction * error < self.turn_until_rad:
+            self.turn_direction = 0
+        if self.turn_direction:
+            fast = abs(error) > cfg.fast_turn_above_rad
+            rate = cfg.fast_turn_radps if fast else cfg.slow_turn_radps
+            return 0.0, float(self.turn_direction * rate)
+        near = self.sim.distance_to_target() < cfg.approach_within_m
+        steer = np.clip(cfg.steer_gain * error, -cfg.max_steer_radps, cfg.max_steer_radps)
+        return (cfg.approach_mps if near else cfg.forward_mps), float(steer)
+
+    def _noisy(self, linear: float, angular: float) -> tuple[float, float]:
+        return (
+            linear + float(self.rng.normal(0.0, self.config.linear_noise_mps)),
+            angular + float(self.rng.normal(0.0, self.config.angular_noise_radps)),
+        )
