@@ -1,0 +1,126 @@
+"""Algorithm 1 step 2: match frames to teleop commands by timestamp and label each frame.
+
+Commands are labelled first, from the command stream alone: each command's discrete class
+(verb and quantised speed) comes from ``label_from_velocity``, and its duration is the run
+length, how long from that command the operator keeps commanding the same class. A command is
+in effect from its stamp until the next command or ``command_timeout_ns`` later, whichever is
+first (the robot's cmd_vel watchdog); the last command of an episode is held for the median
+command period (for the timeout if it is the only one). Frames then take the label of the
+nearest command within the tolerance. Commands must therefore be streamed at the teleop rate,
+as ROS teleop nodes do, not logged only when they change.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from litevla.actions import format_action, label_from_velocity
+
+
+@dataclass(frozen=True)
+class SyncReport:
+    """Counts from matching one episode's frames to its commands."""
+
+    frames: int
+    matched: int
+    unmatched: int
+    """Frames with no command within the tolerance; they get no label."""
+    invalid: int
+    """Frames matched to a command beyond the safety limits; they get no label."""
+    commands_reused: int
+    """Commands matched to more than one frame (normal when frames outpace commands)."""
+    duplicate_frame_stamps: int
+    """Frames whose stamp equals an earlier frame's."""
+
+
+def run_ends_ns(stamps_ns: np.ndarray, classes: list[object], timeout_ns: int) -> np.ndarray:
+    """End stamp of the run of same-class, gap-free commands that starts at each command.
+
+    ``stamps_ns`` must be sorted. A ``None`` class (an invalid command) never joins a run.
+    """
+    count = len(stamps_ns)
+    if count == 0:
+        return np.zeros(0, dtype=np.int64)
+    periods = np.diff(stamps_ns)
+    last_hold = int(np.median(periods)) if count > 1 else timeout_ns
+    effect_ends = np.minimum(
+        np.append(stamps_ns[1:], stamps_ns[-1] + last_hold), stamps_ns + timeout_ns
+    )
+    ends = effect_ends.copy()
+    for i in range(count - 2, -1, -1):
+        continues = effect_ends[i] == stamps_ns[i + 1] and classes[i] is not None
+        if continues and classes[i] == classes[i + 1]:
+            ends[i] = ends[i + 1]
+    return ends
+
+
+def label_commands(commands: pd.DataFrame, command_timeout_ns: int) -> pd.DataFrame:
+    """Add ``verb``, ``speed``, ``duration_s``, ``action`` and ``label_error`` to ``commands``.
+
+    ``commands`` needs ``stamp_ns``, ``linear`` and ``angular`` and is returned sorted by stamp.
+    A command beyond the safety limits gets ``action=None`` and the reason in ``label_error``.
+    """
+    commands = commands.sort_values("stamp_ns", kind="stable").reset_index(drop=True)
+    classes: list[object] = []
+    errors: list[str | None] = []
+    for linear, angular in zip(commands["linear"], commands["angular"], strict=True):
+        try:
+            # The class ignores duration; 0.0 only fills the argument.
+            action = label_from_velocity(float(linear), float(angular), 0.0)
+        except ValueError as error:
+            classes.append(None)
+            errors.append(str(error))
+        else:
+            classes.append((action.verb, action.speed))
+            errors.append(None)
+    stamps = commands["stamp_ns"].to_numpy(dtype=np.int64)
+    run_s = (run_ends_ns(stamps, classes, command_timeout_ns) - stamps) / 1e9
+    actions = [
+        None if cls is None else label_from_velocity(float(lin), float(ang), float(run))
+        for cls, lin, ang, run in zip(
+            classes, commands["linear"], commands["angular"], run_s, strict=True
+        )
+    ]
+    return commands.assign(
+        verb=[None if a is None else a.verb for a in actions],
+        speed=[np.nan if a is None else a.speed for a in actions],
+        duration_s=[np.nan if a is None else a.duration_s for a in actions],
+        action=[None if a is None else format_action(a) for a in actions],
+        label_error=errors,
+    )
+
+
+def match_frames(
+    frames: pd.DataFrame, labelled_commands: pd.DataFrame, tolerance_ns: int
+) -> tuple[pd.DataFrame, SyncReport]:
+    """Nearest-stamp join of ``frames`` (``stamp_ns``, ...) to ``label_commands`` output.
+
+    Returns every frame, sorted by stamp, with the command columns (``command_stamp_ns``,
+    ``linear``, ``angular``, ``verb``, ``speed``, ``duration_s``, ``action``, ``label_error``)
+    filled where a command lies within ``tolerance_ns``, and NaN/None otherwise.
+    """
+    left = frames.sort_values("stamp_ns", kind="stable").reset_index(drop=True)
+    right = labelled_commands.rename(columns={"stamp_ns": "command_stamp_ns"})
+    right = right.assign(stamp_ns=right["command_stamp_ns"]).sort_values("stamp_ns", kind="stable")
+    joined = pd.merge_asof(
+        left.astype({"stamp_ns": "int64"}),
+        right.astype({"stamp_ns": "int64"}),
+        on="stamp_ns",
+        direction="nearest",
+        tolerance=int(tolerance_ns),
+    )
+    has_command = joined["command_stamp_ns"].notna()
+    valid = has_command & joined["action"].notna()
+    uses = joined.loc[has_command, "command_stamp_ns"].value_counts()
+    report = SyncReport(
+        frames=len(joined),
+        matched=int(valid.sum()),
+        unmatched=int((~has_command).sum()),
+        invalid=int((has_command & ~valid).sum()),
+        commands_reused=int((uses > 1).sum()),
+        duplicate_frame_stamps=int(joined["stamp_ns"].duplicated().sum()),
+    )
+    return joined, report

@@ -1,0 +1,93 @@
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from litevla.data.sync import label_commands, match_frames, run_ends_ns
+
+MS = 1_000_000
+TIMEOUT_NS = 500 * MS
+
+
+def commands_table(stamps_ms: list[int], velocities: list[tuple[float, float]]) -> pd.DataFrame:
+    linear, angular = zip(*velocities, strict=True)
+    return pd.DataFrame(
+        {"stamp_ns": [s * MS for s in stamps_ms], "linear": linear, "angular": angular}
+    )
+
+
+def frames_table(stamps_ms: list[int]) -> pd.DataFrame:
+    return pd.DataFrame(
+        {
+            "index": range(len(stamps_ms)),
+            "file": [f"frames/{i:06d}.png" for i in range(len(stamps_ms))],
+            "stamp_ns": [s * MS for s in stamps_ms],
+        }
+    )
+
+
+def test_matching_counts_jitter_gaps_and_duplicates() -> None:
+    rng = np.random.default_rng(0)
+    command_ms = [i * 100 for i in range(20) if not 10 <= i < 15]  # 0.5 s gap at 1.0-1.5 s
+    commands = label_commands(commands_table(command_ms, [(0.2, 0.0)] * 15), TIMEOUT_NS)
+    frame_ms = [int(i * 100 + rng.integers(-20, 21)) for i in range(20)]
+    frame_ms[5] = frame_ms[4]  # a duplicate frame stamp
+    joined, report = match_frames(frames_table(frame_ms), commands, tolerance_ns=30 * MS)
+    # Frames 10-14 lie in the gap: > 80 ms from the commands at 0.9 s and 1.5 s.
+    expected_unmatched = 5
+    assert report.frames == 20
+    assert report.unmatched == expected_unmatched
+    assert report.matched == 20 - expected_unmatched
+    assert report.duplicate_frame_stamps == 1
+    assert report.commands_reused == 1  # frames 4 and 5 share a stamp, so a command
+    assert report.invalid == 0
+    matched = joined.dropna(subset=["command_stamp_ns"])
+    assert (abs(matched["stamp_ns"] - matched["command_stamp_ns"]) <= 30 * MS).all()
+
+
+def test_nearest_not_previous() -> None:
+    commands = label_commands(commands_table([0, 100], [(0.2, 0.0), (0.0, 0.5)]), TIMEOUT_NS)
+    joined, _ = match_frames(frames_table([90]), commands, tolerance_ns=50 * MS)
+    assert joined.loc[0, "command_stamp_ns"] == 100 * MS
+    assert joined.loc[0, "verb"] == "turn_left"
+
+
+def test_frames_beyond_limits_are_invalid_not_matched() -> None:
+    commands = label_commands(commands_table([0, 100], [(0.2, 0.0), (2.0, 0.0)]), TIMEOUT_NS)
+    assert commands["action"].isna().tolist() == [False, True]
+    assert "safety limit" in commands.loc[1, "label_error"]
+    _, report = match_frames(frames_table([0, 100]), commands, tolerance_ns=10 * MS)
+    assert (report.matched, report.invalid, report.unmatched) == (1, 1, 0)
+
+
+def test_run_length_duration_counts_ahead_until_the_class_changes() -> None:
+    # 3 s forward at 0.2, 1 s turning left, then stop: commands at 10 Hz.
+    velocities = [(0.2, 0.0)] * 30 + [(0.0, 0.5)] * 10 + [(0.0, 0.0)] * 5
+    commands = label_commands(commands_table([i * 100 for i in range(45)], velocities), TIMEOUT_NS)
+    assert commands.loc[0, "action"] == "forward_0.2_3.0s"
+    assert commands.loc[10, "action"] == "forward_0.2_2.0s"
+    assert commands.loc[29, "action"] == "forward_0.2_0.5s"  # 0.1 s rounds up to one step
+    assert commands.loc[30, "action"] == "turn_left_0.5_1.0s"
+    assert commands.loc[44, "action"] == "stop"
+
+
+def test_run_length_is_capped_by_limits_and_speed_changes_split_runs() -> None:
+    velocities = [(0.2, 0.0)] * 80 + [(0.1, 0.0)] * 10
+    commands = label_commands(commands_table([i * 100 for i in range(90)], velocities), TIMEOUT_NS)
+    assert commands.loc[0, "action"] == "forward_0.2_5.0s"  # 8 s run, limit 5 s
+    assert commands.loc[70, "action"] == "forward_0.2_1.0s"
+    assert commands.loc[80, "action"] == "forward_0.1_1.0s"
+
+
+def test_run_ends_at_watchdog_gap_and_invalid_commands() -> None:
+    stamps = np.array([0, 100, 200, 2000, 2100]) * MS
+    ends = run_ends_ns(stamps, ["a", "a", "a", "a", None], TIMEOUT_NS)
+    # 200 ms -> 2000 ms exceeds the 500 ms watchdog: the run ends at 700 ms.
+    assert (ends // MS).tolist() == [700, 700, 700, 2100, 2200]
+
+
+@pytest.mark.parametrize("count", [0, 1])
+def test_run_ends_short_streams(count: int) -> None:
+    stamps = np.arange(count, dtype=np.int64) * 100 * MS
+    assert len(run_ends_ns(stamps, ["a"] * count, TIMEOUT_NS)) == count
