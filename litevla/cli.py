@@ -1,0 +1,121 @@
+"""The ``litevla`` command: thin subcommands over the library functions.
+
+Each subcommand imports its backend only when it runs, so ``litevla --help`` works on a robot
+that has neither MuJoCo nor torch.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from litevla.config import override
+
+SET_OPTION: dict[str, Any] = {
+    "action": "append",
+    "default": [],
+    "metavar": "KEY=VALUE",
+    "help": "override a config field (repeatable; dots for nested fields)",
+}
+
+
+def _sim_record(args: argparse.Namespace) -> None:
+    from litevla.sim.record import RecordConfig, record_dataset
+
+    config = override(RecordConfig(), args.set)
+    summary = record_dataset(args.out, episodes=args.episodes, seed=args.seed, config=config)
+    print(
+        f"recorded {summary.episodes} episodes, {summary.frames} frames, "
+        f"{summary.commands} commands in {summary.seconds:.1f} s "
+        f"({summary.frames_per_second:.1f} frames/s); operator reached the target in "
+        f"{summary.successes}/{summary.episodes} episodes -> {args.out}"
+    )
+
+
+def _sim_bench(args: argparse.Namespace) -> None:
+    from litevla.sim.bench import main as bench_main
+
+    bench_main(args.bench_args)
+
+
+def _data_prepare(args: argparse.Namespace) -> None:
+    from litevla.data.prepare import PrepareConfig, prepare_dataset
+
+    config = override(PrepareConfig(), args.set)
+    print(prepare_dataset(args.dataset, config, strict=args.strict).summary())
+
+
+def _data_card(args: argparse.Namespace) -> None:
+    from litevla.data.card import write_card
+
+    print(f"wrote {write_card(args.dataset)}")
+
+
+def _data_import_bag(args: argparse.Namespace) -> None:
+    from litevla.data.bag import import_bag
+
+    result = import_bag(args.bag, args.out, image_topic=args.image_topic, cmd_topic=args.cmd_topic)
+    print(result)
+
+
+def _demo(args: argparse.Namespace) -> None:
+    from litevla.demo import run_demo
+
+    run_demo(args.out, episodes=args.episodes)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="litevla", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    def add(
+        group: argparse._SubParsersAction,
+        name: str,
+        handler: Callable[[argparse.Namespace], None],
+        help_text: str,
+    ) -> argparse.ArgumentParser:
+        sub = group.add_parser(name, help=help_text, description=help_text)
+        sub.set_defaults(handler=handler)
+        return sub
+
+    sim = commands.add_parser("sim", help="the simulated TurtleBot").add_subparsers(
+        dest="sim_command", required=True
+    )
+    record = add(sim, "record", _sim_record, "record scripted-teleop episodes in simulation")
+    record.add_argument("--episodes", type=int, default=40)
+    record.add_argument("--seed", type=int, default=0, help="arena seed of the first episode")
+    record.add_argument("--out", type=Path, required=True, help="dataset folder to write")
+    record.add_argument("--set", **SET_OPTION)
+    bench = add(sim, "bench", _sim_bench, "print recording throughput (frames/s) on this machine")
+    bench.add_argument("bench_args", nargs=argparse.REMAINDER, help="--episodes, --repeats, --size")
+
+    data = commands.add_parser("data", help="teleoperation datasets").add_subparsers(
+        dest="data_command", required=True
+    )
+    prepare = add(data, "prepare", _data_prepare, "synchronise, preprocess and split a dataset")
+    prepare.add_argument("dataset", type=Path)
+    prepare.add_argument("--strict", action="store_true", help="fail on any bad input")
+    prepare.add_argument("--set", **SET_OPTION)
+    card = add(data, "card", _data_card, "write the data card (card.md, card.json)")
+    card.add_argument("dataset", type=Path)
+    bag = add(data, "import-bag", _data_import_bag, "import a rosbag2 (MCAP or sqlite3)")
+    bag.add_argument("bag", type=Path)
+    bag.add_argument("--out", type=Path, required=True)
+    bag.add_argument("--image-topic", default=None, help="default: the only image topic")
+    bag.add_argument("--cmd-topic", default=None, help="default: the only Twist topic")
+
+    demo = add(commands, "demo", _demo, "run the paper in miniature on the simulated robot")
+    demo.add_argument("--out", type=Path, default=Path("runs/demo"))
+    demo.add_argument("--episodes", type=int, default=40)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
+    args.handler(args)
+
+
+if __name__ == "__main__":
+    main()
