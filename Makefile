@@ -8,7 +8,7 @@ DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0
 export CMAKE_ARGS ?= -DGGML_NATIVE=OFF
 export MUJOCO_GL ?= egl
 
-.PHONY: setup debian-packages demo test lint train reproduce-table1 reproduce clean
+.PHONY: setup debian-packages demo test lint data-cards train reproduce-table1 reproduce clean
 
 setup: debian-packages $(VENV)/.installed
 
@@ -31,14 +31,17 @@ $(VENV)/.installed: pyproject.toml
 demo: setup
 	$(VENV)/bin/litevla demo
 
-test: setup
-	$(VENV)/bin/ruff check litevla tests experiments roadmap
-	$(VENV)/bin/ruff format --check litevla tests experiments roadmap
+test: lint
 	$(PY) -m pytest
 
 lint: setup
-	$(VENV)/bin/ruff check litevla tests experiments roadmap
-	$(VENV)/bin/ruff format --check litevla tests experiments roadmap
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+# The committed card of the default simulated dataset comes from the demo's recording.
+data-cards: demo
+	cp runs/demo/dataset/card.md data_cards/sim_default.md
+	cp runs/demo/dataset/card.json data_cards/sim_default.json
 
 train: setup
 	@echo "make train: LoRA fine-tuning lands with the training issue; nothing to run yet." && exit 1
