@@ -64,7 +64,7 @@ class OperatorConfig:
     """Clearance (m) kept between the robot's rim and obstacles by the planned path."""
     linear_noise_mps: float = 0.005
     """Standard deviation (m/s) of the noise on the linear command while moving."""
-    angular_noise_radps: float = 0.02
+    angular_noise_radps: float = 0.006
     """Standard deviation (rad/s) of the noise on the angular command while moving."""
     hesitations_per_s: float = 0.04
     """Rate (1/s) of hesitation pauses while driving."""

@@ -1,0 +1,310 @@
+"""Closed-loop evaluation of a policy in the simulator: query, execute the action, repeat.
+
+Each query renders the forward camera, asks the policy for one action and runs it for its
+full duration (the paper's action-chunk semantics) before asking again. Physics advances
+synchronously on sim time while the policy thinks, so results do not depend on how fast the
+machine is; the policy's speed is reported separately as queries per wall second.
+
+Success rule: the episode succeeds once the policy has said ``stop`` (a parsed stop, not a
+parse failure) and the robot has stayed within the success radius for ``success_hold_s`` of
+consecutive stop ticks. Reaching the target without stopping, or stopping short, is a timeout.
+
+Policies are built per episode by a ``PolicyFactory`` that receives the episode's sim. A learned
+policy ignores it (``lambda sim: policy``); the privileged ``OraclePolicy`` needs it to plan.
+A factory also gives a policy with memory a fresh state in every episode.
+"""
+
+import json
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from litevla.actions import format_action, label_from_velocity
+from litevla.policy import Policy, Prediction, prediction_from_text
+from litevla.sim.operator import Operator, OperatorConfig
+from litevla.sim.plot import plot_trajectories
+from litevla.sim.record import OPERATOR_STREAM
+from litevla.sim.robot import TurtleBotSim
+from litevla.sim.world import SimConfig, make_arena
+
+PolicyFactory = Callable[[TurtleBotSim], Policy]
+"""Builds the policy for one episode from its sim (learned policies ignore the argument)."""
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """How an episode is run and judged."""
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    time_limit_s: float = 60.0
+    """Sim seconds after which an episode ends as a timeout; a running action is cut short."""
+    control_hz: float = 20.0
+    """Rate (Hz) at which the current action's velocity is applied and the robot checked for
+    contact and success; its period must be a whole number of physics timesteps."""
+    stop_hold_s: float = 0.5
+    """Sim seconds a ``stop`` (or an unparseable output) is held before the next query."""
+    max_action_s: float | None = None
+    """Longest (s) one moving action runs before the next query; None runs its full duration."""
+    success_hold_s: float = 0.5
+    """Sim seconds the robot must stay within the success radius under a predicted ``stop``."""
+
+    def __post_init__(self) -> None:
+        steps = 1.0 / (self.control_hz * self.sim.timestep_s)
+        if abs(steps - round(steps)) > 1e-9 or steps < 1:
+            raise ValueError(
+                f"control period 1/{self.control_hz} s must be a whole number of "
+                f"{self.sim.timestep_s} s physics timesteps; pick e.g. control_hz=20"
+            )
+
+    def ticks(self, seconds: float) -> int:
+        """Whole control periods in ``seconds``, at least one."""
+        return max(1, round(seconds * self.control_hz))
+
+
+@dataclass(frozen=True)
+class EpisodeEval:
+    """What happened in one evaluated episode (times are sim seconds unless named wall)."""
+
+    seed: int
+    instruction: str
+    success: bool
+    time_to_target_s: float | None
+    """Sim time at which the success rule was met (the stop hold included); None on timeout."""
+    sim_time_s: float
+    collision_ticks: int
+    """Control ticks that ended with the robot touching a wall, box or cylinder."""
+    queries: int
+    parse_failures: int
+    """Queries whose text did not parse; each was executed as a stop."""
+    actions: tuple[str, ...]
+    """The policy's raw output text, one per query."""
+    trajectory: tuple[tuple[float, float, float], ...]
+    """Pose (x m, y m, yaw rad) at the start and after every control tick."""
+    final_distance_m: float
+    """Robot centre to target surface at the end, in metres."""
+    policy_wall_s: float
+    """Wall-clock seconds spent inside ``policy.predict``."""
+
+    @property
+    def collided(self) -> bool:
+        return self.collision_ticks > 0
+
+    @property
+    def outcome(self) -> str:
+        return "success" if self.success else "timeout"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            **asdict(self),
+            "collided": self.collided,
+            "outcome": self.outcome,
+            "trajectory": [[round(value, 4) for value in pose] for pose in self.trajectory],
+        }
+
+
+@dataclass(frozen=True)
+class EvalReport:
+    """Per-episode results over many seeds and the rates reported beside them."""
+
+    config: EvalConfig
+    episodes: tuple[EpisodeEval, ...]
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean([e.success for e in self.episodes]))
+
+    @property
+    def collision_rate(self) -> float:
+        """Fraction of episodes with at least one collision tick."""
+        return float(np.mean([e.collided for e in self.episodes]))
+
+    @property
+    def mean_time_to_target_s(self) -> float | None:
+        """Mean over successful episodes; None when there were none."""
+        times = [e.time_to_target_s for e in self.episodes if e.time_to_target_s is not None]
+        return float(np.mean(times)) if times else None
+
+    @property
+    def mean_queries(self) -> float:
+        return float(np.mean([e.queries for e in self.episodes]))
+
+    @property
+    def parse_failure_rate(self) -> float:
+        """Fraction of all queries whose output did not parse."""
+        queries = sum(e.queries for e in self.episodes)
+        return sum(e.parse_failures for e in self.episodes) / queries if queries else 0.0
+
+    @property
+    def queries_per_policy_second(self) -> float:
+        """Policy throughput: queries per wall second spent inside ``policy.predict``."""
+        seconds = sum(e.policy_wall_s for e in self.episodes)
+        return sum(e.queries for e in self.episodes) / seconds if seconds > 0 else 0.0
+
+    def summary(self) -> str:
+        mean_time = self.mean_time_to_target_s
+        time_text = "n/a" if mean_time is None else f"{mean_time:.1f} s"
+        return (
+            f"{len(self.episodes)} episodes: success {self.success_rate:.0%}, "
+            f"collision {self.collision_rate:.0%}, time to target {time_text}, "
+            f"{self.mean_queries:.1f} queries/episode, parse failures "
+            f"{self.parse_failure_rate:.1%}, {self.queries_per_policy_second:.1f} queries/s"
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "config": asdict(self.config),
+            "summary": self.summary(),
+            "success_rate": self.success_rate,
+            "collision_rate": self.collision_rate,
+            "mean_time_to_target_s": self.mean_time_to_target_s,
+            "mean_queries": self.mean_queries,
+            "parse_failure_rate": self.parse_failure_rate,
+            "queries_per_policy_second": self.queries_per_policy_second,
+            "episodes": [episode.to_dict() for episode in self.episodes],
+        }
+
+
+class ConstantPolicy:
+    """Says the same text at every query: a baseline and a probe for the harness."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+    def predict(self, image: np.ndarray, instruction: str) -> Prediction:
+        return prediction_from_text(self.text, {})
+
+
+class OraclePolicy:
+    """The scripted operator that labelled the dataset, speaking the action language.
+
+    At each query it takes the operator's (v, omega) command for the current privileged state and
+    labels it like the dataset does, held for ``duration_s``: the score of a policy that imitates
+    the labels perfectly at this query rate. Its operator noise is seeded by the arena's seed.
+    """
+
+    def __init__(self, sim: TurtleBotSim, duration_s: float = 0.5) -> None:
+        rng = np.random.default_rng([sim.arena.seed, OPERATOR_STREAM])
+        self.operator = Operator(sim, OperatorConfig(), rng)
+        self.duration_s = duration_s
+
+    def predict(self, image: np.ndarray, instruction: str) -> Prediction:
+        linear, angular = self.operator.command()
+        action = label_from_velocity(linear, angular, self.duration_s)
+        return prediction_from_text(format_action(action), {})
+
+
+def evaluate_episode(make_policy: PolicyFactory, seed: int, config: EvalConfig) -> EpisodeEval:
+    """Run one arena seed until the success rule is met or the time limit passes."""
+    period_s = 1.0 / config.control_hz
+    limit_ticks = round(config.time_limit_s * config.control_hz)
+    success_ticks = config.ticks(config.success_hold_s)
+    with TurtleBotSim(seed, config.sim) as sim:
+        policy = make_policy(sim)
+        start = sim.pose()
+        trajectory = [(start.x, start.y, start.yaw)]
+        texts: list[str] = []
+        tick = collision_ticks = parse_failures = held_ticks = 0
+        policy_wall_s = 0.0
+        success = False
+        while tick < limit_ticks and not success:
+            image = sim.render()
+            began = time.perf_counter()
+            prediction = policy.predict(image, sim.instruction)
+            policy_wall_s += time.perf_counter() - began
+            texts.append(prediction.text)
+            parse_failures += not prediction.parsed
+            action = prediction.action
+            if action.verb == "stop":
+                run_ticks = config.ticks(config.stop_hold_s)
+            elif config.max_action_s is None:
+                run_ticks = config.ticks(action.duration_s)
+            else:
+                run_ticks = config.ticks(min(action.duration_s, config.max_action_s))
+            said_stop = prediction.parsed and action.verb == "stop"
+            for _ in range(min(run_ticks, limit_ticks - tick)):
+                sim.step(action.linear_x, action.angular_z, period_s)
+                tick += 1
+                pose = sim.pose()
+                trajectory.append((pose.x, pose.y, pose.yaw))
+                collision_ticks += sim.in_collision()
+                held_ticks = held_ticks + 1 if said_stop and sim.reached_target() else 0
+                if held_ticks >= success_ticks:
+                    success = True
+                    break
+        return EpisodeEval(
+            seed=seed,
+            instruction=sim.instruction,
+            success=success,
+            time_to_target_s=sim.time_s if success else None,
+            sim_time_s=sim.time_s,
+            collision_ticks=collision_ticks,
+            queries=len(texts),
+            parse_failures=parse_failures,
+            actions=tuple(texts),
+            trajectory=tuple(trajectory),
+            final_distance_m=sim.distance_to_target(),
+            policy_wall_s=policy_wall_s,
+        )
+
+
+def evaluate(
+    make_policy: PolicyFactory,
+    seeds: Iterable[int],
+    config: EvalConfig = EvalConfig(),
+    progress: bool = True,
+) -> EvalReport:
+    """Evaluate a policy on every seed, one fresh policy per episode."""
+    episodes = []
+    with tqdm(list(seeds), unit="episode", desc="evaluating", disable=not progress) as bar:
+        for seed in bar:
+            episodes.append(evaluate_episode(make_policy, seed, config))
+            bar.set_postfix(successes=sum(e.success for e in episodes))
+    return EvalReport(config, tuple(episodes))
+
+
+def plot_eval(report: EvalReport, path: Path) -> None:
+    """Top-down trajectory of every episode, titled with its seed and outcome."""
+    panels = [
+        (
+            make_arena(episode.seed, report.config.sim),
+            episode.trajectory,
+            f"seed {episode.seed}: {episode.outcome}" + (", collided" if episode.collided else ""),
+        )
+        for episode in report.episodes
+    ]
+    plot_trajectories(panels, path)
+
+
+def main_eval_sim(
+    make_policy: PolicyFactory,
+    seeds: Iterable[int],
+    out_dir: Path,
+    config: EvalConfig = EvalConfig(),
+) -> EvalReport:
+    """Evaluate; write ``eval.json`` and ``trajectories.png`` into ``out_dir``; print a summary."""
+    report = evaluate(make_policy, seeds, config)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "eval.json").write_text(json.dumps(report.to_dict(), indent=2) + "\n")
+    plot_eval(report, out_dir / "trajectories.png")
+    print(report.summary())
+    return report
+
+
+def compare_with_operator(
+    policy: Policy, seeds: Iterable[int], out_dir: Path, config: EvalConfig = EvalConfig()
+) -> tuple[EvalReport, EvalReport]:
+    """Evaluate ``policy`` and, on the same arenas, the scripted operator as the baseline.
+
+    Writes ``out_dir/eval.json`` (+ plot) and ``out_dir/operator/eval.json`` (+ plot).
+    """
+    seeds = list(seeds)
+    print("policy:")
+    learned = main_eval_sim(lambda sim: policy, seeds, out_dir, config)
+    print("scripted operator on the same arenas (baseline):")
+    operator = main_eval_sim(OraclePolicy, seeds, out_dir / "operator", config)
+    return learned, operator

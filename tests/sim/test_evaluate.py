@@ -1,0 +1,139 @@
+"""Closed-loop evaluation: the oracle succeeds, stops and garbage never move, walls are hit."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from litevla.policy import Prediction, prediction_from_text
+from litevla.sim.evaluate import (
+    ConstantPolicy,
+    EpisodeEval,
+    EvalConfig,
+    OraclePolicy,
+    PolicyFactory,
+    evaluate,
+    evaluate_episode,
+    main_eval_sim,
+)
+from litevla.sim.robot import TurtleBotSim
+from litevla.sim.world import SimConfig, obstacle_distance
+
+SMALL = SimConfig(image_height=48, image_width=64)
+SHORT = EvalConfig(sim=SMALL, time_limit_s=3.0)
+
+
+def constant(text: str) -> PolicyFactory:
+    return lambda sim: ConstantPolicy(text)
+
+
+def assert_never_moved(episode: EpisodeEval) -> None:
+    assert len(episode.trajectory) == round(SHORT.time_limit_s * SHORT.control_hz) + 1
+    assert np.abs(np.array(episode.trajectory) - episode.trajectory[0]).max() < 1e-6
+
+
+class OracleWithoutStop:
+    """The oracle, except that it says garbage where it would say stop."""
+
+    def __init__(self, sim: TurtleBotSim) -> None:
+        self.oracle = OraclePolicy(sim)
+
+    def predict(self, image: np.ndarray, instruction: str) -> Prediction:
+        prediction = self.oracle.predict(image, instruction)
+        return prediction_from_text("halt" if prediction.text == "stop" else prediction.text, {})
+
+
+def test_oracle_reaches_held_out_targets_without_collisions() -> None:
+    report = evaluate(OraclePolicy, range(1000, 1005), EvalConfig(sim=SMALL), progress=False)
+    assert sum(e.success for e in report.episodes) >= 4
+    assert report.collision_rate == 0.0
+    assert report.parse_failure_rate == 0.0
+    for episode in report.episodes:
+        if episode.success:
+            assert episode.actions[-1] == "stop"
+            assert episode.final_distance_m <= SMALL.success_radius_m
+            assert episode.time_to_target_s == episode.sim_time_s < 60.0
+
+
+def test_stop_never_moves_the_robot_and_fails() -> None:
+    episode = evaluate_episode(constant("stop"), 1000, SHORT)
+    assert_never_moved(episode)
+    assert not episode.success and episode.time_to_target_s is None
+    assert episode.queries == 6  # 3 s of 0.5 s stop holds
+    assert episode.parse_failures == 0
+
+
+@pytest.mark.parametrize("text", ["forward_0.2", "go!"])
+def test_garbage_never_moves_the_robot_and_every_query_is_a_parse_failure(text: str) -> None:
+    episode = evaluate_episode(constant(text), 1000, SHORT)
+    assert_never_moved(episode)
+    assert not episode.success
+    assert episode.queries == episode.parse_failures == 6
+    assert episode.actions == (text,) * 6
+
+
+def test_a_stop_that_did_not_parse_is_not_a_success() -> None:
+    config = EvalConfig(sim=SMALL, time_limit_s=20.0)
+    assert evaluate_episode(OraclePolicy, 1001, config).success
+    episode = evaluate_episode(OracleWithoutStop, 1001, config)
+    assert not episode.success
+    assert episode.final_distance_m <= SMALL.success_radius_m
+    assert episode.parse_failures > 0
+
+
+def test_driving_into_a_wall_registers_collisions() -> None:
+    def facing_wall(sim: TurtleBotSim) -> ConstantPolicy:
+        half = sim.arena.size_m / 2
+        ys = np.linspace(-half + 0.3, half - 0.3, 41)
+        gaps = obstacle_distance(sim.arena, half - 0.5, ys, include_target=True)
+        assert gaps.max() > 0.45, "test set-up: no free lane in front of the +x wall"
+        sim.place(half - 0.5, float(ys[np.argmax(gaps)]), 0.0)
+        return ConstantPolicy("forward_0.3_5.0s")
+
+    episode = evaluate_episode(facing_wall, 0, SHORT)
+    assert episode.collided
+    assert 0 < episode.collision_ticks < len(episode.trajectory) - 1  # free at first
+    assert episode.queries == 1
+
+
+def test_same_seed_and_policy_give_the_same_episode() -> None:
+    config = EvalConfig(sim=SMALL, time_limit_s=8.0)
+    first, second = (evaluate_episode(OraclePolicy, 1002, config) for _ in range(2))
+    assert first.trajectory == second.trajectory
+    assert first.actions == second.actions
+    assert first.trajectory != evaluate_episode(OraclePolicy, 1003, config).trajectory
+
+
+def test_time_limit_cuts_the_running_action() -> None:
+    config = EvalConfig(sim=SMALL, time_limit_s=2.3)
+    episode = evaluate_episode(constant("turn_left_0.5_5.0s"), 1000, config)
+    assert episode.sim_time_s == pytest.approx(2.3)
+    assert episode.queries == 1
+    assert len(episode.trajectory) == 47
+
+
+def test_max_action_s_requeries_before_the_action_ends() -> None:
+    config = EvalConfig(sim=SMALL, time_limit_s=2.3, max_action_s=1.0)
+    episode = evaluate_episode(constant("turn_left_0.5_5.0s"), 1000, config)
+    assert episode.sim_time_s == pytest.approx(2.3)
+    assert episode.queries == 3
+
+
+def test_control_period_must_be_whole_physics_steps() -> None:
+    with pytest.raises(ValueError, match="whole number"):
+        EvalConfig(control_hz=30.0)
+
+
+def test_main_eval_sim_writes_report_and_plot(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    report = main_eval_sim(constant("stop"), [1000, 1001], tmp_path / "eval", SHORT)
+    written = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    assert written["success_rate"] == report.success_rate == 0.0
+    assert written["mean_time_to_target_s"] is None
+    assert [e["seed"] for e in written["episodes"]] == [1000, 1001]
+    assert written["episodes"][0]["outcome"] == "timeout"
+    assert written["config"]["time_limit_s"] == 3.0
+    assert (tmp_path / "eval" / "trajectories.png").stat().st_size > 0
+    assert "2 episodes: success 0%" in capsys.readouterr().out
