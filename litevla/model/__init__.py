@@ -1,0 +1,1 @@
+"""SmolVLM (Idefics3) backbones: loading, the offline tiny base, the prompt, torch inference."""

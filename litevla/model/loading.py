@@ -1,0 +1,48 @@
+"""Load a SmolVLM (Idefics3) model and processor from a hub id or a local folder.
+
+``load_model("HuggingFaceTB/SmolVLM-256M-Instruct")`` behaves exactly as transformers does for
+a user with internet; a folder written by ``save_pretrained`` (the project's tiny base, a merged
+LiteVLA checkpoint, downloaded weights) loads the same way. Nothing falls back silently: a name
+that cannot be loaded raises :class:`ModelNotAvailableError` saying how to get it.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+SMOLVLM_256M_ID = "HuggingFaceTB/SmolVLM-256M-Instruct"
+HUB_ID = re.compile(r"[A-Za-z0-9][\w.-]*/[\w.-]+")
+HOW_TO_GET_WEIGHTS = (
+    f"To use the real SmolVLM, download it where the hub is reachable, e.g. "
+    f"`hf download {SMOLVLM_256M_ID} --local-dir models/smolvlm-256m`, and pass that folder; "
+    "offline, build the project's own base with `litevla model init-tiny`."
+)
+
+
+class ModelNotAvailableError(OSError):
+    """The weights are neither in the folder given nor reachable on the hub."""
+
+
+def load_model(name_or_path: str | Path, dtype: str = "float32") -> tuple[Any, Any]:
+    """``(Idefics3ForConditionalGeneration, Idefics3Processor)`` for a hub id or folder."""
+    import torch
+    from transformers import AutoProcessor, Idefics3ForConditionalGeneration
+
+    source = str(name_or_path)
+    if not Path(source).is_dir() and not HUB_ID.fullmatch(source):
+        raise ModelNotAvailableError(
+            f"{source!r} is neither a model folder nor a hub id.\n{HOW_TO_GET_WEIGHTS}"
+        )
+    try:
+        processor = AutoProcessor.from_pretrained(source)
+        model = Idefics3ForConditionalGeneration.from_pretrained(
+            source, dtype=getattr(torch, dtype)
+        )
+    except OSError as error:
+        raise ModelNotAvailableError(
+            f"cannot load {source!r}: {error}\n{HOW_TO_GET_WEIGHTS}"
+        ) from error
+    model.eval()
+    return model, processor

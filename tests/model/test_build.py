@@ -1,0 +1,93 @@
+"""The offline SmolVLM-architecture checkpoints load with plain transformers and fit together."""
+
+import numpy as np
+import pytest
+import torch
+from transformers import AutoProcessor, Idefics3Config, Idefics3ForConditionalGeneration
+
+from litevla.model.build import (
+    SMOLVLM_256M,
+    SMOLVLM_256M_VOCAB,
+    TINY,
+    ArchSpec,
+    idefics3_config,
+    init_tiny,
+)
+from litevla.model.prompt import action_question, answer_text, generation_prompt, strip_answer
+
+
+@pytest.fixture(scope="module")
+def tiny_dir(tmp_path_factory):
+    return init_tiny(tmp_path_factory.mktemp("tiny"))
+
+
+def test_tiny_checkpoint_loads_offline_and_generates(tiny_dir):
+    processor = AutoProcessor.from_pretrained(tiny_dir)
+    model = Idefics3ForConditionalGeneration.from_pretrained(tiny_dir)
+    config = model.config
+    assert config.image_token_id == processor.tokenizer.convert_tokens_to_ids("<image>")
+    assert config.text_config.architectures == ["VLlama3ForCausalLM"]
+    assert not config.tie_word_embeddings
+    assert model.lm_head.weight.data_ptr() != model.model.text_model.embed_tokens.weight.data_ptr()
+    assert config.text_config.vocab_size % 64 == 0
+    assert config.text_config.vocab_size >= len(processor.tokenizer)
+    frame = np.zeros((224, 224, 3), dtype=np.uint8)
+    prompt = generation_prompt(processor, action_question("drive to the red cylinder"))
+    inputs = processor(text=[prompt], images=[[frame]], return_tensors="pt")
+    image_tokens = int((inputs["input_ids"] == config.image_token_id).sum())
+    assert image_tokens == TINY.image_seq_len == processor.image_seq_len == 49
+    assert inputs["pixel_values"].shape[-2:] == (224, 224)
+    output = model.generate(**inputs, max_new_tokens=3, do_sample=False)
+    assert output.shape[1] == inputs["input_ids"].shape[1] + 3
+
+
+def test_prompt_and_answer_tokenise_as_the_chat_template_renders_them(tiny_dir):
+    processor = AutoProcessor.from_pretrained(tiny_dir)
+    tokenizer = processor.tokenizer
+    question = action_question("drive to the blue cylinder")
+    full = processor.apply_chat_template(
+        [
+            {"role": "user", "content": [{"type": "image"}, {"type": "text", "text": question}]},
+            {"role": "assistant", "content": [{"type": "text", "text": "turn_left_0.25_0.5s"}]},
+        ]
+    )
+    prompt = generation_prompt(processor, question)
+    assert full == prompt + answer_text("turn_left_0.25_0.5s") + "\n"
+    joint = tokenizer(prompt + answer_text("turn_left_0.25_0.5s"), add_special_tokens=False)
+    apart = (
+        tokenizer(prompt, add_special_tokens=False)["input_ids"]
+        + tokenizer(answer_text("turn_left_0.25_0.5s"), add_special_tokens=False)["input_ids"]
+    )
+    assert joint["input_ids"] == apart
+    assert strip_answer(" stop<end_of_utterance><|im_end|>") == "stop"
+    assert strip_answer("  stop<end_of_utterance>") == " stop", "only one separator is removed"
+
+
+def test_normalisation_matches_the_data_pipeline(tiny_dir):
+    from litevla.data.transforms import normalize
+
+    processor = AutoProcessor.from_pretrained(tiny_dir)
+    frame = np.random.default_rng(0).integers(0, 256, (224, 224, 3), dtype=np.uint8)
+    pixels = processor.image_processor([[frame]], return_tensors="pt")["pixel_values"][0, 0]
+    expected = torch.from_numpy(normalize(frame)).permute(2, 0, 1)
+    assert torch.allclose(pixels, expected, atol=2e-2)
+
+
+def test_smolvlm_256m_architecture_has_the_published_size():
+    config = idefics3_config(SMOLVLM_256M, SMOLVLM_256M_VOCAB, image_token_id=4, pad_token_id=2)
+    with torch.device("meta"):
+        model = Idefics3ForConditionalGeneration(config)
+    parameters = sum(p.numel() for p in model.parameters())
+    assert 256.0e6 < parameters < 257.0e6
+    assert SMOLVLM_256M.image_seq_len == 64
+    tied = Idefics3Config(**{**config.to_dict(), "tie_word_embeddings": True})
+    with torch.device("meta"):
+        tied_model = Idefics3ForConditionalGeneration(tied)
+    tied_parameters = sum(p.numel() for p in tied_model.parameters())
+    assert 227.0e6 < tied_parameters < 229.0e6, "a tied lm_head would be SmolVLM-228M"
+
+
+def test_image_sizes_that_cannot_be_pixel_shuffled_are_refused():
+    spec = ArchSpec(**{**TINY.__dict__, "image_size": 224, "scale_factor": 4})
+    with pytest.raises(ValueError, match="cannot be pixel-shuffled"):
+        _ = spec.image_seq_len

@@ -1,0 +1,26 @@
+"""Loading names the missing weights and how to get them; nothing falls back silently."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from litevla.model.loading import ModelNotAvailableError, load_model
+
+
+def test_missing_local_folder_says_how_to_get_weights(tmp_path):
+    with pytest.raises(ModelNotAvailableError, match="neither a model folder nor a hub id"):
+        load_model(tmp_path / "no-such-model")
+
+
+def test_unreachable_hub_id_fails_loudly_with_the_download_command():
+    code = (
+        "from litevla.model.loading import load_model\n"
+        "try:\n    load_model('HuggingFaceTB/SmolVLM-256M-Instruct')\n"
+        "except OSError as error:\n    print(type(error).__name__, error)\n"
+    )
+    env = {**os.environ, "HF_HUB_OFFLINE": "1"}
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert result.stdout.startswith("ModelNotAvailableError"), result.stdout + result.stderr
+    assert "hf download HuggingFaceTB/SmolVLM-256M-Instruct" in result.stdout
