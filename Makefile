@@ -38,13 +38,17 @@ lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-# The committed card of the default simulated dataset comes from the demo's recording.
+# The committed cards come from the demo's runs: the default dataset and the default policy.
 data-cards: demo
-	cp runs/demo/dataset/card.md data_cards/sim_default.md
-	cp runs/demo/dataset/card.json data_cards/sim_default.json
+	cp runs/data/sim_default/card.md data_cards/sim_default.md
+	cp runs/data/sim_default/card.json data_cards/sim_default.json
+	cp runs/train/tiny_sim/MODEL_CARD.md data_cards/model_tiny_sim.md
 
+# The embedded default: tiny base pre-trained on sim captions, LoRA on the default dataset,
+# then closed-loop evaluation on 20 held-out arenas (results land in the model card).
 train: setup
-	@echo "make train: LoRA fine-tuning lands with the training issue; nothing to run yet." && exit 1
+	$(VENV)/bin/litevla train --config configs/train/tiny_sim.yaml
+	$(VENV)/bin/litevla eval sim --policy runs/train/tiny_sim/merged
 
 reproduce-table1: setup
 	@echo "make reproduce-table1: lands with the reproduction issue; nothing to run yet." && exit 1

@@ -60,10 +60,60 @@ def _data_import_bag(args: argparse.Namespace) -> None:
     print(result)
 
 
+def _model_init_tiny(args: argparse.Namespace) -> None:
+    from litevla.model.build import init_tiny
+
+    print(
+        f"wrote the tiny SmolVLM-architecture checkpoint (random weights) to {init_tiny(args.out)}"
+    )
+
+
+def _model_init_arch(args: argparse.Namespace) -> None:
+    from litevla.model.build import init_smolvlm_256m
+
+    out = init_smolvlm_256m(args.out)
+    print(f"wrote the SmolVLM-256M architecture with RANDOM weights to {out}")
+
+
+def _train(args: argparse.Namespace) -> None:
+    from litevla.config import load_config
+    from litevla.training.config import TrainConfig
+    from litevla.training.train import train
+
+    config = load_config(TrainConfig(), args.config, args.set)
+    final = train(config)["final"]
+    print(
+        f"exact-match accuracy {final['accuracy']:.1%}, verb accuracy "
+        f"{final['verb_accuracy']:.1%}, parse failures {final['parse_failure_rate']:.1%} "
+        f"on {final['samples']} validation frames -> {config.out}"
+    )
+
+
+def _eval_sim(args: argparse.Namespace) -> None:
+    from litevla.config import override
+    from litevla.model.torch_policy import TorchPolicy
+    from litevla.sim.evaluate import EvalConfig, compare_with_operator
+    from litevla.training.card import EVAL_DIR, write_model_card
+
+    run = args.policy.parent
+    is_run = (run / "metadata.json").exists()
+    out = args.out or (run / EVAL_DIR if is_run else Path("runs/eval"))
+    seeds = range(args.first_seed, args.first_seed + args.episodes)
+    compare_with_operator(TorchPolicy(args.policy), seeds, out, override(EvalConfig(), args.set))
+    if is_run:
+        print(f"updated {write_model_card(run)}")
+
+
+def _bench_train(args: argparse.Namespace) -> None:
+    from litevla.training.bench import main as bench_main
+
+    bench_main(args.bench_args)
+
+
 def _demo(args: argparse.Namespace) -> None:
     from litevla.demo import run_demo
 
-    run_demo(args.out, episodes=args.episodes)
+    run_demo(args.out)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -106,9 +156,39 @@ def build_parser() -> argparse.ArgumentParser:
     bag.add_argument("--image-topic", default=None, help="default: the only image topic")
     bag.add_argument("--cmd-topic", default=None, help="default: the only Twist topic")
 
+    model = commands.add_parser("model", help="SmolVLM checkpoints").add_subparsers(
+        dest="model_command", required=True
+    )
+    tiny = add(model, "init-tiny", _model_init_tiny, "build the tiny offline SmolVLM checkpoint")
+    tiny.add_argument("--out", type=Path, required=True)
+    arch = add(model, "init-arch", _model_init_arch, "build a full-size architecture (random)")
+    arch.add_argument("arch", choices=["smolvlm-256m"])
+    arch.add_argument("--out", type=Path, required=True)
+
+    train = add(commands, "train", _train, "pre-train (tiny base) and LoRA-fine-tune a policy")
+    train.add_argument("--config", type=Path, default=None, help="YAML, e.g. configs/train/*")
+    train.add_argument("--set", **SET_OPTION)
+
+    evaluate = commands.add_parser("eval", help="evaluate policies").add_subparsers(
+        dest="eval_command", required=True
+    )
+    sim_eval = add(evaluate, "sim", _eval_sim, "drive the simulated robot with a policy")
+    sim_eval.add_argument("--policy", type=Path, required=True, help="merged checkpoint folder")
+    sim_eval.add_argument("--first-seed", type=int, default=1000, help="held-out arenas from here")
+    sim_eval.add_argument("--episodes", type=int, default=20)
+    sim_eval.add_argument(
+        "--out", type=Path, default=None, help="default: <run>/eval_sim beside the checkpoint"
+    )
+    sim_eval.add_argument("--set", **SET_OPTION)
+
+    bench = commands.add_parser("bench", help="benchmarks that print").add_subparsers(
+        dest="bench_command", required=True
+    )
+    train_bench = add(bench, "train", _bench_train, "print training throughput on this machine")
+    train_bench.add_argument("bench_args", nargs=argparse.REMAINDER, help="--steps, --skip-256m")
+
     demo = add(commands, "demo", _demo, "run the paper in miniature on the simulated robot")
     demo.add_argument("--out", type=Path, default=Path("runs/demo"))
-    demo.add_argument("--episodes", type=int, default=40)
     return parser
 
 

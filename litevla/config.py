@@ -61,3 +61,31 @@ def override(config: ConfigT, assignments: Sequence[str]) -> ConfigT:
             raise ValueError(f"--set expects key=value, got {assignment!r}")
         config = _apply(config, key.split("."), raw, key)
     return config
+
+
+def _flatten(mapping: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    items: list[tuple[str, Any]] = []
+    for key, value in mapping.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            items += _flatten(value, f"{name}.")
+        else:
+            items.append((name, value))
+    return items
+
+
+def load_config(config: ConfigT, path: Path | None, assignments: Sequence[str] = ()) -> ConfigT:
+    """``config`` updated from a YAML file (nested mappings for nested configs), then ``--set``.
+
+    The file goes through the same typed checks as ``--set``, so a misspelt key fails.
+    """
+    if path is not None:
+        loaded = yaml.safe_load(Path(path).read_text()) or {}
+        if not isinstance(loaded, dict):
+            raise ValueError(f"{path}: expected a mapping of config fields at the top level")
+        file_assignments = [
+            f"{key}={yaml.safe_dump(value, default_flow_style=True).strip()}"
+            for key, value in _flatten(loaded)
+        ]
+        config = override(config, file_assignments)
+    return override(config, assignments)

@@ -195,3 +195,39 @@ def record_dataset(
         frames_per_second=frames / seconds if seconds > 0 else 0.0,
         successes=successes,
     )
+
+
+DEFAULT_DATASET = Path("runs/data/sim_default")
+DEFAULT_EPISODES = 40
+DEFAULT_SEED = 0
+"""The embedded default dataset: 40 scripted-teleop episodes in arenas 0-39."""
+
+
+def ensure_default_dataset(root: Path) -> None:
+    """Record and prepare the default simulated dataset at ``root`` unless it is prepared.
+
+    Only the default location is built on demand; any other dataset must be prepared by the
+    user, so a typo in a path is an error rather than a silent recording.
+    """
+    from litevla.data.prepare import prepare_dataset
+
+    root = Path(root)
+    if (root / "samples.parquet").exists():
+        return
+    if root != DEFAULT_DATASET:
+        raise FileNotFoundError(
+            f"{root} is not a prepared dataset (no samples.parquet); record one with "
+            f"`litevla sim record --out {root}` and run `litevla data prepare {root}`"
+        )
+    partial = root.with_name(root.name + ".partial")
+    if partial.exists():
+        import shutil
+
+        shutil.rmtree(partial)
+    summary = record_dataset(partial, DEFAULT_EPISODES, DEFAULT_SEED)
+    print(
+        f"recorded {summary.frames} frames in {summary.episodes} episodes "
+        f"({summary.frames_per_second:.0f} frames/s)"
+    )
+    partial.rename(root)
+    print(prepare_dataset(root).summary())

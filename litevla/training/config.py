@@ -1,0 +1,75 @@
+"""Training configs: one frozen dataclass per component, read from YAML and ``--set`` overrides."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from litevla.training.pretrain import PretrainConfig
+
+TINY_BASE = "tiny"
+"""``TrainConfig.base`` value that builds and pre-trains the offline tiny SmolVLM here."""
+
+
+@dataclass(frozen=True)
+class LoraConfig:
+    """LoRA adapters; defaults are the paper's (r=8, alpha=8, dropout 0.1, q/k/v/o/gate)."""
+
+    r: int = 8
+    alpha: int = 8
+    dropout: float = 0.1
+    target_modules: tuple[str, ...] = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj")
+    vision: bool = True
+    """Adapt the SigLIP tower too. Its attention also names q_proj/k_proj/v_proj, so PEFT's
+    plain name matching (what the paper's target list does) adapts it; False restricts the
+    adapters to the text model."""
+
+
+@dataclass(frozen=True)
+class OptimConfig:
+    """AdamW with linear warm-up and cosine decay, on the CPU by default."""
+
+    epochs: float = 2.0
+    batch_size: int = 16
+    lr: float = 2e-3
+    weight_decay: float = 0.0
+    warmup_steps: int = 20
+    grad_clip: float = 1.0
+
+
+@dataclass(frozen=True)
+class PretrainStageConfig:
+    """The tiny base's simulator captioning stage (only used when ``base`` is ``tiny``)."""
+
+    captions: PretrainConfig = field(default_factory=PretrainConfig)
+    optim: OptimConfig = field(default_factory=lambda: OptimConfig(epochs=1.0, lr=3e-3))
+    out: Path = Path("runs/models/tiny-sim-pretrained")
+    """Where the pre-trained base is saved; reused when it exists."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Algorithm 1 steps 5-6: LoRA fine-tuning of a SmolVLM base on a prepared dataset."""
+
+    base: str = TINY_BASE
+    """``tiny`` (built and pre-trained offline), a hub id such as
+    ``HuggingFaceTB/SmolVLM-256M-Instruct``, or a local folder."""
+    dataset: Path = Path("runs/data/sim_default")
+    """A prepared dataset; the default simulated one is recorded when missing."""
+    out: Path = Path("runs/train/tiny_sim")
+    lora: LoraConfig = field(default_factory=LoraConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    pretrain: PretrainStageConfig = field(default_factory=PretrainStageConfig)
+    hflip_prob: float = 0.5
+    """Chance of a horizontal flip per sample and epoch (the action is mirrored with it)."""
+    image_longest_edge: int = 0
+    """Resize frames to this side for the vision tower; 0 keeps the processor's setting."""
+    eval_max_samples: int = 0
+    """Validation frames scored per epoch; 0 scores them all."""
+    eval_batch_size: int = 32
+    resume: bool = False
+    """Continue after the last finished epoch saved in ``out/train_state.pt``; otherwise a
+    run starts over."""
+    seed: int = 0
+    threads: int = 0
+    """torch intra-op threads; 0 keeps torch's default (all cores)."""

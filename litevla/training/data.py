@@ -1,0 +1,110 @@
+"""Image-question-answer samples and their batches for the VLM (labels on the answer only).
+
+Action samples come from a prepared dataset's ``samples.parquet`` (see ``litevla.data``); the
+random horizontal flip mirrors the action with the image. Caption samples come from the
+pre-training task. Both become one batch format, so one training loop serves both stages.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+from PIL import Image
+
+from litevla.actions import format_action, parse_action
+from litevla.data.transforms import hflip
+from litevla.model.prompt import action_question, answer_text, generation_prompt
+
+IGNORE_INDEX = -100
+"""Label value that the cross-entropy loss skips (prompt, image and padding tokens)."""
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One training example; ``mirror_action`` says whether a flip must mirror the answer."""
+
+    image: Path
+    question: str
+    answer: str
+    mirror_action: bool
+
+
+def action_samples(dataset: Path, split: str) -> list[Sample]:
+    """The ``split`` ("train" or "val") rows of a prepared dataset as action samples."""
+    table_path = Path(dataset) / "samples.parquet"
+    if not table_path.exists():
+        raise FileNotFoundError(
+            f"{table_path} is missing; run `litevla data prepare {dataset}` first"
+        )
+    table = pd.read_parquet(table_path)
+    rows = table[table["split"] == split]
+    if rows.empty:
+        raise ValueError(f"{table_path} has no {split!r} samples; re-run prepare")
+    return [
+        Sample(Path(dataset) / image, action_question(instruction), action, True)
+        for image, instruction, action in zip(
+            rows["image"], rows["instruction"], rows["action"], strict=True
+        )
+    ]
+
+
+def caption_samples(table: pd.DataFrame, root: Path) -> list[Sample]:
+    """Pre-training captions (``image``, ``question``, ``answer``) as samples, never flipped."""
+    return [
+        Sample(root / image, question, answer, False)
+        for image, question, answer in zip(
+            table["image"], table["question"], table["answer"], strict=True
+        )
+    ]
+
+
+def load_image(sample: Sample, flip: bool) -> tuple[np.ndarray, str]:
+    """The RGB frame and answer, both mirrored when ``flip`` (actions only)."""
+    with Image.open(sample.image) as file:
+        image = np.asarray(file.convert("RGB"))
+    if not flip:
+        return image, sample.answer
+    flipped, action = hflip(image, parse_action(sample.answer))
+    return flipped, format_action(action)
+
+
+def collate(
+    processor: Any, samples: list[Sample], rng: np.random.Generator | None, flip_prob: float
+) -> dict[str, torch.Tensor]:
+    """Tokenise prompt + answer per sample; labels are -100 except on the answer tokens.
+
+    The answer (separator, action, ``<end_of_utterance>``) is tokenised on its own and its
+    length masks everything before it: SmolVLM's template tokenises ``Assistant:`` and the
+    answer separately, which a test checks.
+    """
+    images, texts, answer_lengths = [], [], []
+    for sample in samples:
+        flip = sample.mirror_action and rng is not None and rng.random() < flip_prob
+        image, answer = load_image(sample, flip)
+        answer_ids = processor.tokenizer(answer_text(answer), add_special_tokens=False)
+        images.append([image])
+        texts.append(generation_prompt(processor, sample.question) + answer_text(answer))
+        answer_lengths.append(len(answer_ids["input_ids"]))
+    processor.tokenizer.padding_side = "right"
+    batch = processor(text=texts, images=images, return_tensors="pt", padding=True)
+    labels = torch.full_like(batch["input_ids"], IGNORE_INDEX)
+    lengths = batch["attention_mask"].sum(dim=1)
+    for row, (length, answer_length) in enumerate(zip(lengths, answer_lengths, strict=True)):
+        labels[row, length - answer_length : length] = batch["input_ids"][
+            row, length - answer_length : length
+        ]
+    batch["labels"] = labels
+    return dict(batch)
+
+
+def prompt_batch(processor: Any, samples: list[Sample]) -> dict[str, torch.Tensor]:
+    """Left-padded generation prompts (no answers) for batched greedy decoding."""
+    images = [[load_image(sample, flip=False)[0]] for sample in samples]
+    texts = [generation_prompt(processor, sample.question) for sample in samples]
+    processor.tokenizer.padding_side = "left"
+    return dict(processor(text=texts, images=images, return_tensors="pt", padding=True))

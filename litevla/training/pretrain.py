@@ -1,0 +1,184 @@
+"""A generic vision-language pre-training task drawn from the simulator.
+
+The paper fine-tunes a *pretrained* SmolVLM. No pretrained weights can be downloaded where
+LiteVLA is built, so the tiny base first learns to describe scenes: where each coloured
+cylinder is (left, slightly left, ahead, ... near or far, or not in view) and whether the way
+ahead is clear. These are views of random poses in arenas whose seeds never occur in the teleop
+data or the evaluation. A text-only "repeat after me" task teaches it to write the action
+language's words and numbers (SmolVLM can write any text; a random lm_head cannot), without
+tying any action to any image. LoRA then adapts this base to actions, as it would SmolVLM.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from litevla.actions import ActionParseError, format_action, parse_action
+from litevla.sim.world import TARGET_COLOURS, SimConfig, obstacle_distance, wrap_angle
+
+SIDES = ("left", "slightly left", "ahead", "slightly right", "right")
+NOT_IN_VIEW = "not in view"
+WHERE_QUESTION = "Where is the {colour} cylinder?"
+CLEAR_QUESTION = "Is the way ahead clear?"
+REPEAT_QUESTION = "Repeat after me: {text}"
+
+
+@dataclass(frozen=True)
+class PretrainConfig:
+    """How many simulator views to caption, and the thresholds behind the captions."""
+
+    arenas: int = 150
+    views_per_arena: int = 24
+    first_seed: int = 500_000
+    """Arena seeds used here start at this value, far from teleop (0...) and eval (1000...)."""
+    ahead_within_rad: float = 0.1
+    """|bearing| below this is 'ahead'."""
+    slightly_within_rad: float = 0.3
+    """|bearing| below this (and above ``ahead_within_rad``) is 'slightly left/right'."""
+    near_within_m: float = 0.6
+    """Distance from the robot centre to the cylinder surface below which it is 'near'."""
+    blocked_within_m: float = 0.25
+    """Free distance ahead of the bumper below which the way is 'blocked'."""
+    look_at_prob: float = 0.8
+    """Share of views aimed at a cylinder (the rest are random), so most captions see one."""
+    look_distance_m: tuple[float, float] = (0.1, 1.5)
+    """Range of the robot-centre-to-surface distance of aimed views, close-ups included."""
+    look_jitter_rad: float = 0.45
+    """Standard deviation of the aim, so aimed cylinders land left, ahead and right."""
+    repeat_samples: int = 4000
+    """Text-only "repeat after me" samples over random action strings (image ignored)."""
+
+
+def action_strings() -> list[str]:
+    """Every action at dataset-label resolution (speeds in 0.05 steps, durations in 0.5 s)."""
+    actions = {"stop"}
+    for verb, speed, duration in itertools.product(
+        ("forward", "backward", "turn_left", "turn_right"),
+        [k / 20 for k in range(1, 21)],
+        [k / 2 for k in range(1, 11)],
+    ):
+        try:
+            actions.add(format_action(parse_action(f"{verb}_{speed:g}_{duration:.1f}s")))
+        except ActionParseError:
+            continue
+    return sorted(actions)
+
+
+def repeat_table(images: list[str], count: int, seed: int) -> pd.DataFrame:
+    """``count`` "repeat after me" rows, each on a random one of ``images``."""
+    rng = np.random.default_rng(seed)
+    actions = action_strings()
+    rows = []
+    for _ in range(count):
+        text = actions[rng.integers(len(actions))]
+        image = images[rng.integers(len(images))]
+        rows.append({"image": image, "question": REPEAT_QUESTION.format(text=text), "answer": text})
+    return pd.DataFrame(rows)
+
+
+def caption_corpus() -> list[str]:
+    """Every question and answer the captions can contain (for the tokenizer)."""
+    answers = [f"{side}, {distance}" for side in SIDES for distance in ("near", "far")]
+    questions = [WHERE_QUESTION.format(colour=colour) for colour in TARGET_COLOURS]
+    repeats = [REPEAT_QUESTION.format(text=text) for text in action_strings()]
+    return [*questions, CLEAR_QUESTION, *answers, NOT_IN_VIEW, "clear", "blocked", *repeats]
+
+
+def describe_cylinder(
+    bearing: float, distance: float, visible: bool, config: PretrainConfig
+) -> str:
+    """Caption for one cylinder seen at ``bearing`` rad (CCW, so left is positive)."""
+    if not visible:
+        return NOT_IN_VIEW
+    magnitude = abs(bearing)
+    if magnitude < config.ahead_within_rad:
+        side = "ahead"
+    elif magnitude < config.slightly_within_rad:
+        side = "slightly left" if bearing > 0 else "slightly right"
+    else:
+        side = "left" if bearing > 0 else "right"
+    return f"{side}, {'near' if distance < config.near_within_m else 'far'}"
+
+
+def _view_pose(
+    sim: object, config: PretrainConfig, rng: np.random.Generator
+) -> tuple[float, float, float]:
+    """A free pose that mostly looks at a cylinder from near or far, else anywhere."""
+    arena, radius = sim.arena, sim.config.base_radius_m
+    half = arena.size_m / 2 - radius
+    while True:
+        if rng.random() < config.look_at_prob:
+            cylinder = arena.cylinders[rng.integers(len(arena.cylinders))]
+            distance = cylinder.radius + rng.uniform(*config.look_distance_m)
+            angle = rng.uniform(-math.pi, math.pi)
+            x, y = cylinder.x + distance * math.cos(angle), cylinder.y + distance * math.sin(angle)
+            yaw = angle + math.pi + rng.normal(0.0, config.look_jitter_rad)
+        else:
+            x, y = rng.uniform(-half, half, 2)
+            yaw = rng.uniform(-math.pi, math.pi)
+        gap = obstacle_distance(arena, np.array([x]), np.array([y]), True)[0]
+        if max(abs(x), abs(y)) < half and gap > radius + 0.02:
+            return float(x), float(y), float(wrap_angle(yaw))
+
+
+def render_captions(out: Path, config: PretrainConfig, sim_config: SimConfig) -> pd.DataFrame:
+    """Render captioned views into ``out/frames`` and return the table (image, question, answer).
+
+    Paths in the table are relative to ``out``. Each view gets a row per visible cylinder, one
+    for a cylinder out of view (if any) and one for the clearance ahead; the "repeat after me"
+    rows follow.
+    """
+    from PIL import Image
+
+    from litevla.sim.robot import TurtleBotSim
+
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    half_fov = math.radians(sim_config.camera_fovy_deg) / 2
+    rows = []
+    for arena_index in range(config.arenas):
+        seed = config.first_seed + arena_index
+        rng = np.random.default_rng(seed)
+        with TurtleBotSim(seed, sim_config) as sim:
+            for view in range(config.views_per_arena):
+                x, y, yaw = _view_pose(sim, config, rng)
+                sim.place(x, y, yaw)
+                file = f"frames/{seed:06d}_{view:03d}.png"
+                Image.fromarray(sim.render()).save(out / file, compress_level=1)
+                hidden = []
+                for cylinder in sim.arena.cylinders:
+                    bearing = wrap_angle(math.atan2(cylinder.y - y, cylinder.x - x) - yaw)
+                    distance = math.hypot(cylinder.x - x, cylinder.y - y) - cylinder.radius
+                    in_fov = abs(bearing) < half_fov - math.atan2(cylinder.radius, distance + 0.1)
+                    # clearance is from the rim; a hit on this very cylinder still sees it
+                    free = sim.clearance(bearing) + sim_config.base_radius_m
+                    visible = in_fov and free >= distance - 0.05
+                    question = WHERE_QUESTION.format(colour=cylinder.colour)
+                    row = {
+                        "image": file,
+                        "question": question,
+                        "answer": describe_cylinder(bearing, distance, visible, config),
+                    }
+                    (rows if visible else hidden).append(row)
+                if hidden:  # one unseen cylinder per view keeps "not in view" a minority
+                    rows.append(hidden[rng.integers(len(hidden))])
+                clear = sim.clearance(0.0) >= config.blocked_within_m
+                rows.append(
+                    {
+                        "image": file,
+                        "question": CLEAR_QUESTION,
+                        "answer": "clear" if clear else "blocked",
+                    }
+                )
+    views = pd.DataFrame(rows)
+    repeats = repeat_table(
+        sorted(views["image"].unique()), config.repeat_samples, config.first_seed
+    )
+    table = pd.concat([views, repeats], ignore_index=True)
+    table.to_parquet(out / "captions.parquet", index=False)
+    return table

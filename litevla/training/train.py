@@ -1,0 +1,307 @@
+"""Pre-train the tiny base (offline stand-in for SmolVLM) and LoRA-fine-tune it on actions.
+
+One plain PyTorch loop serves both stages. Validation after every epoch scores exact-match
+action accuracy by teacher forcing (greedy decoding reproduces the label exactly when every
+answer token is the argmax), then decodes only the misses to fill the confusion matrix.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import time
+from collections import Counter
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from litevla.actions import VERBS, ActionParseError, parse_action
+from litevla.model.torch_policy import generate_answers
+from litevla.training.card import write_model_card
+from litevla.training.config import TINY_BASE, LoraConfig, OptimConfig, TrainConfig
+from litevla.training.data import IGNORE_INDEX, Sample, action_samples, collate, load_image
+
+INVALID = "invalid"
+"""Confusion-matrix column for outputs that do not parse as an action."""
+
+
+def _git_revision() -> str:
+    try:
+        revision = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain"], capture_output=True, text=True)
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return revision + ("-dirty" if dirty.stdout.strip() else "")
+
+
+def _lr_at(step: int, total: int, optim: OptimConfig) -> float:
+    if step < optim.warmup_steps:
+        return optim.lr * (step + 1) / optim.warmup_steps
+    progress = (step - optim.warmup_steps) / max(1, total - optim.warmup_steps)
+    return optim.lr * 0.5 * (1 + math.cos(math.pi * min(1.0, progress)))
+
+
+@torch.no_grad()
+def answer_token_hits(model: Any, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    """Per sample: whether every answer token is the model's argmax (teacher forcing)."""
+    labels = batch["labels"]
+    logits = model(**{k: v for k, v in batch.items() if k != "labels"}).logits
+    predicted = logits[:, :-1].argmax(dim=-1)
+    target = labels[:, 1:]
+    scored = target != IGNORE_INDEX
+    return ((predicted == target) | ~scored).all(dim=1)
+
+
+def score(
+    model: Any, processor: Any, samples: list[Sample], batch_size: int, actions: bool
+) -> dict[str, Any]:
+    """Exact-match accuracy; for actions also per-class accuracy, confusion and parse failures."""
+    model.eval()
+    hits: list[bool] = []
+    for start in range(0, len(samples), batch_size):
+        batch = collate(processor, samples[start : start + batch_size], None, 0.0)
+        hits += answer_token_hits(model, batch).tolist()
+    metrics: dict[str, Any] = {"samples": len(samples), "accuracy": float(np.mean(hits))}
+    if not actions:
+        return metrics
+    truth = [parse_action(sample.answer).verb for sample in samples]
+    predicted = list(truth)
+    misses = [i for i, hit in enumerate(hits) if not hit]
+    for start in range(0, len(misses), batch_size):
+        chunk = misses[start : start + batch_size]
+        answers = generate_answers(
+            model,
+            processor,
+            [load_image(samples[i], flip=False)[0] for i in chunk],
+            [samples[i].question for i in chunk],
+        )
+        for i, answer in zip(chunk, answers, strict=True):
+            try:
+                predicted[i] = parse_action(answer).verb
+            except ActionParseError:
+                predicted[i] = INVALID
+    pairs = Counter(zip(truth, predicted, strict=True))
+    metrics["verb_accuracy"] = float(
+        np.mean([t == p for t, p in zip(truth, predicted, strict=True)])
+    )
+    metrics["parse_failure_rate"] = predicted.count(INVALID) / len(samples)
+    metrics["per_class_accuracy"] = {
+        verb: float(np.mean([hit for hit, t in zip(hits, truth, strict=True) if t == verb]))
+        for verb in VERBS
+        if verb in truth
+    }
+    metrics["confusion"] = {
+        verb: {column: pairs[(verb, column)] for column in (*VERBS, INVALID)} for verb in VERBS
+    }
+    return metrics
+
+
+def fit(
+    model: Any,
+    processor: Any,
+    train: list[Sample],
+    optim: OptimConfig,
+    *,
+    seed: int,
+    flip_prob: float,
+    desc: str,
+    evaluate: Any,
+    state_path: Path | None = None,
+) -> list[dict[str, Any]]:
+    """Train the parameters that require grad; ``evaluate(epoch)`` returns metrics per epoch.
+
+    With ``state_path``, the trainable weights, optimizer and RNG are saved after each epoch
+    and a run finding that file resumes after the last finished epoch.
+    """
+    params = [p for p in model.parameters() if p.requires_grad]
+    optimizer = torch.optim.AdamW(params, lr=optim.lr, weight_decay=optim.weight_decay)
+    steps_per_epoch = math.ceil(len(train) / optim.batch_size)
+    total_steps = math.ceil(optim.epochs * steps_per_epoch)
+    epochs = math.ceil(total_steps / steps_per_epoch)
+    history: list[dict[str, Any]] = []
+    step, first_epoch = 0, 0
+    rng = np.random.default_rng(seed)
+    if state_path is not None and state_path.exists():
+        state = torch.load(state_path, weights_only=False)
+        trainable = {n: p for n, p in model.named_parameters() if p.requires_grad}
+        for name, value in state["weights"].items():
+            trainable[name].data.copy_(value)
+        optimizer.load_state_dict(state["optimizer"])
+        rng.bit_generator.state = state["rng"]
+        step, first_epoch, history = state["step"], state["epoch"] + 1, state["history"]
+        print(f"resuming {desc} after epoch {state['epoch'] + 1} (step {step})")
+    progress = tqdm(total=total_steps, initial=step, desc=desc, unit="step")
+    for epoch in range(first_epoch, epochs):
+        model.train()
+        order = rng.permutation(len(train))
+        seen, started = 0, time.perf_counter()
+        for start in range(0, len(order), optim.batch_size):
+            if step >= total_steps:
+                break
+            batch = collate(
+                processor,
+                [train[i] for i in order[start : start + optim.batch_size]],
+                rng,
+                flip_prob,
+            )
+            for group in optimizer.param_groups:
+                group["lr"] = _lr_at(step, total_steps, optim)
+            loss = model(**batch).loss
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, optim.grad_clip)
+            optimizer.step()
+            optimizer.zero_grad(set_to_none=True)
+            step += 1
+            seen += len(batch["input_ids"])
+            rate = seen / (time.perf_counter() - started)
+            progress.set_postfix(loss=f"{loss.item():.4f}", samples_s=f"{rate:.1f}")
+            progress.update()
+        metrics = {"epoch": epoch + 1, "step": step, "samples_per_s": rate, **evaluate(epoch)}
+        history.append(metrics)
+        tqdm.write(f"{desc} epoch {epoch + 1}: {json.dumps(_headline(metrics))}")
+        if state_path is not None:
+            weights = {
+                n: p.detach().clone() for n, p in model.named_parameters() if p.requires_grad
+            }
+            torch.save(
+                {
+                    "weights": weights,
+                    "optimizer": optimizer.state_dict(),
+                    "rng": rng.bit_generator.state,
+                    "step": step,
+                    "epoch": epoch,
+                    "history": history,
+                },
+                state_path,
+            )
+    progress.close()
+    return history
+
+
+def _headline(metrics: dict[str, Any]) -> dict[str, Any]:
+    keys = ("accuracy", "verb_accuracy", "parse_failure_rate", "samples_per_s")
+    return {k: round(metrics[k], 4) for k in keys if k in metrics}
+
+
+def pretrained_tiny_base(config: TrainConfig) -> Path:
+    """Build the tiny base and pre-train it on simulator captions, unless already done."""
+    from litevla.model.build import init_tiny
+    from litevla.model.loading import load_model
+    from litevla.sim.world import SimConfig
+    from litevla.training.data import caption_samples
+    from litevla.training.pretrain import render_captions
+
+    stage = config.pretrain
+    fingerprint = json.loads(json.dumps(asdict(stage), default=str))
+    stamp = stage.out / "pretrain_config.json"
+    if stamp.exists() and json.loads(stamp.read_text()) == fingerprint:
+        print(f"reusing the pre-trained tiny base in {stage.out}")
+        return stage.out
+    random_base = init_tiny(stage.out.with_name(stage.out.name + "-random"))
+    captions_dir = stage.out.with_name(stage.out.name + "-captions")
+    print(f"rendering {stage.captions.arenas * stage.captions.views_per_arena} caption views")
+    table = render_captions(captions_dir, stage.captions, SimConfig())
+    images = sorted(table["image"].unique())
+    held_out = table["image"].isin(images[-len(images) // 10 :])
+    is_caption = ~table["question"].str.startswith("Repeat")
+    train = caption_samples(table[~(held_out & is_caption)], captions_dir)
+    val = caption_samples(table[held_out & is_caption], captions_dir)[:512]
+    model, processor = load_model(random_base)
+    history = fit(
+        model,
+        processor,
+        train,
+        stage.optim,
+        seed=config.seed,
+        flip_prob=0.0,
+        desc="pre-train tiny base",
+        evaluate=lambda epoch: score(model, processor, val, config.eval_batch_size, False),
+    )
+    model.save_pretrained(stage.out)
+    processor.save_pretrained(stage.out)
+    (stage.out / "pretrain_metrics.json").write_text(json.dumps(history, indent=2) + "\n")
+    stamp.write_text(json.dumps(fingerprint, indent=2) + "\n")
+    return stage.out
+
+
+def add_lora(model: Any, lora: LoraConfig) -> Any:
+    """Wrap ``model`` with PEFT LoRA adapters; only the adapters train."""
+    from peft import LoraConfig as PeftLoraConfig
+    from peft import get_peft_model
+
+    targets: list[str] | str = list(lora.target_modules)
+    if not lora.vision:
+        targets = rf".*text_model\..*\.({'|'.join(lora.target_modules)})$"
+    peft_config = PeftLoraConfig(
+        r=lora.r, lora_alpha=lora.alpha, lora_dropout=lora.dropout, target_modules=targets
+    )
+    return get_peft_model(model, peft_config)
+
+
+def train(config: TrainConfig) -> dict[str, Any]:
+    """Run Algorithm 1 steps 5-6 and write adapter, merged model and metadata to ``config.out``."""
+    from litevla.model.loading import load_model
+    from litevla.sim.record import ensure_default_dataset
+
+    torch.manual_seed(config.seed)
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    ensure_default_dataset(config.dataset)
+    base = str(pretrained_tiny_base(config)) if config.base == TINY_BASE else config.base
+    model, processor = load_model(base)
+    if config.image_longest_edge:
+        processor.image_processor.size = {"longest_edge": config.image_longest_edge}
+    train_samples = action_samples(config.dataset, "train")
+    val_samples = action_samples(config.dataset, "val")
+    if config.eval_max_samples:
+        picks = np.random.default_rng(config.seed).permutation(len(val_samples))
+        val_samples = [val_samples[i] for i in sorted(picks[: config.eval_max_samples])]
+    model = add_lora(model, config.lora)
+    trainable, total = model.get_nb_trainable_parameters()
+    print(f"LoRA: {trainable:,} trainable of {total:,} parameters ({trainable / total:.2%})")
+    config.out.mkdir(parents=True, exist_ok=True)
+    state_path = config.out / "train_state.pt"
+    if not config.resume:
+        state_path.unlink(missing_ok=True)
+    started = time.perf_counter()
+    history = fit(
+        model,
+        processor,
+        train_samples,
+        config.optim,
+        seed=config.seed,
+        flip_prob=config.hflip_prob,
+        desc="LoRA fine-tune",
+        evaluate=lambda epoch: score(model, processor, val_samples, config.eval_batch_size, True),
+        state_path=state_path,
+    )
+    model.save_pretrained(config.out / "adapter")
+    merged = model.merge_and_unload()
+    merged.save_pretrained(config.out / "merged")
+    processor.save_pretrained(config.out / "merged")
+    manifest = json.loads((config.dataset / "manifest.json").read_text())
+    metadata = {
+        "base": base,
+        "config": json.loads(json.dumps(asdict(config), default=str)),
+        "dataset": str(config.dataset),
+        "dataset_samples_sha256": manifest.get("samples_sha256"),
+        "git_revision": _git_revision(),
+        "train_samples": len(train_samples),
+        "val_samples": len(val_samples),
+        "trainable_parameters": trainable,
+        "total_parameters": total,
+        "train_seconds": round(time.perf_counter() - started, 1),
+        "torch_threads": torch.get_num_threads(),
+        "history": history,
+        "final": history[-1],
+    }
+    (config.out / "metadata.json").write_text(json.dumps(metadata, indent=2) + "\n")
+    print(f"wrote {write_model_card(config.out)}")
+    return metadata

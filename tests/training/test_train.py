@@ -1,0 +1,95 @@
+"""LoRA fine-tuning end to end on a small dataset: learns, checkpoints, merges and resumes."""
+
+import json
+
+import torch
+from transformers import AutoProcessor, Idefics3ForConditionalGeneration
+
+from litevla.training.config import LoraConfig, OptimConfig, TrainConfig
+from litevla.training.data import action_samples, collate
+from litevla.training.train import add_lora, answer_token_hits, fit, score, train
+
+
+def test_lora_adapts_only_the_configured_projections(tiny_base):
+    with_vision = add_lora(
+        Idefics3ForConditionalGeneration.from_pretrained(tiny_base), LoraConfig()
+    )
+    names = [n for n, p in with_vision.named_parameters() if p.requires_grad]
+    assert names and all("lora_" in n for n in names)
+    assert any("vision_model" in n and "q_proj" in n for n in names)
+    assert any("text_model" in n and "gate_proj" in n for n in names)
+    assert not any("up_proj" in n or "lm_head" in n or "connector" in n for n in names)
+    text_only = add_lora(
+        Idefics3ForConditionalGeneration.from_pretrained(tiny_base), LoraConfig(vision=False)
+    )
+    names = [n for n, p in text_only.named_parameters() if p.requires_grad]
+    assert names and not any("vision_model" in n for n in names)
+    adapter = text_only.peft_config["default"]
+    assert (adapter.r, adapter.lora_alpha, adapter.lora_dropout) == (8, 8, 0.1)
+
+
+def test_fit_learns_a_few_samples(sim_dataset, tiny_base):
+    torch.manual_seed(0)
+    model = Idefics3ForConditionalGeneration.from_pretrained(tiny_base)
+    processor = AutoProcessor.from_pretrained(tiny_base)
+    train_samples = action_samples(sim_dataset, "train")
+    samples = train_samples[:: len(train_samples) // 8][:8]  # distinct scenes, not neighbours
+    batch = collate(processor, samples, None, 0.0)
+    model.eval()
+    loss_before = model(**batch).loss.item()
+    assert not answer_token_hits(model, batch).any()
+    fit(
+        model,
+        processor,
+        samples,
+        OptimConfig(epochs=60, batch_size=8, lr=2e-3, warmup_steps=5),
+        seed=0,
+        flip_prob=0.0,
+        desc="overfit",
+        evaluate=lambda epoch: {},
+    )
+    model.eval()
+    assert model(**batch).loss.item() < loss_before / 4
+    assert answer_token_hits(model, batch).any(), "some labels are reproduced exactly"
+
+
+def test_train_writes_adapter_merged_model_and_metadata_then_resumes(
+    sim_dataset, tiny_base, tmp_path, capsys
+):
+    config = TrainConfig(
+        base=str(tiny_base),
+        dataset=sim_dataset,
+        out=tmp_path / "run",
+        optim=OptimConfig(epochs=1, batch_size=16, warmup_steps=2),
+        eval_max_samples=24,
+    )
+    metadata = train(config)
+    assert (config.out / "adapter" / "adapter_config.json").exists()
+    merged = Idefics3ForConditionalGeneration.from_pretrained(config.out / "merged")
+    assert not any("lora" in name for name, _ in merged.named_parameters())
+    AutoProcessor.from_pretrained(config.out / "merged")
+    saved = json.loads((config.out / "metadata.json").read_text())
+    assert saved["config"]["lora"]["r"] == 8
+    assert (
+        saved["dataset_samples_sha256"]
+        == json.loads((sim_dataset / "manifest.json").read_text())["samples_sha256"]
+    )
+    assert saved["git_revision"]
+    final = metadata["final"]
+    assert final["samples"] == 24 and 0.0 <= final["accuracy"] <= 1.0
+    assert sum(sum(row.values()) for row in final["confusion"].values()) == 24
+
+    longer = TrainConfig(
+        **{**config.__dict__, "optim": OptimConfig(epochs=2, batch_size=16), "resume": True}
+    )
+    resumed = train(longer)
+    assert "resuming LoRA fine-tune after epoch 1" in capsys.readouterr().out
+    assert [h["epoch"] for h in resumed["history"]] == [1, 2]
+
+
+def test_score_counts_parse_failures_of_an_untrained_model(sim_dataset, tiny_base):
+    model = Idefics3ForConditionalGeneration.from_pretrained(tiny_base)
+    processor = AutoProcessor.from_pretrained(tiny_base)
+    metrics = score(model, processor, action_samples(sim_dataset, "val")[:8], 8, actions=True)
+    assert metrics["accuracy"] == 0.0
+    assert metrics["parse_failure_rate"] > 0.5, "a random model writes no valid actions"
