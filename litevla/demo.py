@@ -1,15 +1,14 @@
 """``make demo``: the paper's pipeline in miniature on the simulated TurtleBot.
 
-Runs each stage that exists, reuses what an earlier run already built, and writes
-``REPORT.md`` with figures. Stages that have not landed yet are listed as missing, not faked.
+Runs each stage that exists, reuses what an earlier run already built (dataset, pre-trained
+base, fine-tuned policy), and writes ``REPORT.md`` with figures. Stages that have not landed
+yet are listed as missing, not faked.
 """
 
 from __future__ import annotations
 
 import json
-import shutil
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -18,34 +17,15 @@ import pandas as pd
 from litevla.actions import VERBS
 
 MISSING_STAGES = (
-    ("pre-train the tiny SmolVLM base and LoRA-fine-tune it", "issue 4"),
     ("quantize (NF4 hybrid / NF4) and export to GGUF", "issue 5"),
     ("drive the simulated robot closed-loop through the ROS 2 nodes", "issue 6"),
 )
+EVAL_SEEDS = range(1000, 1020)
+"""Held-out arenas: teleop data uses seeds 0-39, pre-training 500 000 and up."""
 
 
 def _stage(name: str) -> None:
     print(f"\n== {name}", flush=True)
-
-
-def record_once(dataset: Path, episodes: int, seed: int) -> dict[str, float]:
-    """Record the simulated teleop dataset unless a complete one with as many episodes exists."""
-    summary_file = dataset / "record_summary.json"
-    if summary_file.exists():
-        summary = json.loads(summary_file.read_text())
-        if summary["episodes"] == episodes and summary["seed"] == seed:
-            print(f"reusing {dataset} ({summary['frames']} frames)")
-            return summary
-    from litevla.sim.record import RecordConfig, record_dataset
-
-    partial = dataset.with_name(dataset.name + ".partial")
-    shutil.rmtree(partial, ignore_errors=True)
-    result = record_dataset(partial, episodes=episodes, seed=seed, config=RecordConfig())
-    shutil.rmtree(dataset, ignore_errors=True)
-    partial.rename(dataset)
-    summary = {**asdict(result), "seed": seed}
-    summary_file.write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
 
 
 def plot_class_balance(samples: pd.DataFrame, path: Path) -> None:
@@ -89,60 +69,124 @@ def plot_examples(dataset: Path, samples: pd.DataFrame, path: Path, per_class: i
     plt.close("all")
 
 
-def plot_operator_trajectories(dataset: Path, path: Path, count: int = 8) -> None:
-    """The scripted operator's paths in the first ``count`` recorded arenas."""
-    from litevla.sim.plot import plot_trajectories
-    from litevla.sim.world import SimConfig, make_arena
+def plot_confusion(confusion: dict[str, dict[str, int]], path: Path) -> None:
+    import matplotlib
 
-    panels = []
-    for meta_file in sorted((dataset / "episodes").glob("episode_*/meta.json"))[:count]:
-        meta = json.loads(meta_file.read_text())
-        arena = make_arena(meta["seed"], SimConfig())
-        panels.append((arena, meta["trajectory"], f"seed {meta['seed']}: {meta['outcome']}"))
-    plot_trajectories(panels, path)
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [verb for verb in confusion if sum(confusion[verb].values())]
+    columns = list(next(iter(confusion.values())))
+    counts = np.array([[confusion[r][c] for c in columns] for r in rows])
+    _, axis = plt.subplots(figsize=(6, 4))
+    axis.imshow(counts / counts.sum(axis=1, keepdims=True), cmap="Blues", vmin=0, vmax=1)
+    for (i, j), value in np.ndenumerate(counts):
+        axis.text(j, i, str(value), ha="center", va="center", fontsize=8)
+    axis.set_xticks(range(len(columns)), columns, rotation=30)
+    axis.set_yticks(range(len(rows)), rows)
+    axis.set_xlabel("predicted verb")
+    axis.set_ylabel("labelled verb")
+    axis.set_title("Validation confusion (held-out episodes)")
+    plt.tight_layout()
+    plt.savefig(path, dpi=120)
+    plt.close("all")
 
 
-def run_demo(out: Path, episodes: int = 40, seed: int = 0) -> Path:
-    """Run the existing stages into ``out`` and write ``out/REPORT.md``; returns its path."""
+def trained_policy(dataset_sha: str) -> Path:
+    """The default LoRA run, trained unless one on this very dataset already exists."""
+    from litevla.training.config import TrainConfig
+    from litevla.training.train import train
+
+    config = TrainConfig()
+    metadata_file = config.out / "metadata.json"
+    if metadata_file.exists():
+        metadata = json.loads(metadata_file.read_text())
+        if metadata["dataset_samples_sha256"] == dataset_sha:
+            print(f"reusing the fine-tuned policy in {config.out}")
+            return config.out
+    train(config)
+    return config.out
+
+
+def _size_mb(folder: Path) -> float:
+    return sum(f.stat().st_size for f in folder.glob("*.safetensors")) / 1e6
+
+
+def run_demo(out: Path) -> Path:
+    """Run the existing stages, write ``out/REPORT.md`` with figures; returns its path."""
     from litevla.data.card import write_card
-    from litevla.data.prepare import prepare_dataset
+    from litevla.model.torch_policy import TorchPolicy
+    from litevla.sim.evaluate import compare_with_operator
+    from litevla.sim.record import DEFAULT_DATASET, ensure_default_dataset
+    from litevla.training.card import EVAL_DIR, write_model_card
 
     out.mkdir(parents=True, exist_ok=True)
-    dataset = out / "dataset"
     started = time.perf_counter()
 
-    _stage(f"1/3 record {episodes} simulated teleop episodes (seed {seed})")
-    recorded = record_once(dataset, episodes, seed)
-    _stage("2/3 prepare: synchronise, label, resize, split 85:15 by episode")
-    prepared = prepare_dataset(dataset)
-    print(prepared.summary())
-    _stage("3/3 data card and figures")
-    card = write_card(dataset)
-    samples = pd.read_parquet(dataset / "samples.parquet")
+    _stage(f"1/4 record + prepare the simulated teleop dataset ({DEFAULT_DATASET})")
+    ensure_default_dataset(DEFAULT_DATASET)
+    manifest = json.loads((DEFAULT_DATASET / "manifest.json").read_text())
+    samples = pd.read_parquet(DEFAULT_DATASET / "samples.parquet")
+    metas = [
+        json.loads(path.read_text())
+        for path in sorted((DEFAULT_DATASET / "episodes").glob("*/meta.json"))
+    ]
+    _stage("2/4 data card and figures")
+    card = write_card(DEFAULT_DATASET)
     plot_class_balance(samples, out / "class_balance.png")
-    plot_examples(dataset, samples, out / "examples.png")
-    plot_operator_trajectories(dataset, out / "operator_trajectories.png")
+    plot_examples(DEFAULT_DATASET, samples, out / "examples.png")
     print(f"wrote {card}")
+
+    _stage("3/4 pre-train the tiny SmolVLM base, LoRA-fine-tune it on actions")
+    run = trained_policy(manifest["samples_sha256"])
+    metadata = json.loads((run / "metadata.json").read_text())
+    final = metadata["final"]
+    plot_confusion(final["confusion"], out / "confusion.png")
+
+    _stage(f"4/4 closed loop in {len(EVAL_SEEDS)} held-out simulated arenas (torch fp32)")
+    policy = TorchPolicy(run / "merged")
+    learned, operator = compare_with_operator(policy, EVAL_SEEDS, run / EVAL_DIR)
+    write_model_card(run)
     for stage, issue in MISSING_STAGES:
         print(f"not yet: {stage} ({issue})")
 
     shares = samples["verb"].value_counts(normalize=True).reindex(VERBS, fill_value=0.0)
+    successes = sum(meta.get("success", False) for meta in metas)
+    counts = manifest["counts"]
+    eval_dir = (run / EVAL_DIR).resolve()
     lines = [
         "# LiteVLA demo report",
         "",
-        "Generated by `make demo` (`litevla demo`) on the simulated TurtleBot.",
+        "Generated by `make demo` (`litevla demo`) on the simulated TurtleBot. The policy is the",
+        "project's tiny SmolVLM-architecture model (pre-trained on simulator captions, since no",
+        "pretrained SmolVLM can be downloaded offline), LoRA-fine-tuned with the paper's settings.",
+        "",
+        "## Figures that matter",
+        "",
+        "| figure | value |",
+        "| --- | --- |",
+        f"| validation exact-match action accuracy | {final['accuracy']:.1%} |",
+        f"| validation verb accuracy | {final['verb_accuracy']:.1%} |",
+        f"| outputs that do not parse (unconstrained greedy) | {final['parse_failure_rate']:.1%} |",
+        f"| closed-loop success, {len(EVAL_SEEDS)} held-out arenas | {learned.success_rate:.0%} "
+        f"(scripted operator: {operator.success_rate:.0%}) |",
+        f"| episodes with a collision | {learned.collision_rate:.0%} "
+        f"(operator: {operator.collision_rate:.0%}) |",
+        f"| policy latency per query, torch fp32 | {1 / learned.queries_per_policy_second:.3f} s |",
+        f"| merged weights on disk (fp32 safetensors) | {_size_mb(run / 'merged'):.1f} MB |",
         "",
         "## Stages",
         "",
         "| stage | state |",
         "| --- | --- |",
-        f"| record {recorded['episodes']} episodes | done: {recorded['frames']} frames, "
-        f"{recorded['frames_per_second']:.0f} frames/s; operator reached the target in "
-        f"{recorded['successes']}/{recorded['episodes']} |",
-        f"| prepare | done: {prepared.matched} labelled frames, {prepared.unmatched} unmatched, "
-        f"{len(prepared.problems)} problems; split {prepared.split_episodes['train']}/"
-        f"{prepared.split_episodes['val']} episodes |",
-        f"| data card | done: `{card.relative_to(out)}` |",
+        f"| record | done: {len(metas)} episodes, {len(samples)} labelled frames; operator reached "
+        f"the target in {successes}/{len(metas)} |",
+        f"| prepare | done: {counts['matched']} matched, {counts['unmatched']} unmatched, "
+        f"{len(manifest['problems'])} problems; split {counts['split_episodes']['train']}/"
+        f"{counts['split_episodes']['val']} episodes by seed {manifest['split']['seed']} |",
+        f"| data card | done: `{card}` |",
+        f"| train | done: `{run}` ({metadata['train_seconds']} s LoRA stage) |",
+        f"| closed-loop evaluation | done: `{eval_dir}` |",
         *(f"| {stage} | not yet ({issue}) |" for stage, issue in MISSING_STAGES),
         "",
         "## Dataset",
@@ -155,10 +199,11 @@ def run_demo(out: Path, episodes: int = 40, seed: int = 0) -> Path:
         "",
         "![example frames](examples.png)",
         "",
-        "Scripted operator (the teleop stand-in) in the first recorded arenas; the target is",
-        "outlined in black:",
+        "## Policy",
         "",
-        "![operator trajectories](operator_trajectories.png)",
+        "![confusion](confusion.png)",
+        "",
+        f"![closed-loop trajectories]({eval_dir / 'trajectories.png'})",
         "",
         f"Total wall time of this run: {time.perf_counter() - started:.0f} s.",
         "",
