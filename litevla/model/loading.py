@@ -46,3 +46,22 @@ def load_model(name_or_path: str | Path, dtype: str = "float32") -> tuple[Any, A
         ) from error
     model.eval()
     return model, processor
+
+
+def set_image_size(model: Any, processor: Any, side: int) -> None:
+    """Feed the vision tower ``side``-px square frames (one global image, no tiles).
+
+    The processor's image token count follows (side / patch / scale factor) ** 2, e.g. 256 px
+    gives SmolVLM-256M 16 image tokens instead of its default 64 at 512 px.
+    """
+    patch = model.config.vision_config.patch_size
+    scale = model.config.scale_factor
+    if side % (patch * scale):
+        raise ValueError(
+            f"image side {side} px must be a multiple of patch_size * scale_factor = "
+            f"{patch * scale} px for this model"
+        )
+    processor.image_processor.size = {"longest_edge": side}
+    processor.image_processor.max_image_size = {"longest_edge": side}
+    processor.image_processor.do_image_splitting = False
+    processor.image_seq_len = (side // patch // scale) ** 2

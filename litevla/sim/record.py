@@ -6,6 +6,7 @@ pipeline meets the same synchronisation problem as with a ROS 2 bag. All randomn
 from generators seeded by the episode seed: a seed records the same episode every time.
 """
 
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -220,10 +221,7 @@ def ensure_default_dataset(root: Path) -> None:
             f"`litevla sim record --out {root}` and run `litevla data prepare {root}`"
         )
     partial = root.with_name(root.name + ".partial")
-    if partial.exists():
-        import shutil
-
-        shutil.rmtree(partial)
+    shutil.rmtree(partial, ignore_errors=True)
     summary = record_dataset(partial, DEFAULT_EPISODES, DEFAULT_SEED)
     print(
         f"recorded {summary.frames} frames in {summary.episodes} episodes "

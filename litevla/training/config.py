@@ -63,7 +63,8 @@ class TrainConfig:
     hflip_prob: float = 0.5
     """Chance of a horizontal flip per sample and epoch (the action is mirrored with it)."""
     image_longest_edge: int = 0
-    """Resize frames to this side for the vision tower; 0 keeps the processor's setting."""
+    """Square side (px) of the frames fed to the vision tower; 0 keeps the processor's own.
+    Must be a multiple of patch size x pixel-shuffle factor (64 px for SmolVLM-256M)."""
     eval_max_samples: int = 0
     """Validation frames scored per epoch; 0 scores them all."""
     eval_batch_size: int = 32

@@ -247,7 +247,7 @@ def add_lora(model: Any, lora: LoraConfig) -> Any:
 
 def train(config: TrainConfig) -> dict[str, Any]:
     """Run Algorithm 1 steps 5-6 and write adapter, merged model and metadata to ``config.out``."""
-    from litevla.model.loading import load_model
+    from litevla.model.loading import load_model, set_image_size
     from litevla.sim.record import ensure_default_dataset
 
     torch.manual_seed(config.seed)
@@ -257,7 +257,7 @@ def train(config: TrainConfig) -> dict[str, Any]:
     base = str(pretrained_tiny_base(config)) if config.base == TINY_BASE else config.base
     model, processor = load_model(base)
     if config.image_longest_edge:
-        processor.image_processor.size = {"longest_edge": config.image_longest_edge}
+        set_image_size(model, processor, config.image_longest_edge)
     train_samples = action_samples(config.dataset, "train")
     val_samples = action_samples(config.dataset, "val")
     if config.eval_max_samples:

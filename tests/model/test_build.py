@@ -91,3 +91,18 @@ def test_image_sizes_that_cannot_be_pixel_shuffled_are_refused():
     spec = ArchSpec(**{**TINY.__dict__, "image_size": 224, "scale_factor": 4})
     with pytest.raises(ValueError, match="cannot be pixel-shuffled"):
         _ = spec.image_seq_len
+
+
+def test_set_image_size_changes_tokens_per_frame_and_refuses_bad_sides(tiny_dir):
+    from litevla.model.loading import load_model, set_image_size
+
+    model, processor = load_model(tiny_dir)
+    set_image_size(model, processor, 160)
+    frame = np.zeros((224, 224, 3), dtype=np.uint8)
+    prompt = generation_prompt(processor, action_question("drive to the red cylinder"))
+    inputs = processor(text=[prompt], images=[[frame]], return_tensors="pt")
+    assert inputs["pixel_values"].shape[-2:] == (160, 160)
+    assert int((inputs["input_ids"] == model.config.image_token_id).sum()) == 25
+    assert model.generate(**inputs, max_new_tokens=2, do_sample=False).shape[1] > 0
+    with pytest.raises(ValueError, match="multiple of patch_size"):
+        set_image_size(model, processor, 200)
