@@ -115,6 +115,7 @@ def _size_mb(folder: Path) -> float:
 def run_demo(out: Path) -> Path:
     """Run the existing stages, write ``out/REPORT.md`` with figures; returns its path."""
     from litevla.data.card import write_card
+    from litevla.data.prepare import prepare_dataset
     from litevla.model.torch_policy import TorchPolicy
     from litevla.sim.evaluate import compare_with_operator
     from litevla.sim.record import DEFAULT_DATASET, ensure_default_dataset
@@ -125,6 +126,8 @@ def run_demo(out: Path) -> Path:
 
     _stage(f"1/4 record + prepare the simulated teleop dataset ({DEFAULT_DATASET})")
     ensure_default_dataset(DEFAULT_DATASET)
+    prepared = prepare_dataset(DEFAULT_DATASET)  # cheap and idempotent: same samples hash
+    print(prepared.summary())
     manifest = json.loads((DEFAULT_DATASET / "manifest.json").read_text())
     samples = pd.read_parquet(DEFAULT_DATASET / "samples.parquet")
     metas = [
@@ -152,7 +155,7 @@ def run_demo(out: Path) -> Path:
 
     shares = samples["verb"].value_counts(normalize=True).reindex(VERBS, fill_value=0.0)
     successes = sum(meta.get("success", False) for meta in metas)
-    counts = manifest["counts"]
+
     eval_dir = (run / EVAL_DIR).resolve()
     lines = [
         "# LiteVLA demo report",
@@ -181,9 +184,10 @@ def run_demo(out: Path) -> Path:
         "| --- | --- |",
         f"| record | done: {len(metas)} episodes, {len(samples)} labelled frames; operator reached "
         f"the target in {successes}/{len(metas)} |",
-        f"| prepare | done: {counts['matched']} matched, {counts['unmatched']} unmatched, "
-        f"{len(manifest['problems'])} problems; split {counts['split_episodes']['train']}/"
-        f"{counts['split_episodes']['val']} episodes by seed {manifest['split']['seed']} |",
+        f"| prepare | done: {prepared.sync.matched} matched, {prepared.sync.unmatched} "
+        f"unmatched, {len(prepared.problems)} problems; split "
+        f"{prepared.split_episodes['train']}/{prepared.split_episodes['val']} episodes by "
+        f"seed {manifest['split']['seed']} |",
         f"| data card | done: `{card}` |",
         f"| train | done: `{run}` ({metadata['train_seconds']} s LoRA stage) |",
         f"| closed-loop evaluation | done: `{eval_dir}` |",

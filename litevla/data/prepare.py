@@ -83,16 +83,9 @@ class PrepareReport:
     """Episode directories found."""
     usable_episodes: int
     """Episodes with at least one labelled frame (the ones that are split)."""
-    frames: int
-    """Readable frames of the usable episodes: ``matched + unmatched + invalid``."""
-    matched: int
-    """Labelled frames: the rows of ``samples.parquet``."""
-    unmatched: int
-    """Frames with no command within the tolerance."""
-    invalid: int
-    """Frames whose command is beyond the safety limits."""
-    commands_reused: int
-    duplicate_frame_stamps: int
+    sync: SyncReport
+    """Synchronisation counts over the usable episodes; ``sync.matched`` frames are the rows
+    of ``samples.parquet``."""
     resized: int
     """Frames with a resized copy because they were not ``image_size``."""
     split_episodes: dict[str, int]
@@ -100,12 +93,13 @@ class PrepareReport:
     problems: tuple[Problem, ...] = field(default=())
 
     def summary(self) -> str:
+        sync = self.sync
         lines = [
-            f"prepared {self.root}: {self.matched} samples from {self.frames} frames in "
+            f"prepared {self.root}: {sync.matched} samples from {sync.frames} frames in "
             f"{self.usable_episodes}/{self.episodes} episodes",
-            f"  unmatched (no command within tolerance): {self.unmatched}, beyond safety "
-            f"limits: {self.invalid}, duplicate frame stamps: {self.duplicate_frame_stamps}, "
-            f"commands reused: {self.commands_reused}, resized: {self.resized}",
+            f"  unmatched (no command within tolerance): {sync.unmatched}, beyond safety "
+            f"limits: {sync.invalid}, duplicate frame stamps: {sync.duplicate_frame_stamps}, "
+            f"commands reused: {sync.commands_reused}, resized: {self.resized}",
             "  split: "
             + ", ".join(
                 f"{name} {self.split_episodes[name]} episodes / {self.split_samples[name]} samples"
@@ -423,12 +417,7 @@ def prepare_dataset(
         root=root,
         episodes=len(episode_dirs),
         usable_episodes=len(usable),
-        frames=sum(r.sync.frames for r in usable),
-        matched=len(samples),
-        unmatched=sum(r.sync.unmatched for r in usable),
-        invalid=sum(r.sync.invalid for r in usable),
-        commands_reused=sum(r.sync.commands_reused for r in usable),
-        duplicate_frame_stamps=sum(r.sync.duplicate_frame_stamps for r in usable),
+        sync=SyncReport.total([r.sync for r in usable]),
         resized=int((samples["image"] != samples["source_image"]).sum()),
         split_episodes={part: len(names) for part, names in split.items()},
         split_samples={part: int((samples["split"] == part).sum()) for part in split},

@@ -35,6 +35,16 @@ class SyncReport:
     duplicate_frame_stamps: int
     """Frames whose stamp equals an earlier frame's."""
 
+    @classmethod
+    def total(cls, reports: list[SyncReport]) -> SyncReport:
+        """The counts of several episodes added up."""
+        return cls(
+            **{
+                name: sum(getattr(report, name) for report in reports)
+                for name in cls.__dataclass_fields__
+            }
+        )
+
 
 def run_ends_ns(stamps_ns: np.ndarray, classes: list[object], timeout_ns: int) -> np.ndarray:
     """End stamp of the run of same-class, gap-free commands that starts at each command.

@@ -120,7 +120,7 @@ def test_import_and_prepare(
 
     report = prepare_dataset(root, PrepareConfig(image_size=(HEIGHT, WIDTH)))
     assert report.problems == ()
-    assert report.matched == 10
+    assert report.sync.matched == 10
     samples = pd.read_parquet(root / "samples.parquet")
     assert samples["verb"].tolist() == ["forward"] * 5 + ["turn_right"] * 5
     assert samples["instruction"].unique().tolist() == ["follow the hallway"]

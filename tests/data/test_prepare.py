@@ -28,7 +28,12 @@ def test_clean_dataset_writes_samples_labels_and_manifest(record_episode) -> Non
         root = record_episode(number).parents[1]
     report = prepare_dataset(root, NATIVE)
     assert report.problems == ()
-    assert (report.episodes, report.frames, report.matched, report.unmatched) == (7, 70, 70, 0)
+    assert (report.episodes, report.sync.frames, report.sync.matched, report.sync.unmatched) == (
+        7,
+        70,
+        70,
+        0,
+    )
     assert report.split_episodes == {"train": 6, "val": 1}
     assert report.split_samples == {"train": 60, "val": 10}
     assert "70 samples from 70 frames in 7/7 episodes" in report.summary()
@@ -113,8 +118,8 @@ def test_bad_input_is_reported_by_file_and_strict_raises(record_episode, tmp_pat
     )
     assert "empty episode" in found["episodes/episode_000005"][0]
     assert report.episodes == 6 and report.usable_episodes == 5
-    assert report.matched == 10 + 9 + 9 + 10 + 5
-    assert report.invalid == 5
+    assert report.sync.matched == 10 + 9 + 9 + 10 + 5
+    assert report.sync.invalid == 5
     samples = pd.read_parquet(root / "samples.parquet")
     assert "episodes/episode_000001/frames/000003.png" not in set(samples["image"])
     manifest = json.loads((root / "manifest.json").read_text())
@@ -137,8 +142,8 @@ def test_duplicate_and_backward_stamps_are_reported(tmp_path: Path) -> None:
         "command stamp(s) go backwards" in p
         for p in problems_by_file(report)["episodes/episode_000000/commands.jsonl"]
     )
-    assert report.duplicate_frame_stamps == 1
-    assert report.matched == 6
+    assert report.sync.duplicate_frame_stamps == 1
+    assert report.sync.matched == 6
     stamps = pd.read_parquet(tmp_path / "samples.parquet")["stamp_ns"]
     assert stamps.is_monotonic_increasing
 
@@ -152,7 +157,7 @@ def test_unlisted_frame_and_missing_index_are_reported(record_episode) -> None:
     found = problems_by_file(report)
     assert "rebuilt from the jsonl logs" in found["episodes/episode_000000/index.parquet"][0]
     assert "frames/000099.png" in found["episodes/episode_000000/frames"][0]
-    assert report.matched == 10
+    assert report.sync.matched == 10
 
 
 def test_no_episodes_is_an_error(tmp_path: Path) -> None:

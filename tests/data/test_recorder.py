@@ -125,7 +125,7 @@ def test_sigkill_mid_episode_loses_at_most_one_frame(tmp_path: Path) -> None:
     assert len(on_disk - listed) <= 1
 
     report = prepare_dataset(root)
-    assert report.matched >= 20
+    assert report.sync.matched >= 20
     assert any(
         p.file == "episodes/episode_000000/meta.json" and "complete=false" in p.message
         for p in report.problems
