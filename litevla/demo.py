@@ -93,15 +93,18 @@ def plot_confusion(confusion: dict[str, dict[str, int]], path: Path) -> None:
 
 
 def trained_policy(dataset_sha: str) -> Path:
-    """The default LoRA run, trained unless one on this very dataset already exists."""
+    """The default LoRA run, trained unless one with this config on this dataset exists."""
+    from dataclasses import asdict
+
     from litevla.training.config import TrainConfig
     from litevla.training.train import train
 
     config = TrainConfig()
+    wanted = json.loads(json.dumps(asdict(config), default=str))
     metadata_file = config.out / "metadata.json"
     if metadata_file.exists():
         metadata = json.loads(metadata_file.read_text())
-        if metadata["dataset_samples_sha256"] == dataset_sha:
+        if metadata["dataset_samples_sha256"] == dataset_sha and metadata["config"] == wanted:
             print(f"reusing the fine-tuned policy in {config.out}")
             return config.out
     train(config)

@@ -85,7 +85,7 @@ TINY = ArchSpec(
     rope_theta=100_000.0,
     max_positions=512,
 )
-"""224-px frames, 14x14 patches shuffled by 2 into 49 image tokens; about 3 M parameters."""
+"""224-px frames, 14x14 patches shuffled by 2 into 49 image tokens; about 2 M parameters."""
 
 SMOLVLM_256M = ArchSpec(
     image_size=512,

@@ -42,6 +42,12 @@ class PretrainStageConfig:
     """The tiny base's simulator captioning stage (only used when ``base`` is ``tiny``)."""
 
     captions: PretrainConfig = field(default_factory=PretrainConfig)
+    vision_steps: int = 0
+    """Steps of direct vision-tower supervision (linear probe) before the captions; 0 skips
+    it. 600 steps teach the tower grounding (73.6% on visible cylinders in held-out views)
+    but the caption stage still collapses to the prior, so it is off until that is fixed."""
+    vision_lr: float = 1e-3
+    vision_batch_size: int = 32
     optim: OptimConfig = field(default_factory=lambda: OptimConfig(epochs=1.0, lr=3e-3))
     out: Path = Path("runs/models/tiny-sim-pretrained")
     """Where the pre-trained base is saved; reused when it exists."""

@@ -15,9 +15,11 @@ import itertools
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
 from litevla.actions import ActionParseError, format_action, parse_action
 from litevla.sim.world import TARGET_COLOURS, SimConfig, obstacle_distance, wrap_angle
@@ -182,3 +184,65 @@ def render_captions(out: Path, config: PretrainConfig, sim_config: SimConfig) ->
     table = pd.concat([views, repeats], ignore_index=True)
     table.to_parquet(out / "captions.parquet", index=False)
     return table
+
+
+def train_vision_tower(
+    vision: Any,
+    processor: Any,
+    root: Path,
+    table: pd.DataFrame,
+    held_out: set[str],
+    steps: int,
+    lr: float,
+    batch_size: int,
+    seed: int,
+) -> dict[str, float]:
+    """Supervise the vision tower directly on where each colour is, through a linear probe.
+
+    SmolVLM's SigLIP tower was pretrained on its own before it met the language model; this
+    is the simulator's stand-in. The signal through the language model alone is too weak
+    for a random tower to learn grounding in minutes, while a linear read-out of the patch
+    features learns it quickly. The probe is discarded afterwards. Returns held-out accuracy.
+    """
+    import torch
+    from PIL import Image
+
+    where = table[table["question"].str.startswith("Where")]
+    answers = sorted(set(caption_corpus()) & set(where["answer"]) | {NOT_IN_VIEW})
+    colours = list(TARGET_COLOURS)
+    labels: dict[str, list[int]] = {}
+    rows = zip(where["image"], where["question"], where["answer"], strict=True)
+    for image, question, answer in rows:
+        row = labels.setdefault(image, [answers.index(NOT_IN_VIEW)] * len(colours))
+        row[colours.index(question.split()[3])] = answers.index(answer)
+    images = sorted(labels)
+    train = [image for image in images if image not in held_out]
+    val = [image for image in images if image in held_out][:256]
+
+    def batch(names: list[str]) -> tuple[torch.Tensor, torch.Tensor]:
+        frames = [[np.asarray(Image.open(root / name).convert("RGB"))] for name in names]
+        pixels = processor.image_processor(frames, return_tensors="pt")["pixel_values"][:, 0]
+        return pixels, torch.tensor([labels[name] for name in names])
+
+    probe_inputs = vision(pixel_values=batch(train[:1])[0]).last_hidden_state.flatten(1).shape[1]
+    probe = torch.nn.Linear(probe_inputs, len(colours) * len(answers))
+    optimizer = torch.optim.AdamW([*vision.parameters(), *probe.parameters()], lr=lr)
+    rng = np.random.default_rng(seed)
+    vision.train()
+    for _ in tqdm(range(steps), desc="pre-train vision tower", unit="step"):
+        pixels, target = batch([train[i] for i in rng.integers(0, len(train), batch_size)])
+        logits = probe(vision(pixel_values=pixels).last_hidden_state.flatten(1))
+        loss = torch.nn.functional.cross_entropy(logits.view(-1, len(answers)), target.view(-1))
+        loss.backward()
+        optimizer.step()
+        optimizer.zero_grad(set_to_none=True)
+    vision.eval()
+    pixels, target = batch(val)
+    with torch.no_grad():
+        logits = probe(vision(pixel_values=pixels).last_hidden_state.flatten(1))
+    predicted = logits.view(-1, len(colours), len(answers)).argmax(-1)
+    seen = target != answers.index(NOT_IN_VIEW)
+    return {
+        "probe_accuracy": float((predicted == target).float().mean()),
+        "probe_accuracy_visible": float((predicted[seen] == target[seen]).float().mean()),
+    }

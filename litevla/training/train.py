@@ -196,7 +196,7 @@ def pretrained_tiny_base(config: TrainConfig) -> Path:
     from litevla.model.loading import load_model
     from litevla.sim.world import SimConfig
     from litevla.training.data import caption_samples
-    from litevla.training.pretrain import render_captions
+    from litevla.training.pretrain import render_captions, train_vision_tower
 
     stage = config.pretrain
     fingerprint = json.loads(json.dumps(asdict(stage), default=str))
@@ -214,6 +214,22 @@ def pretrained_tiny_base(config: TrainConfig) -> Path:
     train = caption_samples(table[~(held_out & is_caption)], captions_dir)
     val = caption_samples(table[held_out & is_caption], captions_dir)[:512]
     model, processor = load_model(random_base)
+    probe: dict[str, float] = {}
+    if stage.vision_steps:
+        vision = model.model.vision_model
+        probe = train_vision_tower(
+            vision,
+            processor,
+            captions_dir,
+            table,
+            set(images[-len(images) // 10 :]),
+            stage.vision_steps,
+            stage.vision_lr,
+            stage.vision_batch_size,
+            config.seed,
+        )
+        print(f"vision tower probe on held-out views: {json.dumps(probe)}")
+        vision.requires_grad_(False)  # the language model learns to read the features it has
     history = fit(
         model,
         processor,
@@ -226,7 +242,8 @@ def pretrained_tiny_base(config: TrainConfig) -> Path:
     )
     model.save_pretrained(stage.out)
     processor.save_pretrained(stage.out)
-    (stage.out / "pretrain_metrics.json").write_text(json.dumps(history, indent=2) + "\n")
+    metrics = {"vision_probe": probe, "captions": history}
+    (stage.out / "pretrain_metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     stamp.write_text(json.dumps(fingerprint, indent=2) + "\n")
     return stage.out
 

@@ -52,3 +52,27 @@ def test_repeat_task_covers_valid_actions_only():
     assert "stop" in actions and "turn_left_0.25_0.5s" in actions and "forward_0.2_5.0s" in actions
     assert all(format_action(parse_action(text)) == text for text in actions)
     assert not any(text.startswith("forward_0.35") for text in actions), "beyond 0.3 m/s"
+
+
+def test_vision_tower_supervision_updates_the_tower_and_reports_held_out_accuracy(tmp_path):
+    import torch
+    from transformers import AutoProcessor, Idefics3ForConditionalGeneration
+
+    from litevla.model.build import init_tiny
+    from litevla.training.pretrain import train_vision_tower
+
+    base = init_tiny(tmp_path / "base")
+    model = Idefics3ForConditionalGeneration.from_pretrained(base)
+    processor = AutoProcessor.from_pretrained(base)
+    table = render_captions(
+        tmp_path / "views", PretrainConfig(arenas=2, views_per_arena=4), SimConfig()
+    )
+    images = sorted(table["image"].unique())
+    vision = model.model.vision_model
+    before = vision.embeddings.patch_embedding.weight.detach().clone()
+    metrics = train_vision_tower(
+        vision, processor, tmp_path / "views", table, set(images[-2:]), 3, 1e-3, 4, 0
+    )
+    assert not torch.equal(before, vision.embeddings.patch_embedding.weight)
+    assert 0.0 <= metrics["probe_accuracy"] <= 1.0
+    assert set(metrics) == {"probe_accuracy", "probe_accuracy_visible"}
