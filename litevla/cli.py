@@ -90,7 +90,6 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _eval_sim(args: argparse.Namespace) -> None:
-    from litevla.config import override
     from litevla.model.torch_policy import TorchPolicy
     from litevla.sim.evaluate import EvalConfig, compare_with_operator
     from litevla.training.card import EVAL_DIR, write_model_card

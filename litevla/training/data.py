@@ -100,11 +100,3 @@ def collate(
         ]
     batch["labels"] = labels
     return dict(batch)
-
-
-def prompt_batch(processor: Any, samples: list[Sample]) -> dict[str, torch.Tensor]:
-    """Left-padded generation prompts (no answers) for batched greedy decoding."""
-    images = [[load_image(sample, flip=False)[0]] for sample in samples]
-    texts = [generation_prompt(processor, sample.question) for sample in samples]
-    processor.tokenizer.padding_side = "left"
-    return dict(processor(text=texts, images=images, return_tensors="pt", padding=True))
