@@ -17,12 +17,21 @@ import yaml
 ConfigT = TypeVar("ConfigT")
 
 
+def _float_or_keep(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 def _coerce(name: str, value: Any, current: Any) -> Any:
     """Make a YAML value fit the field's current type, or say why it cannot."""
     if isinstance(current, tuple) and isinstance(value, list):
         value = tuple(value)
     elif isinstance(current, float) and type(value) is int:
         value = float(value)
+    elif isinstance(current, float) and isinstance(value, str):
+        value = _float_or_keep(value)  # YAML 1.1 reads "1e-3" (no dot) as a string
     elif isinstance(current, Path) and isinstance(value, str):
         value = Path(value)
     mismatch = not isinstance(value, type(current)) or isinstance(value, bool) != isinstance(

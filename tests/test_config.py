@@ -47,3 +47,7 @@ def test_overrides_apply_in_order_with_types_and_nesting():
 def test_bad_overrides_name_the_problem(assignment, message):
     with pytest.raises(ValueError, match=message):
         override(Outer(), [assignment])
+
+
+def test_float_fields_take_exponent_notation_that_yaml_reads_as_text():
+    assert override(Outer(), ["inner.rate_hz=1e-3"]).inner.rate_hz == pytest.approx(1e-3)
