@@ -223,14 +223,31 @@ def _gbnf_choice(strings: list[str]) -> str:
     return " | ".join(f'"{s}"' for s in strings)
 
 
-def action_grammar_gbnf(limits: SafetyLimits = DEFAULT_LIMITS) -> str:
+def action_language(limits: SafetyLimits = DEFAULT_LIMITS) -> list[str]:
+    """Every string ``parse_action`` accepts within ``limits`` (13 001 with the defaults).
+
+    The language is finite, so a token-level decoder can hold all of it; see
+    ``litevla.runtime.constrained``.
+    """
+    durations = _grid_strings(limits.max_duration_s, DURATION_DECIMALS)
+    strings = ["stop"]
+    for verb in (*LINEAR_VERBS, *ANGULAR_VERBS):
+        for speed in _grid_strings(limits.max_speed(verb), SPEED_DECIMALS):
+            strings += [f"{verb}_{speed}_{duration}s" for duration in durations]
+    return strings
+
+
+def action_grammar_gbnf(limits: SafetyLimits = DEFAULT_LIMITS, prefix: str = "") -> str:
     """A llama.cpp GBNF grammar admitting exactly the strings ``parse_action`` accepts.
 
     Numbers are enumerated on the grammar's grid up to the limits, so constrained decoding can
-    only produce in-range, canonical actions.
+    only produce in-range, canonical actions. ``prefix`` (e.g. the chat template's space
+    before an answer) is required before the action.
     """
+    lead = f'"{prefix}" ' if prefix else ""
     rules = {
-        "root": 'stop | linear-verb "_" linear-speed "_" duration "s" '
+        "root": f"{lead}action",
+        "action": 'stop | linear-verb "_" linear-speed "_" duration "s" '
         '| angular-verb "_" angular-speed "_" duration "s"',
         "stop": '"stop"',
         "linear-verb": _gbnf_choice(list(LINEAR_VERBS)),

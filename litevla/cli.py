@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from litevla.config import override
+from litevla.runtime.config import BACKENDS
 
 SET_OPTION: dict[str, Any] = {
     "action": "append",
@@ -90,7 +91,7 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _eval_sim(args: argparse.Namespace) -> None:
-    from litevla.model.torch_policy import TorchPolicy
+    from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import EvalConfig, compare_with_operator
     from litevla.training.card import EVAL_DIR, write_model_card
 
@@ -98,9 +99,30 @@ def _eval_sim(args: argparse.Namespace) -> None:
     is_run = (run / "metadata.json").exists()
     out = args.out or (run / EVAL_DIR if is_run else Path("runs/eval"))
     seeds = range(args.first_seed, args.first_seed + args.episodes)
-    compare_with_operator(TorchPolicy(args.policy), seeds, out, override(EvalConfig(), args.set))
+    policy = load_policy(PolicyConfig(backend=args.backend, checkpoint=args.policy))
+    compare_with_operator(policy, seeds, out, override(EvalConfig(), args.set))
     if is_run:
         print(f"updated {write_model_card(run)}")
+
+
+def _quantize(args: argparse.Namespace) -> None:
+    from litevla.runtime.quantize import quantize
+
+    out = quantize(args.checkpoint, args.mode, args.out)
+    print(f"wrote the {args.mode} NF4 checkpoint to {out}")
+
+
+def _export_gguf(args: argparse.Namespace) -> None:
+    from litevla.edge.export import ExportConfig, export_gguf
+
+    config = ExportConfig(quant=args.quant, hybrid=not args.full, mmproj_type=args.mmproj_type)
+    print(f"wrote model.gguf and mmproj.gguf to {export_gguf(args.checkpoint, args.out, config)}")
+
+
+def _bench_latency(args: argparse.Namespace) -> None:
+    from litevla.runtime.bench import main as bench_main
+
+    bench_main(args.bench_args)
 
 
 def _bench_train(args: argparse.Namespace) -> None:
@@ -168,11 +190,28 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--config", type=Path, default=None, help="YAML, e.g. configs/train/*")
     train.add_argument("--set", **SET_OPTION)
 
+    from litevla.edge.export import QUANT_TYPES
+    from litevla.runtime.quantize import QUANT_MODES
+
+    quantize = add(commands, "quantize", _quantize, "save a bitsandbytes NF4 variant")
+    quantize.add_argument("checkpoint", type=Path, help="merged FP32 checkpoint folder")
+    quantize.add_argument("--mode", choices=QUANT_MODES, default="hybrid")
+    quantize.add_argument("--out", type=Path, required=True)
+    export = add(commands, "export-gguf", _export_gguf, "export to GGUF for llama-cpp-python")
+    export.add_argument("checkpoint", type=Path, help="merged FP32 checkpoint folder")
+    export.add_argument("--quant", choices=list(QUANT_TYPES), default="Q4_0")
+    export.add_argument("--full", action="store_true", help="quantize the output tensor too")
+    export.add_argument("--mmproj-type", choices=["f16", "f32"], default="f16")
+    export.add_argument("--out", type=Path, required=True)
+
     evaluate = commands.add_parser("eval", help="evaluate policies").add_subparsers(
         dest="eval_command", required=True
     )
     sim_eval = add(evaluate, "sim", _eval_sim, "drive the simulated robot with a policy")
-    sim_eval.add_argument("--policy", type=Path, required=True, help="merged checkpoint folder")
+    sim_eval.add_argument(
+        "--policy", type=Path, required=True, help="merged checkpoint (or GGUF export) folder"
+    )
+    sim_eval.add_argument("--backend", default="torch", choices=BACKENDS)
     sim_eval.add_argument("--first-seed", type=int, default=1000, help="held-out arenas from here")
     sim_eval.add_argument("--episodes", type=int, default=20)
     sim_eval.add_argument(
@@ -182,6 +221,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = commands.add_parser("bench", help="benchmarks that print").add_subparsers(
         dest="bench_command", required=True
+    )
+    latency = add(bench, "latency", _bench_latency, "print inference latency of every backend")
+    latency.add_argument(
+        "bench_args", nargs=argparse.REMAINDER, help="--arch smolvlm-256m | --checkpoint DIR, ..."
     )
     train_bench = add(bench, "train", _bench_train, "print training throughput on this machine")
     train_bench.add_argument("bench_args", nargs=argparse.REMAINDER, help="--steps, --skip-256m")

@@ -119,7 +119,7 @@ def run_demo(out: Path) -> Path:
     """Run the existing stages, write ``out/REPORT.md`` with figures; returns its path."""
     from litevla.data.card import write_card
     from litevla.data.prepare import prepare_dataset
-    from litevla.model.torch_policy import TorchPolicy
+    from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import compare_with_operator
     from litevla.sim.record import DEFAULT_DATASET, ensure_default_dataset
     from litevla.training.card import EVAL_DIR, write_model_card
@@ -150,7 +150,7 @@ def run_demo(out: Path) -> Path:
     plot_confusion(final["confusion"], out / "confusion.png")
 
     _stage(f"4/4 closed loop in {len(EVAL_SEEDS)} held-out simulated arenas (torch fp32)")
-    policy = TorchPolicy(run / "merged")
+    policy = load_policy(PolicyConfig(checkpoint=run / "merged"))
     learned, operator = compare_with_operator(policy, EVAL_SEEDS, run / EVAL_DIR)
     write_model_card(run)
     for stage, issue in MISSING_STAGES:

@@ -20,6 +20,7 @@ from litevla.actions import (
     LabelThresholds,
     SafetyLimits,
     action_grammar_gbnf,
+    action_language,
     format_action,
     label_from_velocity,
     parse_action,
@@ -249,6 +250,9 @@ def test_gbnf_admits_exactly_the_parser_language(limits):
     language = gbnf_language(action_grammar_gbnf(limits))
     assert language == enumerate_valid_strings(limits)
     assert all(format_action(parse_action(text, limits)) == text for text in language)
+    assert sorted(action_language(limits)) == sorted(language)
+    prefixed = gbnf_language(action_grammar_gbnf(limits, prefix=" "))
+    assert prefixed == {" " + text for text in language}
 
 
 @pytest.mark.parametrize(

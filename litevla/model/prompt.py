@@ -42,6 +42,11 @@ def generation_prompt(processor: Any, question: str) -> str:
     return processor.apply_chat_template([user_message(question)], add_generation_prompt=True)
 
 
+def render_generation_prompt(question: str) -> str:
+    """What :func:`generation_prompt` renders, without a processor (for the edge runtime)."""
+    return f"<|im_start|>User:<image>{question}{END_OF_UTTERANCE}\nAssistant:"
+
+
 def answer_text(answer: str) -> str:
     """What the model learns to generate after the prompt; the loss covers all of it."""
     return f"{ANSWER_SEPARATOR}{answer}{END_OF_UTTERANCE}"

@@ -1,16 +1,17 @@
-"""Greedy decoding with transformers, and the torch :class:`~litevla.policy.Policy`."""
+"""Batched, unconstrained greedy decoding with transformers (training-time validation).
+
+Deployment goes through :mod:`litevla.runtime`, which decodes one frame at a time under the
+action grammar; validation decodes batches without it, to see what the model itself writes.
+"""
 
 from __future__ import annotations
 
-import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from litevla.model.prompt import action_question, generation_prompt, strip_answer
-from litevla.policy import Prediction, prediction_from_text
+from litevla.model.prompt import generation_prompt, strip_answer
 
 MAX_NEW_TOKENS = 24
 """Enough for the longest action string plus ``<end_of_utterance>`` in any tokenizer here."""
@@ -38,19 +39,3 @@ def generate_answers(
         strip_answer(text)
         for text in processor.tokenizer.batch_decode(generated, skip_special_tokens=False)
     ]
-
-
-class TorchPolicy:
-    """A merged LiteVLA checkpoint run by transformers on the CPU, greedy and unconstrained."""
-
-    def __init__(self, checkpoint: str | Path, dtype: str = "float32") -> None:
-        from litevla.model.loading import load_model
-
-        self.model, self.processor = load_model(checkpoint, dtype)
-
-    def predict(self, image: np.ndarray, instruction: str) -> Prediction:
-        start = time.perf_counter()
-        (text,) = generate_answers(
-            self.model, self.processor, [image], [action_question(instruction)]
-        )
-        return prediction_from_text(text, {"total": time.perf_counter() - start})

@@ -13,7 +13,13 @@ from litevla.model.build import (
     idefics3_config,
     init_tiny,
 )
-from litevla.model.prompt import action_question, answer_text, generation_prompt, strip_answer
+from litevla.model.prompt import (
+    action_question,
+    answer_text,
+    generation_prompt,
+    render_generation_prompt,
+    strip_answer,
+)
 
 
 @pytest.fixture(scope="module")
@@ -53,6 +59,7 @@ def test_prompt_and_answer_tokenise_as_the_chat_template_renders_them(tiny_dir):
     )
     prompt = generation_prompt(processor, question)
     assert full == prompt + answer_text("turn_left_0.25_0.5s") + "\n"
+    assert render_generation_prompt(question) == prompt
     joint = tokenizer(prompt + answer_text("turn_left_0.25_0.5s"), add_special_tokens=False)
     apart = (
         tokenizer(prompt, add_special_tokens=False)["input_ids"]

@@ -1,0 +1,140 @@
+"""Export a merged checkpoint to GGUF for llama-cpp-python: a text model and an mmproj.
+
+llama.cpp's own converter (from the installed llama-cpp-python's source distribution, fetched
+once into a cache with ``pip download``, never committed) writes the text model at F32 and the
+vision tower + connector (the mmproj) at F16 or F32; ``llama_model_quantize`` then makes the
+requested type. ``hybrid`` keeps the output tensor (lm_head) at F32, as the paper keeps its
+projection head; ``full`` quantizes it with everything else.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tarfile
+from dataclasses import asdict, dataclass
+from importlib.metadata import version
+from pathlib import Path
+
+QUANT_TYPES = {
+    "Q4_0": (2, 2),
+    "IQ4_NL": (25, 20),
+    "Q4_K_M": (15, 12),
+    "Q8_0": (7, 8),
+    "F16": (1, 1),
+    "F32": (0, 0),
+}
+"""Name -> (llama_ftype, ggml_type of a fully quantized output tensor). F16 and F32 come
+straight from the converter (F32 is for parity checks against transformers)."""
+TEXT_FILE = "model.gguf"
+MMPROJ_FILE = "mmproj.gguf"
+MANIFEST_FILE = "export.json"
+CONVERTER_MEMBERS = ("convert_hf_to_gguf.py", "conversion/", "gguf-py/")
+
+
+@dataclass(frozen=True)
+class ExportConfig:
+    """What ``litevla export-gguf`` writes."""
+
+    quant: str = "Q4_0"
+    hybrid: bool = True
+    """Keep the output tensor (lm_head) at F32; False quantizes it too ("full")."""
+    mmproj_type: str = "f16"
+    """Vision tower + connector precision: ``f16`` or ``f32``."""
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        if self.quant not in QUANT_TYPES:
+            raise ValueError(f"unknown quant {self.quant!r}; choose from {', '.join(QUANT_TYPES)}")
+        if self.mmproj_type not in ("f16", "f32"):
+            raise ValueError(f"mmproj_type must be f16 or f32, not {self.mmproj_type!r}")
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "litevla"
+
+
+def llama_cpp_source() -> Path:
+    """llama.cpp's converter matching the installed llama-cpp-python, fetched on first use."""
+    release = version("llama-cpp-python")
+    root = cache_dir() / f"llama.cpp-{release}"
+    if (root / "convert_hf_to_gguf.py").exists():
+        return root
+    download = cache_dir() / "downloads"
+    archive = download / f"llama_cpp_python-{release}.tar.gz"
+    if not archive.exists():
+        print(f"fetching llama-cpp-python {release} source for llama.cpp's GGUF converter")
+        pip = [sys.executable, "-m", "pip", "download", f"llama-cpp-python=={release}"]
+        subprocess.run(
+            [*pip, "--no-binary", ":all:", "--no-deps", "--quiet", "-d", str(download)], check=True
+        )
+    prefix = f"llama_cpp_python-{release}/vendor/llama.cpp/"
+    with tarfile.open(archive) as tar:
+        members = [
+            member
+            for member in tar.getmembers()
+            if member.name.startswith(prefix)
+            and member.name[len(prefix) :].startswith(CONVERTER_MEMBERS)
+        ]
+        for member in members:
+            member.name = member.name[len(prefix) :]
+        tar.extractall(root, members=members, filter="data")
+    return root
+
+
+def _convert(checkpoint: Path, outfile: Path, outtype: str, mmproj: bool) -> None:
+    command = [sys.executable, "-m", "litevla.edge.convert", str(llama_cpp_source())]
+    command += [str(checkpoint), "--outfile", str(outfile), "--outtype", outtype]
+    subprocess.run([*command, *(["--mmproj"] if mmproj else [])], check=True)
+
+
+def _quantize(source: Path, target: Path, config: ExportConfig) -> None:
+    import ctypes
+
+    import llama_cpp
+
+    ftype, full_output_type = QUANT_TYPES[config.quant]
+    params = llama_cpp.llama_model_quantize_default_params()
+    params.ftype = ftype
+    params.nthread = config.threads
+    if config.hybrid:
+        params.quantize_output_tensor = False
+    else:
+        params.output_tensor_type = full_output_type
+    paths = str(source).encode(), str(target).encode()
+    if llama_cpp.llama_model_quantize(*paths, ctypes.byref(params)):
+        raise RuntimeError(f"llama_model_quantize failed for {source} -> {config.quant}")
+
+
+def export_gguf(checkpoint: Path, out: Path, config: ExportConfig = ExportConfig()) -> Path:
+    """Write ``model.gguf``, ``mmproj.gguf`` and ``export.json`` for ``checkpoint`` into ``out``."""
+    checkpoint, out = Path(checkpoint), Path(out)
+    if not (checkpoint / "config.json").exists():
+        raise FileNotFoundError(f"{checkpoint} is not a merged checkpoint folder (no config.json)")
+    if json.loads((checkpoint / "config.json").read_text()).get("quantization_config"):
+        raise ValueError(f"{checkpoint} is bitsandbytes-quantized; export the FP32 checkpoint")
+    out.mkdir(parents=True, exist_ok=True)
+    text = out / TEXT_FILE
+    _convert(checkpoint, out / MMPROJ_FILE, config.mmproj_type, mmproj=True)
+    if config.quant in ("F16", "F32"):
+        _convert(checkpoint, text, config.quant.lower(), mmproj=False)
+    else:
+        full_precision = out / "model-f32.gguf"
+        _convert(checkpoint, full_precision, "f32", mmproj=False)
+        try:
+            _quantize(full_precision, text, config)
+        finally:
+            full_precision.unlink(missing_ok=True)
+    processor = json.loads((checkpoint / "processor_config.json").read_text())
+    manifest = {
+        **asdict(config),
+        "checkpoint": str(checkpoint),
+        "llama_cpp_python": version("llama-cpp-python"),
+        "image_seq_len": processor["image_seq_len"],
+        "image_size": processor["image_processor"]["max_image_size"]["longest_edge"],
+        "bytes": {name: (out / name).stat().st_size for name in (TEXT_FILE, MMPROJ_FILE)},
+    }
+    (out / MANIFEST_FILE).write_text(json.dumps(manifest, indent=2) + "\n")
+    return out

@@ -1,0 +1,300 @@
+"""Print inference latency, weight size, memory and agreement of every backend, side by side.
+
+``litevla bench latency --arch smolvlm-256m`` times the SmolVLM-256M architecture with RANDOM
+weights (latency and memory do not depend on weight values; answers do, so no agreement is
+printed for it). ``--checkpoint DIR`` times a trained merged checkpoint and, with
+``--dataset``, scores each backend's action agreement with ``torch`` (fp32) on validation
+frames and the raw model's parse failures without the grammar.
+
+Each backend runs in its own child process on the same frames, so peak RSS is its own. The
+parent first prepares what the backends load (NF4 folders, GGUF exports) and measures this
+machine's matmul peak, so efficiency = model FLOPs per query / latency / fp32 peak. Run on an
+idle machine: anything else on the cores makes the figures worthless.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from litevla.runtime.config import BACKENDS, PolicyConfig
+
+INSTRUCTION = "drive to the red cylinder"
+PHASES = ("preprocess", "vision", "prefill", "decode")
+NEW_TOKENS = 10
+"""Answer length assumed for the FLOP count (an action is about 8-12 tokens)."""
+
+
+def _rss_mb() -> float:
+    pages = int(Path("/proc/self/statm").read_text().split()[1])
+    return pages * resource.getpagesize() / 2**20
+
+
+def _frames(dataset: Path | None, count: int, side: int) -> list[np.ndarray]:
+    """Validation frames of ``dataset``, or seeded random frames of ``side`` px."""
+    if dataset is None:
+        rng = np.random.default_rng(0)
+        return [rng.integers(0, 256, (side, side, 3), dtype=np.uint8) for _ in range(count)]
+    import pandas as pd
+    from PIL import Image
+
+    table = pd.read_parquet(dataset / "samples.parquet")
+    rows = table[table["split"] == "val"]
+    picks = np.random.default_rng(0).permutation(len(rows))[:count]
+    return [np.asarray(Image.open(dataset / rows["image"].iloc[i]).convert("RGB")) for i in picks]
+
+
+def child(job: dict[str, Any]) -> dict[str, Any]:
+    """Time one backend (in this process) and return its figures."""
+    from litevla.runtime import load_policy
+
+    config = PolicyConfig(**{**job["config"], "checkpoint": Path(job["config"]["checkpoint"])})
+    frames = _frames(job["dataset"] and Path(job["dataset"]), job["frames"], job["side"])
+    started = time.perf_counter()
+    policy = load_policy(config)
+    load_s = time.perf_counter() - started
+    for _ in range(job["warmup"]):
+        policy.predict(frames[0], INSTRUCTION)
+    timings = [policy.predict(frames[0], INSTRUCTION).latency_s for _ in range(job["repeats"])]
+    answers, raw = [], []
+    if job["dataset"]:
+        answers = [policy.predict(frame, INSTRUCTION).text for frame in frames]
+    if job["dataset"] and job["raw"]:
+        unconstrained = load_policy(replace(config, constrained=False))
+        raw = [unconstrained.predict(frame, INSTRUCTION).parsed for frame in frames]
+    gc.collect()
+    if config.backend == "gguf":
+        weights = sum((config.checkpoint / name).stat().st_size for name in job["gguf_files"])
+    else:
+        from litevla.runtime.quantize import weight_bytes
+
+        weights = weight_bytes(policy.model)
+    return {
+        "timings": timings,
+        "answers": answers,
+        "raw_parsed": raw,
+        "weight_bytes": weights,
+        "rss_mb": _rss_mb(),
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "load_s": load_s,
+    }
+
+
+def matmul_peak_gflops(dtype: str, threads: int, size: int = 1024, repeats: int = 10) -> float:
+    """Best GFLOP/s of a square matmul on this machine (the efficiency denominator)."""
+    import torch
+
+    torch.set_num_threads(threads)
+    a = torch.randn(size, size, dtype=getattr(torch, dtype))
+    b = torch.randn(size, size, dtype=getattr(torch, dtype))
+    a @ b
+    best = min(_timed(lambda: a @ b) for _ in range(repeats))
+    return 2 * size**3 / best / 1e9
+
+
+def _timed(function: Any) -> float:
+    began = time.perf_counter()
+    function()
+    return time.perf_counter() - began
+
+
+def query_flops(checkpoint: Path, prompt_tokens: int, new_tokens: int) -> float:
+    """Matmul FLOPs of one query: 2 x weights x positions for the vision tower, connector and
+    text model (attention scores are a few percent at these lengths and left out)."""
+    config = json.loads((checkpoint / "config.json").read_text())
+    vision, text = config["vision_config"], config["text_config"]
+    patches = (vision["image_size"] // vision["patch_size"]) ** 2
+    v_hidden, v_mlp = vision["hidden_size"], vision["intermediate_size"]
+    vision_weights = vision["num_hidden_layers"] * (4 * v_hidden**2 + 2 * v_hidden * v_mlp)
+    hidden, mlp = text["hidden_size"], text["intermediate_size"]
+    kv = hidden * text["num_key_value_heads"] // text["num_attention_heads"]
+    layer = 2 * hidden**2 + 2 * hidden * kv + 3 * hidden * mlp
+    connector = v_hidden * config["scale_factor"] ** 2 * hidden
+    image_tokens = patches // config["scale_factor"] ** 2
+    positions = prompt_tokens + new_tokens
+    return 2 * (
+        vision_weights * patches
+        + connector * image_tokens
+        + text["num_hidden_layers"] * layer * positions
+        + hidden * text["vocab_size"] * (new_tokens + 1)
+    )
+
+
+def _prepare(checkpoint: Path, backends: list[str], work: Path, gguf_quant: str) -> dict[str, Path]:
+    """Folder each backend loads: NF4 variants saved once, the GGUF export made once."""
+    folders = {backend: checkpoint for backend in backends}
+    for backend in backends:
+        if backend.startswith("bnb-"):
+            from litevla.runtime.quantize import quantize
+
+            mode = backend.removeprefix("bnb-")
+            target = work / mode
+            if not (target / "config.json").exists():
+                print(f"quantizing {checkpoint} -> {mode}", flush=True)
+                quantize(checkpoint, mode, target)
+            folders[backend] = target
+        if backend == "gguf":
+            from litevla.edge.export import ExportConfig, export_gguf
+
+            target = work / f"gguf-{gguf_quant}"
+            if not (target / "export.json").exists():
+                print(f"exporting {checkpoint} -> GGUF {gguf_quant}", flush=True)
+                export_gguf(checkpoint, target, ExportConfig(quant=gguf_quant))
+            folders[backend] = target
+    return folders
+
+
+def _summary(name: str, result: dict[str, Any], reference: dict[str, Any] | None) -> dict:
+    totals = [t["total"] for t in result["timings"]]
+    row = {
+        "backend": name,
+        "median_s": statistics.median(totals),
+        "p90_s": float(np.percentile(totals, 90)),
+        "min_s": min(totals),
+        **{p: statistics.median(t[p] for t in result["timings"]) for p in PHASES},
+        "weight_mb": result["weight_bytes"] / 1e6,
+        "rss_mb": result["rss_mb"],
+        "peak_rss_mb": result["peak_rss_mb"],
+    }
+    if reference is not None:
+        reference_s = statistics.median(t["total"] for t in reference["timings"])
+        row["speedup"] = reference_s / row["median_s"]
+        row["size_ratio"] = row["weight_mb"] * 1e6 / reference["weight_bytes"]
+        if result["answers"]:
+            pairs = zip(result["answers"], reference["answers"], strict=True)
+            row["agreement"] = float(np.mean([a == b for a, b in pairs]))
+    if result["raw_parsed"]:
+        row["raw_parse_failures"] = 1 - float(np.mean(result["raw_parsed"]))
+    return row
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--arch", choices=["smolvlm-256m"])
+    source.add_argument("--checkpoint", type=Path)
+    parser.add_argument("--backends", default=",".join(BACKENDS))
+    parser.add_argument("--image-size", type=int, default=0, help="0: the checkpoint's own")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--warmup", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--gguf-quant", default="Q4_0")
+    parser.add_argument("--dataset", type=Path, help="score agreement on its val frames")
+    parser.add_argument("--frames", type=int, default=200, help="val frames for agreement")
+    parser.add_argument("--no-raw", action="store_true", help="skip the unconstrained pass")
+    parser.add_argument("--work", type=Path, default=Path("runs/bench/latency"))
+    parser.add_argument("--json", type=Path, help="also write the rows here")
+    parser.add_argument("--child", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(json.loads(args.child))))
+        return
+    backends = args.backends.split(",")
+    unknown = set(backends) - set(BACKENDS)
+    if unknown:
+        parser.error(f"unknown backends {sorted(unknown)}; choose from {', '.join(BACKENDS)}")
+    if "torch" not in backends:
+        backends.insert(0, "torch")  # the reference every ratio is measured against
+    work = args.work / (args.arch or args.checkpoint.name)
+    checkpoint = args.checkpoint
+    if args.arch:
+        from litevla.model.build import init_smolvlm_256m
+
+        checkpoint = work / "random-weights"
+        if not (checkpoint / "config.json").exists():
+            init_smolvlm_256m(checkpoint)
+    folders = _prepare(checkpoint, backends, work, args.gguf_quant)
+    side = (
+        args.image_size
+        or json.loads((checkpoint / "processor_config.json").read_text())["image_processor"][
+            "max_image_size"
+        ]["longest_edge"]
+    )
+    peaks = {dtype: matmul_peak_gflops(dtype, args.threads) for dtype in ("float32", "bfloat16")}
+    results = {}
+    for backend in backends:
+        job = {
+            "config": {
+                "backend": backend,
+                "checkpoint": str(folders[backend]),
+                "image_size": args.image_size,
+                "threads": args.threads,
+            },
+            "dataset": str(args.dataset) if args.dataset else None,
+            "frames": args.frames if args.dataset else 1,
+            "side": side,
+            "warmup": args.warmup,
+            "repeats": args.repeats,
+            "raw": not args.no_raw,
+            "gguf_files": ["model.gguf", "mmproj.gguf"],
+        }
+        print(f"running {backend} ...", flush=True)
+        command = [sys.executable, "-m", "litevla.runtime.bench", "--child", json.dumps(job)]
+        output = subprocess.run(command, capture_output=True, text=True)
+        if output.returncode:
+            print(f"{backend} failed:\n{output.stderr[-3000:]}")
+            continue
+        results[backend] = json.loads(output.stdout.strip().splitlines()[-1])
+    _print_table(results, peaks, checkpoint, side, args)
+
+
+def _print_table(
+    results: dict[str, dict], peaks: dict[str, float], checkpoint: Path, side: int, args: Any
+) -> None:
+    from transformers import AutoTokenizer
+
+    from litevla.edge.gguf_policy import split_prompt
+
+    tokenizer = AutoTokenizer.from_pretrained(checkpoint)
+    config = json.loads((checkpoint / "config.json").read_text())
+    image_tokens = (side // config["vision_config"]["patch_size"] // config["scale_factor"]) ** 2
+    text = "".join(split_prompt(INSTRUCTION))
+    prompt_tokens = len(tokenizer(text, add_special_tokens=False)["input_ids"]) + image_tokens
+    flops = query_flops(checkpoint, prompt_tokens, NEW_TOKENS)
+    reference = results.get("torch")
+    rows = [_summary(name, result, reference) for name, result in results.items()]
+    weights = "RANDOM weights" if args.arch else "trained weights"
+    print(
+        f"\n{args.arch or checkpoint} ({weights}), {side} px, {args.threads} threads, "
+        f"{args.repeats} timed queries after {args.warmup} warm-up; matmul peak "
+        f"fp32 {peaks['float32']:.0f} GFLOP/s, bf16 {peaks['bfloat16']:.0f} GFLOP/s; "
+        f"~{flops / 1e9:.2f} GFLOP per query"
+    )
+    header = (
+        f"{'backend':<11} {'median':>7} {'p90':>7} {'min':>7} {'vision':>7} {'prefill':>7} "
+        f"{'decode':>7} {'weights':>9} {'rss':>7} {'peak':>7} {'speedup':>7} {'size':>6} "
+        f"{'eff':>5} {'agree':>6} {'raw-fail':>8}"
+    )
+    print(header)
+    for row in rows:
+        efficiency = flops / row["median_s"] / (peaks["float32"] * 1e9)
+        agreement = f"{row['agreement']:.1%}" if "agreement" in row else "-"
+        failures = f"{row['raw_parse_failures']:.1%}" if "raw_parse_failures" in row else "-"
+        print(
+            f"{row['backend']:<11} {row['median_s']:7.3f} {row['p90_s']:7.3f} {row['min_s']:7.3f} "
+            f"{row['vision']:7.3f} {row['prefill']:7.3f} {row['decode']:7.3f} "
+            f"{row['weight_mb']:7.1f}MB {row['rss_mb']:5.0f}MB {row['peak_rss_mb']:5.0f}MB "
+            f"{row.get('speedup', 1.0):6.2f}x {row.get('size_ratio', 1.0):5.0%} "
+            f"{efficiency:5.1%} {agreement:>6} {failures:>8}"
+        )
+    print("seconds per query; size = weights / torch fp32 weights; eff = FLOPs / time / fp32 peak")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        meta = {"peaks_gflops": peaks, "gflop_per_query": flops / 1e9, "side": side}
+        args.json.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

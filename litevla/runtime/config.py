@@ -1,0 +1,39 @@
+"""The inference config shared by every backend (CLI ``--set`` and ROS parameters map onto it)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from litevla.actions import SafetyLimits
+
+BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4", "gguf")
+"""``torch``/``torch-bf16``: transformers at fp32/bf16. ``torch-int8``: dynamic int8 linears.
+``bnb-hybrid``: bitsandbytes NF4 backbone with the connector and lm_head in FP32 (the paper's
+hybrid). ``bnb-nf4``: every linear in NF4. ``gguf``: llama-cpp-python, no torch."""
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Which backend runs which checkpoint, and how it decodes."""
+
+    backend: str = "torch"
+    checkpoint: Path = Path("runs/train/tiny_sim/merged")
+    """A merged checkpoint folder (transformers backends; a bnb folder written by
+    ``litevla quantize`` also works), or a folder from ``litevla export-gguf`` (gguf)."""
+    constrained: bool = True
+    """Decode under the action grammar; False measures the raw model's parse failures."""
+    image_size: int = 0
+    """Square side (px) fed to the vision tower; 0 keeps the checkpoint's processor size."""
+    threads: int = 0
+    """CPU threads for inference; 0 keeps the library default (all cores)."""
+    max_new_tokens: int = 24
+    """Cap for unconstrained decoding (constrained answers end by themselves)."""
+    limits: SafetyLimits = field(default_factory=SafetyLimits)
+    bnb_bf16_repack: bool = False
+    """Let bitsandbytes repack 4-bit weights and compute in bf16 on AVX512-BF16 CPUs (faster
+    there, whatever the compute dtype says); False keeps a true FP32-compute path."""
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown backend {self.backend!r}; choose from {', '.join(BACKENDS)}")

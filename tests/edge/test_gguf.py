@@ -1,0 +1,128 @@
+"""GGUF export and the llama-cpp-python policy: same tokens and answers as transformers."""
+
+import subprocess
+import sys
+import textwrap
+
+import gguf
+import numpy as np
+import pytest
+
+from litevla.edge.export import MMPROJ_FILE, TEXT_FILE, ExportConfig, export_gguf
+from litevla.edge.gguf_policy import split_prompt
+from litevla.model.prompt import action_question, generation_prompt
+from litevla.runtime import PolicyConfig, load_policy
+
+from ..overfit import INSTRUCTION, SCENES, scene
+
+
+@pytest.fixture(scope="module")
+def exports(tiny_policy, tmp_path_factory):
+    """Export folders by name, made once per module."""
+    root = tmp_path_factory.mktemp("gguf")
+    made = {}
+
+    def get(quant: str, hybrid: bool = True):
+        name = f"{quant}-{'hybrid' if hybrid else 'full'}"
+        if name not in made:
+            mmproj = "f32" if quant == "F32" else "f16"
+            config = ExportConfig(quant=quant, hybrid=hybrid, mmproj_type=mmproj)
+            made[name] = export_gguf(tiny_policy, root / name, config)
+        return made[name]
+
+    return get
+
+
+def tensor_types(path):
+    return {t.name: t.tensor_type.name for t in gguf.GGUFReader(path).tensors}
+
+
+def test_prompt_tokens_are_the_transformers_processor_tokens(tiny_policy, exports):
+    policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F16")))
+    hf = load_policy(PolicyConfig(checkpoint=tiny_policy))
+    prompt = generation_prompt(hf.processor, action_question(INSTRUCTION))
+    expected = hf.processor(text=[prompt], images=[[scene("red")]])["input_ids"][0]
+    before, after = (policy._tokens(text) for text in split_prompt(INSTRUCTION))
+    image_token = hf.model.config.image_token_id
+    assert list(expected) == before + [image_token] * policy.manifest["image_seq_len"] + after
+
+
+def test_f32_export_gives_the_transformers_logits(tiny_policy, exports):
+    policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F32")))
+    hf = load_policy(PolicyConfig(checkpoint=tiny_policy))
+    prompt = generation_prompt(hf.processor, action_question(INSTRUCTION))
+    for name in SCENES:
+        image = scene(name, seed=5)
+        inputs = hf.processor(text=[prompt], images=[[image]], return_tensors="pt")
+        expected = hf.model(**inputs).logits[0, -1].detach().numpy()
+        policy.prefill(image, INSTRUCTION)
+        got = policy.logits()[: len(expected)]
+        np.testing.assert_allclose(got, expected, atol=2e-3 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("constrained", [True, False])
+def test_f16_greedy_answers_match_transformers(tiny_policy, exports, constrained):
+    policy = load_policy(
+        PolicyConfig(backend="gguf", checkpoint=exports("F16"), constrained=constrained)
+    )
+    hf = load_policy(PolicyConfig(checkpoint=tiny_policy, constrained=constrained))
+    for name in SCENES:
+        for seed in (11, 12):
+            image = scene(name, seed)
+            answer = policy.predict(image, INSTRUCTION)
+            assert answer.text == hf.predict(image, INSTRUCTION).text == SCENES[name][1]
+    assert set(answer.latency_s) == {"preprocess", "vision", "prefill", "decode", "total"}
+
+
+def test_hybrid_keeps_the_output_tensor_and_full_quantizes_it(exports):
+    hybrid, full = exports("Q4_0"), exports("Q4_0", hybrid=False)
+    hybrid_types, full_types = tensor_types(hybrid / TEXT_FILE), tensor_types(full / TEXT_FILE)
+    assert hybrid_types["output.weight"] == "F32" and full_types["output.weight"] == "Q4_0"
+    assert hybrid_types["blk.0.attn_q.weight"] == full_types["blk.0.attn_q.weight"] == "Q4_0"
+    assert set(tensor_types(hybrid / MMPROJ_FILE).values()) <= {"F16", "F32"}
+    for folder in (hybrid, full):
+        policy = load_policy(PolicyConfig(backend="gguf", checkpoint=folder))
+        assert policy.predict(scene("green", 3), INSTRUCTION).parsed
+
+
+@pytest.mark.parametrize("quant", ["Q8_0", "IQ4_NL", "Q4_K_M"])
+def test_other_quant_types_load_and_answer(exports, quant):
+    policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports(quant)))
+    for name in SCENES:
+        prediction = policy.predict(scene(name, 4), INSTRUCTION)
+        assert prediction.parsed, prediction
+
+
+def test_the_edge_runtime_runs_without_torch(exports):
+    script = textwrap.dedent(
+        f"""
+        import sys
+        BLOCKED = ("torch", "transformers", "peft", "pandas", "matplotlib", "bitsandbytes")
+
+        class Block:
+            def find_spec(self, name, path=None, target=None):
+                if name.split(".")[0] in BLOCKED:
+                    raise ImportError(f"edge runtime imported {{name}}")
+
+        sys.meta_path.insert(0, Block())
+        import numpy as np
+        from litevla.runtime import PolicyConfig, load_policy
+
+        policy = load_policy(PolicyConfig(backend="gguf", checkpoint={str(exports("F16"))!r}))
+        frame = np.zeros((224, 224, 3), dtype=np.uint8)
+        print(policy.predict(frame, "drive to the red cylinder").parsed)
+        """
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip() == "True"
+
+
+def test_bad_inputs_are_named(exports, tmp_path):
+    with pytest.raises(FileNotFoundError, match="export-gguf"):
+        load_policy(PolicyConfig(backend="gguf", checkpoint=tmp_path))
+    policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F16")))
+    with pytest.raises(ValueError, match="HxWx3 uint8"):
+        policy.predict(np.zeros((224, 224), dtype=np.uint8), INSTRUCTION)
+    with pytest.raises(ValueError, match="unknown quant"):
+        ExportConfig(quant="Q3_K")

@@ -1,0 +1,78 @@
+"""The transformers backends on the overfit tiny policy: same answers, grammar always holds."""
+
+import bitsandbytes as bnb
+import pytest
+import torch
+
+from litevla.model.prompt import action_question
+from litevla.model.torch_policy import generate_answers
+from litevla.runtime import PolicyConfig, load_policy
+from litevla.runtime.quantize import quantize, saved_mode, weight_bytes
+
+from ..overfit import INSTRUCTION, SCENES, scene
+
+TORCH_BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4")
+
+
+@pytest.mark.parametrize("backend", TORCH_BACKENDS)
+def test_every_backend_gives_the_learned_action_with_a_latency_split(tiny_policy, backend):
+    policy = load_policy(PolicyConfig(backend=backend, checkpoint=tiny_policy, threads=2))
+    for name, (_, action) in SCENES.items():
+        prediction = policy.predict(scene(name, seed=99), INSTRUCTION)
+        assert prediction.parsed and prediction.text == action, (name, prediction)
+    assert set(prediction.latency_s) == {"preprocess", "vision", "prefill", "decode", "total"}
+    assert all(value > 0 for value in prediction.latency_s.values())
+
+
+def test_constrained_and_plain_greedy_agree_when_the_model_is_valid(tiny_policy):
+    plain = load_policy(PolicyConfig(checkpoint=tiny_policy, constrained=False))
+    constrained = load_policy(PolicyConfig(checkpoint=tiny_policy))
+    for name in SCENES:
+        image = scene(name, seed=7)
+        (reference,) = generate_answers(
+            plain.model, plain.processor, [image], [action_question(INSTRUCTION)]
+        )
+        assert plain.predict(image, INSTRUCTION).text == reference
+        assert constrained.predict(image, INSTRUCTION).text == reference
+
+
+def test_an_untrained_model_fails_to_parse_unless_constrained(tiny_policy):
+    base = tiny_policy.parent / "base"
+    raw = load_policy(PolicyConfig(checkpoint=base, constrained=False)).predict(
+        scene("red"), INSTRUCTION
+    )
+    assert not raw.parsed and raw.action.verb == "stop" and raw.error
+    constrained = load_policy(PolicyConfig(checkpoint=base)).predict(scene("red"), INSTRUCTION)
+    assert constrained.parsed
+
+
+def test_hybrid_keeps_the_connector_and_lm_head_fp32_and_nf4_does_not(tiny_policy, tmp_path):
+    hybrid = load_policy(PolicyConfig(backend="bnb-hybrid", checkpoint=tiny_policy)).model
+    full = load_policy(PolicyConfig(backend="bnb-nf4", checkpoint=tiny_policy)).model
+    for model, quantized_head in ((hybrid, False), (full, True)):
+        head = (model.lm_head, model.model.connector.modality_projection.proj)
+        assert all(isinstance(m, bnb.nn.Linear4bit) == quantized_head for m in head)
+        attention = model.model.text_model.layers[0].self_attn.q_proj
+        assert isinstance(attention, bnb.nn.Linear4bit)
+        assert attention.support_avx512bf16_for_cpu is False, "FP32 compute unless asked"
+        assert head[0].weight.dtype in ((torch.uint8,) if quantized_head else (torch.float32,))
+    assert weight_bytes(full) < weight_bytes(hybrid)
+
+
+@pytest.mark.parametrize("mode", ["hybrid", "nf4"])
+def test_quantize_saves_a_folder_that_loads_to_the_same_answers(tiny_policy, tmp_path, mode):
+    out = quantize(tiny_policy, mode, tmp_path / mode)
+    assert saved_mode(out) == mode and saved_mode(tiny_policy) is None
+    on_load = load_policy(PolicyConfig(backend=f"bnb-{mode}", checkpoint=tiny_policy))
+    saved = load_policy(PolicyConfig(backend=f"bnb-{mode}", checkpoint=out))
+    for name in SCENES:
+        image = scene(name, seed=3)
+        assert saved.predict(image, INSTRUCTION).text == on_load.predict(image, INSTRUCTION).text
+    other = "nf4" if mode == "hybrid" else "hybrid"
+    with pytest.raises(ValueError, match=f"holds a '{mode}' model"):
+        load_policy(PolicyConfig(backend=f"bnb-{other}", checkpoint=out))
+
+
+def test_unknown_backend_is_named():
+    with pytest.raises(ValueError, match="unknown backend 'onnx'"):
+        PolicyConfig(backend="onnx")
