@@ -146,8 +146,13 @@ def build_parser() -> argparse.ArgumentParser:
         name: str,
         handler: Callable[[argparse.Namespace], None],
         help_text: str,
+        own_options: bool = False,
     ) -> argparse.ArgumentParser:
-        sub = group.add_parser(name, help=help_text, description=help_text)
+        """``own_options``: the handler parses the rest of the line itself (benchmarks)."""
+        sub = group.add_parser(
+            name, help=help_text, description=help_text, add_help=not own_options
+        )
+        sub.set_defaults(passes_options=own_options)
         sub.set_defaults(handler=handler)
         return sub
 
@@ -159,8 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     record.add_argument("--seed", type=int, default=0, help="arena seed of the first episode")
     record.add_argument("--out", type=Path, required=True, help="dataset folder to write")
     record.add_argument("--set", **SET_OPTION)
-    bench = add(sim, "bench", _sim_bench, "print recording throughput (frames/s) on this machine")
-    bench.add_argument("bench_args", nargs=argparse.REMAINDER, help="--episodes, --repeats, --size")
+    add(sim, "bench", _sim_bench, "print recording throughput (frames/s) on this machine", True)
 
     data = commands.add_parser("data", help="teleoperation datasets").add_subparsers(
         dest="data_command", required=True
@@ -222,12 +226,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench = commands.add_parser("bench", help="benchmarks that print").add_subparsers(
         dest="bench_command", required=True
     )
-    latency = add(bench, "latency", _bench_latency, "print inference latency of every backend")
-    latency.add_argument(
-        "bench_args", nargs=argparse.REMAINDER, help="--arch smolvlm-256m | --checkpoint DIR, ..."
-    )
-    train_bench = add(bench, "train", _bench_train, "print training throughput on this machine")
-    train_bench.add_argument("bench_args", nargs=argparse.REMAINDER, help="--steps, --skip-256m")
+    add(bench, "latency", _bench_latency, "print inference latency of every backend", True)
+    add(bench, "train", _bench_train, "print training throughput on this machine", True)
 
     demo = add(commands, "demo", _demo, "run the paper in miniature on the simulated robot")
     demo.add_argument("--out", type=Path, default=Path("runs/demo"))
@@ -235,7 +235,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    args = build_parser().parse_args(argv)
+    """Run a subcommand; benchmarks take their own options (``litevla bench latency --help``)."""
+    parser = build_parser()
+    args, rest = parser.parse_known_args(argv)
+    if rest and not args.passes_options:
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    args.bench_args = rest
     args.handler(args)
 
 

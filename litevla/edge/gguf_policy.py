@@ -62,7 +62,12 @@ class GgufPolicy:
             )
         self.config = config
         self.manifest = json.loads((folder / MANIFEST_FILE).read_text())
-        self.side = config.image_size or self.manifest["image_size"]
+        self.side = self.manifest["image_size"]
+        if config.image_size not in (0, self.side):
+            raise ValueError(
+                f"{folder} was exported for {self.side}-px frames, not {config.image_size}; "
+                "export a checkpoint whose processor uses that size"
+            )
         self._c, self._mtmd = llama_c, mtmd_cpp
         threads = config.threads or None
         self.llama = Llama(
@@ -205,9 +210,9 @@ class GgufPolicy:
         generated: list[int] = []
         while len(generated) < self.config.max_new_tokens:
             token = c.llama_sampler_sample(self.sampler, llama._ctx.ctx, -1)
-            generated.append(token)
-            if c.llama_vocab_is_eog(vocab, token):
+            if c.llama_vocab_is_eog(vocab, token):  # <end_of_utterance>, <|im_end|>, ...
                 break
+            generated.append(token)
             llama.eval([token])
         done = time.perf_counter()
         text = strip_answer(llama.detokenize(generated, special=True).decode("utf-8", "replace"))

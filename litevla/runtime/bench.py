@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import gc
 import json
-import resource
 import statistics
 import subprocess
 import sys
@@ -29,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from litevla.model.prompt import answer_text
 from litevla.runtime.config import BACKENDS, PolicyConfig
 
 INSTRUCTION = "drive to the red cylinder"
@@ -37,9 +37,13 @@ NEW_TOKENS = 10
 """Answer length assumed for the FLOP count (an action is about 8-12 tokens)."""
 
 
-def _rss_mb() -> float:
-    pages = int(Path("/proc/self/statm").read_text().split()[1])
-    return pages * resource.getpagesize() / 2**20
+def _memory_mb(field: str) -> float:
+    """``VmRSS`` (now) or ``VmHWM`` (peak) of this process; unlike ``ru_maxrss``, the peak
+    is not inherited from the parent that forked it."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError(f"{field} not in /proc/self/status")
 
 
 def _frames(dataset: Path | None, count: int, side: int) -> list[np.ndarray]:
@@ -67,7 +71,12 @@ def child(job: dict[str, Any]) -> dict[str, Any]:
     load_s = time.perf_counter() - started
     for _ in range(job["warmup"]):
         policy.predict(frames[0], INSTRUCTION)
-    timings = [policy.predict(frames[0], INSTRUCTION).latency_s for _ in range(job["repeats"])]
+    predictions = [policy.predict(frames[0], INSTRUCTION) for _ in range(job["repeats"])]
+    answer = answer_text(predictions[0].text)
+    if config.backend == "gguf":
+        answer_tokens = len(policy.llama.tokenize(answer.encode(), add_bos=False, special=True))
+    else:
+        answer_tokens = len(policy.processor.tokenizer(answer, add_special_tokens=False).input_ids)
     answers, raw = [], []
     if job["dataset"]:
         answers = [policy.predict(frame, INSTRUCTION).text for frame in frames]
@@ -82,17 +91,19 @@ def child(job: dict[str, Any]) -> dict[str, Any]:
 
         weights = weight_bytes(policy.model)
     return {
-        "timings": timings,
+        "timings": [prediction.latency_s for prediction in predictions],
+        "answer": predictions[0].text,
+        "answer_tokens": answer_tokens,
         "answers": answers,
         "raw_parsed": raw,
         "weight_bytes": weights,
-        "rss_mb": _rss_mb(),
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "rss_mb": _memory_mb("VmRSS"),
+        "peak_rss_mb": _memory_mb("VmHWM"),
         "load_s": load_s,
     }
 
 
-def matmul_peak_gflops(dtype: str, threads: int, size: int = 1024, repeats: int = 10) -> float:
+def matmul_peak_gflops(dtype: str, threads: int, size: int = 2048, repeats: int = 8) -> float:
     """Best GFLOP/s of a square matmul on this machine (the efficiency denominator)."""
     import torch
 
@@ -110,12 +121,12 @@ def _timed(function: Any) -> float:
     return time.perf_counter() - began
 
 
-def query_flops(checkpoint: Path, prompt_tokens: int, new_tokens: int) -> float:
+def query_flops(checkpoint: Path, side: int, prompt_tokens: int, new_tokens: int) -> float:
     """Matmul FLOPs of one query: 2 x weights x positions for the vision tower, connector and
     text model (attention scores are a few percent at these lengths and left out)."""
     config = json.loads((checkpoint / "config.json").read_text())
     vision, text = config["vision_config"], config["text_config"]
-    patches = (vision["image_size"] // vision["patch_size"]) ** 2
+    patches = (side // vision["patch_size"]) ** 2
     v_hidden, v_mlp = vision["hidden_size"], vision["intermediate_size"]
     vision_weights = vision["num_hidden_layers"] * (4 * v_hidden**2 + 2 * v_hidden * v_mlp)
     hidden, mlp = text["hidden_size"], text["intermediate_size"]
@@ -132,7 +143,7 @@ def query_flops(checkpoint: Path, prompt_tokens: int, new_tokens: int) -> float:
     )
 
 
-def _prepare(checkpoint: Path, backends: list[str], work: Path, gguf_quant: str) -> dict[str, Path]:
+def _prepare(checkpoint: Path, backends: list[str], work: Path, export: Any) -> dict[str, Path]:
     """Folder each backend loads: NF4 variants saved once, the GGUF export made once."""
     folders = {backend: checkpoint for backend in backends}
     for backend in backends:
@@ -146,12 +157,12 @@ def _prepare(checkpoint: Path, backends: list[str], work: Path, gguf_quant: str)
                 quantize(checkpoint, mode, target)
             folders[backend] = target
         if backend == "gguf":
-            from litevla.edge.export import ExportConfig, export_gguf
+            from litevla.edge.export import export_gguf
 
-            target = work / f"gguf-{gguf_quant}"
+            target = work / f"gguf-{export.quant}-mmproj-{export.mmproj_type}"
             if not (target / "export.json").exists():
-                print(f"exporting {checkpoint} -> GGUF {gguf_quant}", flush=True)
-                export_gguf(checkpoint, target, ExportConfig(quant=gguf_quant))
+                print(f"exporting {checkpoint} -> GGUF {export.quant}", flush=True)
+                export_gguf(checkpoint, target, export)
             folders[backend] = target
     return folders
 
@@ -181,8 +192,10 @@ def _summary(name: str, result: dict[str, Any], reference: dict[str, Any] | None
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    source = parser.add_mutually_exclusive_group(required=True)
+    parser = argparse.ArgumentParser(
+        prog="litevla bench latency", description=__doc__.splitlines()[0]
+    )
+    source = parser.add_mutually_exclusive_group()
     source.add_argument("--arch", choices=["smolvlm-256m"])
     source.add_argument("--checkpoint", type=Path)
     parser.add_argument("--backends", default=",".join(BACKENDS))
@@ -191,6 +204,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--warmup", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--gguf-quant", default="Q4_0")
+    parser.add_argument("--mmproj-type", choices=["f16", "f32"], default="f16")
+    parser.add_argument(
+        "--bnb-bf16-repack", action="store_true", help="bitsandbytes' bf16 path (AVX512-BF16)"
+    )
     parser.add_argument("--dataset", type=Path, help="score agreement on its val frames")
     parser.add_argument("--frames", type=int, default=200, help="val frames for agreement")
     parser.add_argument("--no-raw", action="store_true", help="skip the unconstrained pass")
@@ -201,6 +218,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.child:
         print(json.dumps(child(json.loads(args.child))))
         return
+    if not (args.arch or args.checkpoint):
+        parser.error("one of --arch or --checkpoint is required")
     backends = args.backends.split(",")
     unknown = set(backends) - set(BACKENDS)
     if unknown:
@@ -215,7 +234,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         checkpoint = work / "random-weights"
         if not (checkpoint / "config.json").exists():
             init_smolvlm_256m(checkpoint)
-    folders = _prepare(checkpoint, backends, work, args.gguf_quant)
+    from litevla.edge.export import ExportConfig
+
+    export = ExportConfig(quant=args.gguf_quant, mmproj_type=args.mmproj_type)
+    folders = _prepare(checkpoint, backends, work, export)
     side = (
         args.image_size
         or json.loads((checkpoint / "processor_config.json").read_text())["image_processor"][
@@ -231,6 +253,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 "checkpoint": str(folders[backend]),
                 "image_size": args.image_size,
                 "threads": args.threads,
+                "bnb_bf16_repack": args.bnb_bf16_repack,
             },
             "dataset": str(args.dataset) if args.dataset else None,
             "frames": args.frames if args.dataset else 1,
@@ -262,7 +285,7 @@ def _print_table(
     image_tokens = (side // config["vision_config"]["patch_size"] // config["scale_factor"]) ** 2
     text = "".join(split_prompt(INSTRUCTION))
     prompt_tokens = len(tokenizer(text, add_special_tokens=False)["input_ids"]) + image_tokens
-    flops = query_flops(checkpoint, prompt_tokens, NEW_TOKENS)
+    flops = query_flops(checkpoint, side, prompt_tokens, NEW_TOKENS)
     reference = results.get("torch")
     rows = [_summary(name, result, reference) for name, result in results.items()]
     weights = "RANDOM weights" if args.arch else "trained weights"
@@ -275,11 +298,12 @@ def _print_table(
     header = (
         f"{'backend':<11} {'median':>7} {'p90':>7} {'min':>7} {'vision':>7} {'prefill':>7} "
         f"{'decode':>7} {'weights':>9} {'rss':>7} {'peak':>7} {'speedup':>7} {'size':>6} "
-        f"{'eff':>5} {'agree':>6} {'raw-fail':>8}"
+        f"{'GF/s':>5} {'eff':>5} {'agree':>6} {'raw-fail':>8}"
     )
     print(header)
     for row in rows:
-        efficiency = flops / row["median_s"] / (peaks["float32"] * 1e9)
+        achieved = flops / row["median_s"] / 1e9
+        efficiency = achieved / peaks["float32"]
         agreement = f"{row['agreement']:.1%}" if "agreement" in row else "-"
         failures = f"{row['raw_parse_failures']:.1%}" if "raw_parse_failures" in row else "-"
         print(
@@ -287,9 +311,14 @@ def _print_table(
             f"{row['vision']:7.3f} {row['prefill']:7.3f} {row['decode']:7.3f} "
             f"{row['weight_mb']:7.1f}MB {row['rss_mb']:5.0f}MB {row['peak_rss_mb']:5.0f}MB "
             f"{row.get('speedup', 1.0):6.2f}x {row.get('size_ratio', 1.0):5.0%} "
-            f"{efficiency:5.1%} {agreement:>6} {failures:>8}"
+            f"{achieved:5.0f} {efficiency:5.0%} {agreement:>6} {failures:>8}"
         )
-    print("seconds per query; size = weights / torch fp32 weights; eff = FLOPs / time / fp32 peak")
+    print(
+        "seconds per query; size = weights / torch fp32 weights; GF/s = matmul GFLOP per "
+        "query / median; eff = GF/s / fp32 peak (bf16 and int8 kernels can exceed 100%)"
+    )
+    for name, result in results.items():
+        print(f"{name}: answer {result['answer']!r} ({result['answer_tokens']} tokens)")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         meta = {"peaks_gflops": peaks, "gflop_per_query": flops / 1e9, "side": side}

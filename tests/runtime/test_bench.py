@@ -1,0 +1,32 @@
+"""The latency benchmark's FLOP count matches what a real forward pass multiplies."""
+
+import torch
+
+from litevla.model.prompt import action_question, generation_prompt
+from litevla.runtime.bench import query_flops
+
+from ..overfit import INSTRUCTION, scene
+
+
+def test_query_flops_counts_every_linear_of_a_forward_pass(tiny_policy):
+    from litevla.model.loading import load_model
+
+    model, processor = load_model(tiny_policy)
+    counted = {"lm_head": 0, "rest": 0}
+
+    def count(module, inputs, output):
+        key = "lm_head" if module is model.lm_head else "rest"
+        counted[key] += 2 * module.in_features * module.out_features * output.shape[0]
+
+    for module in model.modules():
+        if isinstance(module, torch.nn.Linear):
+            module.register_forward_hook(lambda m, i, o: count(m, i, o.reshape(-1, o.shape[-1])))
+    prompt = generation_prompt(processor, action_question(INSTRUCTION))
+    inputs = processor(text=[prompt], images=[[scene("red")]], return_tensors="pt")
+    with torch.no_grad():
+        model(**inputs)
+    positions = inputs["input_ids"].shape[1]
+    lm_head_per_position = counted["lm_head"] / positions
+    expected = counted["rest"] + lm_head_per_position  # one position's logits, no answer yet
+    assert query_flops(tiny_policy, 224, positions, 0) == expected
+    assert query_flops(tiny_policy, 112, positions, 0) < expected
