@@ -125,6 +125,12 @@ def _bench_latency(args: argparse.Namespace) -> None:
     bench_main(args.bench_args)
 
 
+def _bench_ros(args: argparse.Namespace) -> None:
+    from litevla.ros.bench import main as bench_main
+
+    bench_main(args.bench_args)
+
+
 def _bench_train(args: argparse.Namespace) -> None:
     from litevla.training.bench import main as bench_main
 
@@ -227,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
         dest="bench_command", required=True
     )
     add(bench, "latency", _bench_latency, "print inference latency of every backend", True)
+    add(bench, "ros", _bench_ros, "print ROS 2 loop latency, control rate and jitter", True)
     add(bench, "train", _bench_train, "print training throughput on this machine", True)
 
     demo = add(commands, "demo", _demo, "run the paper in miniature on the simulated robot")

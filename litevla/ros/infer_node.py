@@ -163,7 +163,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         def stop(self) -> None:
             self.running = False
             self.executor_.fault("shutting down")
-            self.on_control_tick()  # a last zero command
+            if self.context.ok():  # after SIGINT/SIGTERM rclpy has shut it down already;
+                self.on_control_tick()  # the base's own cmd_vel timeout stops it then
+            self.worker.join(timeout=3)  # let a running query finish before teardown
 
     rclpy.init(args=argv)
     node = InferNode()
