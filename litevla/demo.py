@@ -1,8 +1,9 @@
 """``make demo``: the paper's pipeline in miniature on the simulated TurtleBot.
 
-Runs each stage that exists, reuses what an earlier run already built (dataset, pre-trained
-base, fine-tuned policy), and writes ``REPORT.md`` with figures. Stages that have not landed
-yet are listed as missing, not faked.
+Records and prepares the simulated teleop dataset, pre-trains and LoRA-fine-tunes the tiny
+policy, evaluates it closed-loop, exports it to GGUF and runs that edge policy in the simulator
+and through the ROS 2 nodes. Reuses what an earlier run already built (dataset, pre-trained
+base, fine-tuned policy) and writes ``REPORT.md`` with figures.
 """
 
 from __future__ import annotations
@@ -16,12 +17,12 @@ import pandas as pd
 
 from litevla.actions import VERBS
 
-MISSING_STAGES = (
-    ("quantize (NF4 hybrid / NF4) and export to GGUF", "issue 5"),
-    ("drive the simulated robot closed-loop through the ROS 2 nodes", "issue 6"),
-)
 EVAL_SEEDS = range(1000, 1020)
 """Held-out arenas: teleop data uses seeds 0-39, pre-training 500 000 and up."""
+EDGE_DIR = Path("runs/edge/tiny_sim")
+"""Where the demo exports the GGUF policy (the default checkpoint of ``litevla-infer``)."""
+AGREEMENT_FRAMES = 200
+ROS_SECONDS = 30.0
 
 
 def _stage(name: str) -> None:
@@ -115,19 +116,38 @@ def _size_mb(folder: Path) -> float:
     return sum(f.stat().st_size for f in folder.glob("*.safetensors")) / 1e6
 
 
+def _gguf_mb(folder: Path) -> float:
+    return sum(f.stat().st_size for f in folder.glob("*.gguf")) / 1e6
+
+
+def _agreement(reference: object, other: object, dataset: Path, samples: pd.DataFrame) -> float:
+    """Share of validation frames on which two policies give the same answer text."""
+    from PIL import Image
+
+    rows = samples[samples["split"] == "val"].sample(AGREEMENT_FRAMES, random_state=0)
+    same = []
+    for image_file, instruction in zip(rows["image"], rows["instruction"], strict=True):
+        frame = np.asarray(Image.open(dataset / image_file).convert("RGB"))
+        answers = [p.predict(frame, instruction).text for p in (reference, other)]
+        same.append(answers[0] == answers[1])
+    return float(np.mean(same))
+
+
 def run_demo(out: Path) -> Path:
     """Run the existing stages, write ``out/REPORT.md`` with figures; returns its path."""
     from litevla.data.card import write_card
     from litevla.data.prepare import prepare_dataset
+    from litevla.edge.export import ExportConfig, export_gguf
+    from litevla.ros.bench import run_loop, summarize
     from litevla.runtime import PolicyConfig, load_policy
-    from litevla.sim.evaluate import compare_with_operator
+    from litevla.sim.evaluate import compare_with_operator, evaluate
     from litevla.sim.record import DEFAULT_DATASET, ensure_default_dataset
     from litevla.training.card import EVAL_DIR, write_model_card
 
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
 
-    _stage(f"1/4 record + prepare the simulated teleop dataset ({DEFAULT_DATASET})")
+    _stage(f"1/6 record + prepare the simulated teleop dataset ({DEFAULT_DATASET})")
     ensure_default_dataset(DEFAULT_DATASET)
     prepared = prepare_dataset(DEFAULT_DATASET)  # cheap and idempotent: same samples hash
     print(prepared.summary())
@@ -137,24 +157,35 @@ def run_demo(out: Path) -> Path:
         json.loads(path.read_text())
         for path in sorted((DEFAULT_DATASET / "episodes").glob("*/meta.json"))
     ]
-    _stage("2/4 data card and figures")
+    _stage("2/6 data card and figures")
     card = write_card(DEFAULT_DATASET)
     plot_class_balance(samples, out / "class_balance.png")
     plot_examples(DEFAULT_DATASET, samples, out / "examples.png")
     print(f"wrote {card}")
 
-    _stage("3/4 pre-train the tiny SmolVLM base, LoRA-fine-tune it on actions")
+    _stage("3/6 pre-train the tiny SmolVLM base, LoRA-fine-tune it on actions")
     run = trained_policy(manifest["samples_sha256"])
     metadata = json.loads((run / "metadata.json").read_text())
     final = metadata["final"]
     plot_confusion(final["confusion"], out / "confusion.png")
 
-    _stage(f"4/4 closed loop in {len(EVAL_SEEDS)} held-out simulated arenas (torch fp32)")
+    _stage(f"4/6 closed loop in {len(EVAL_SEEDS)} held-out simulated arenas (torch fp32)")
     policy = load_policy(PolicyConfig(checkpoint=run / "merged"))
     learned, operator = compare_with_operator(policy, EVAL_SEEDS, run / EVAL_DIR)
     write_model_card(run)
-    for stage, issue in MISSING_STAGES:
-        print(f"not yet: {stage} ({issue})")
+
+    _stage("5/6 export to GGUF (Q4_0 text model, FP32 output, F16 mmproj) and run it")
+    export_gguf(run / "merged", EDGE_DIR, ExportConfig())
+    edge = load_policy(PolicyConfig(backend="gguf", checkpoint=EDGE_DIR))
+    agreement = _agreement(policy, edge, DEFAULT_DATASET, samples)
+    edge_eval = evaluate(lambda sim: edge, EVAL_SEEDS)
+    print(f"GGUF vs torch fp32 on {AGREEMENT_FRAMES} validation frames: {agreement:.1%} agree")
+
+    _stage(f"6/6 the GGUF policy driving the simulated robot through ROS 2 ({ROS_SECONDS:.0f} s)")
+    loop = run_loop("gguf", EDGE_DIR, ROS_SECONDS, seed=EVAL_SEEDS[0], domain_id=62)
+    ros = summarize(loop)
+    status = loop["final_status"]
+    print(json.dumps(ros | {"reached_target": status.get("reached_target")}, indent=1))
 
     shares = samples["verb"].value_counts(normalize=True).reindex(VERBS, fill_value=0.0)
     successes = sum(meta.get("success", False) for meta in metas)
@@ -180,6 +211,17 @@ def run_demo(out: Path) -> Path:
         f"(operator: {operator.collision_rate:.0%}) |",
         f"| policy latency per query, torch fp32 | {1 / learned.queries_per_policy_second:.3f} s |",
         f"| merged weights on disk (fp32 safetensors) | {_size_mb(run / 'merged'):.1f} MB |",
+        f"| GGUF Q4_0 hybrid + F16 mmproj on disk | {_gguf_mb(EDGE_DIR):.1f} MB |",
+        f"| GGUF answers equal to torch fp32 ({AGREEMENT_FRAMES} validation frames) | "
+        f"{agreement:.1%} |",
+        f"| closed-loop success with the GGUF policy | {edge_eval.success_rate:.0%}, "
+        f"{1 / edge_eval.queries_per_policy_second:.3f} s per query |",
+        f"| ROS 2 loop (sim bridge + `litevla-infer`, GGUF), arena {EVAL_SEEDS[0]} | "
+        f"{'reached' if status.get('reached_target') else 'not reached'} in "
+        f"{loop['wall_s']:.0f} s; "
+        f"{ros['queries_per_s']:.1f} queries/s; camera to /cmd_vel "
+        f"{ros['to_cmd_ms_median']:.0f} ms median; control {ros['control_hz']:.2f} Hz, "
+        f"p99 jitter {ros['jitter_ms_p99']:.2f} ms |",
         "",
         "## Stages",
         "",
@@ -194,7 +236,8 @@ def run_demo(out: Path) -> Path:
         f"| data card | done: `{card}` |",
         f"| train | done: `{run}` ({metadata['train_seconds']} s LoRA stage) |",
         f"| closed-loop evaluation | done: `{eval_dir}` |",
-        *(f"| {stage} | not yet ({issue}) |" for stage, issue in MISSING_STAGES),
+        f"| GGUF export + edge backend | done: `{EDGE_DIR.resolve()}` |",
+        "| ROS 2 loop | done (numbers above) |",
         "",
         "## Dataset",
         "",

@@ -17,8 +17,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from litevla.ros import keep_discovery_local
-
 PARAMETERS: dict[str, Any] = {
     "dataset": "runs/data/robot",
     "instruction": "drive to the red cylinder",
@@ -30,22 +28,11 @@ PARAMETERS: dict[str, Any] = {
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    keep_discovery_local()
-    import rclpy
-    from geometry_msgs.msg import Twist, TwistStamped
-    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
-    from rclpy.qos import qos_profile_sensor_data
-    from sensor_msgs.msg import CompressedImage, Image
 
     from litevla.data.recorder import EpisodeRecorder, next_episode_dir
-    from litevla.ros.convert import (
-        FrameError,
-        compressed_to_rgb,
-        image_to_rgb,
-        stamp_ns,
-        velocity_of,
-    )
+    from litevla.ros.convert import stamp_ns, velocity_of
+    from litevla.ros.node import run_node, subscribe_frames, twist_type
 
     class CaptureNode(Node):
         def __init__(self) -> None:
@@ -53,25 +40,14 @@ def main(argv: Sequence[str] | None = None) -> None:
             self.p = {k: self.declare_parameter(k, v).value for k, v in PARAMETERS.items()}
             episode = next_episode_dir(Path(self.p["dataset"]))
             self.recorder = EpisodeRecorder(
-                episode,
-                {"source": "ros", "instruction": self.p["instruction"]},
+                episode, {"source": "ros", "instruction": self.p["instruction"]}
             )
             self.stamped = self.p["stamped"]
-            self.decode = compressed_to_rgb if self.p["compressed"] else image_to_rgb
-            image_type = CompressedImage if self.p["compressed"] else Image
-            self.create_subscription(
-                image_type, self.p["image_topic"], self.on_frame, qos_profile_sensor_data
-            )
-            twist_type = TwistStamped if self.stamped else Twist
-            self.create_subscription(twist_type, self.p["cmd_topic"], self.on_cmd, 50)
+            subscribe_frames(self, self.p["image_topic"], self.p["compressed"], self.on_frame)
+            self.create_subscription(twist_type(self.stamped), self.p["cmd_topic"], self.on_cmd, 50)
             self.get_logger().info(f"recording into {episode}")
 
-        def on_frame(self, msg: Any) -> None:
-            try:
-                frame = self.decode(msg)
-            except FrameError as error:
-                self.get_logger().error(f"skipping a frame: {error}")
-                return
+        def on_frame(self, frame: Any, msg: Any) -> None:
             self.recorder.add_frame(frame, stamp_ns(msg.header.stamp))
 
         def on_cmd(self, msg: Any) -> None:
@@ -82,17 +58,11 @@ def main(argv: Sequence[str] | None = None) -> None:
             except ValueError as error:
                 self.get_logger().error(f"skipping a command: {error}")
 
-    rclpy.init(args=argv)
-    node = CaptureNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
+    def close(node: CaptureNode) -> None:
         node.recorder.close()
         node.get_logger().info(f"closed {node.recorder.episode_dir}")
-        node.destroy_node()
-        rclpy.try_shutdown()
+
+    run_node(CaptureNode, argv, close)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,6 @@ from typing import Any
 from litevla.actions import SafetyLimits
 from litevla.control import ChunkExecutor, ExecutorConfig
 from litevla.policy import Policy
-from litevla.ros import keep_discovery_local
 from litevla.runtime import BACKENDS, PolicyConfig, load_policy
 
 TIMING_TOPIC = "/litevla/timing"
@@ -61,22 +60,11 @@ def make_policy(backend: str, config: PolicyConfig) -> Policy:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    keep_discovery_local()
-    import rclpy
-    from geometry_msgs.msg import Twist, TwistStamped
-    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
-    from rclpy.qos import qos_profile_sensor_data
-    from sensor_msgs.msg import CompressedImage, Image
     from std_msgs.msg import String
 
-    from litevla.ros.convert import (
-        FrameError,
-        compressed_to_rgb,
-        image_to_rgb,
-        stamp_ns,
-        velocity_message,
-    )
+    from litevla.ros.convert import stamp_ns, velocity_message
+    from litevla.ros.node import run_node, subscribe_frames, twist_type
 
     class InferNode(Node):
         def __init__(self) -> None:
@@ -96,16 +84,11 @@ def main(argv: Sequence[str] | None = None) -> None:
                 ExecutorConfig(self.p["control_rate_hz"], self.p["stale_timeout_s"], limits)
             )
             self.stamped = self.p["stamped"]
-            twist_type = TwistStamped if self.stamped else Twist
-            self.cmd_pub = self.create_publisher(twist_type, self.p["cmd_topic"], 10)
+            self.cmd_pub = self.create_publisher(twist_type(self.stamped), self.p["cmd_topic"], 10)
             self.action_pub = self.create_publisher(String, self.p["action_topic"], 10)
             self.timing_pub = self.create_publisher(String, TIMING_TOPIC, 10)
-            image_type = CompressedImage if self.p["compressed"] else Image
-            self.decode = compressed_to_rgb if self.p["compressed"] else image_to_rgb
-            self.create_subscription(
-                image_type, self.p["image_topic"], self.on_frame, qos_profile_sensor_data
-            )
-            self.newest: Any = None
+            subscribe_frames(self, self.p["image_topic"], self.p["compressed"], self.on_frame)
+            self.newest: tuple[Any, Any] | None = None
             self.fresh = threading.Condition()
             self.running = True
             self.worker = threading.Thread(target=self.infer_forever, daemon=True)
@@ -115,9 +98,9 @@ def main(argv: Sequence[str] | None = None) -> None:
                 f"{self.p['backend']} policy on {self.p['image_topic']} -> {self.p['cmd_topic']}"
             )
 
-        def on_frame(self, msg: Any) -> None:
+        def on_frame(self, frame: Any, msg: Any) -> None:
             with self.fresh:
-                self.newest = msg  # a frame not yet taken is replaced: stale frames drop
+                self.newest = frame, msg  # a frame not yet taken is replaced: stale frames drop
                 self.fresh.notify()
 
         def infer_forever(self) -> None:
@@ -125,14 +108,10 @@ def main(argv: Sequence[str] | None = None) -> None:
                 with self.fresh:
                     while self.newest is None and self.running:
                         self.fresh.wait(0.1)
-                    msg, self.newest = self.newest, None
-                if msg is None:
+                    taken, self.newest = self.newest, None
+                if taken is None:
                     continue
-                try:
-                    frame = self.decode(msg)
-                except FrameError as error:
-                    self.get_logger().error(f"skipping a frame: {error}")
-                    continue
+                frame, msg = taken
                 began = time.monotonic()
                 try:
                     prediction = self.policy.predict(frame, self.p["instruction"])
@@ -141,6 +120,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                     self.get_logger().error(f"policy failed, stopping: {error!r}")
                     continue
                 self.executor_.submit(prediction)
+                if not self.context.ok():  # shut down while the query ran
+                    return
                 self.action_pub.publish(String(data=prediction.text))
                 latency = time.monotonic() - began
                 timing = {
@@ -160,23 +141,14 @@ def main(argv: Sequence[str] | None = None) -> None:
                 velocity_message(command.linear_x, command.angular_z, self.stamped, stamp)
             )
 
-        def stop(self) -> None:
-            self.running = False
-            self.executor_.fault("shutting down")
-            if self.context.ok():  # after SIGINT/SIGTERM rclpy has shut it down already;
-                self.on_control_tick()  # the base's own cmd_vel timeout stops it then
-            self.worker.join(timeout=3)  # let a running query finish before teardown
+    def stop(node: InferNode) -> None:
+        node.running = False
+        node.executor_.fault("shutting down")
+        if node.context.ok():  # after SIGINT/SIGTERM rclpy has shut it down already;
+            node.on_control_tick()  # the base's own cmd_vel timeout stops it then
+        node.worker.join(timeout=3)  # let a running query finish before teardown
 
-    rclpy.init(args=argv)
-    node = InferNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.stop()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(InferNode, argv, stop)
 
 
 if __name__ == "__main__":

@@ -20,8 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from litevla.ros import keep_discovery_local
-
 STATUS_TOPIC = "/litevla/sim_status"
 PARAMETERS: dict[str, Any] = {
     "seed": 1000,
@@ -39,17 +37,14 @@ PARAMETERS: dict[str, Any] = {
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    keep_discovery_local()
-    import rclpy
-    from geometry_msgs.msg import Twist, TwistStamped
     from nav_msgs.msg import Odometry
-    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Image
     from std_msgs.msg import String
 
     from litevla.ros.convert import rgb_to_image, velocity_message, velocity_of
+    from litevla.ros.node import run_node, twist_type
     from litevla.sim.operator import Operator, OperatorConfig
     from litevla.sim.robot import TurtleBotSim
     from litevla.sim.world import SimConfig
@@ -63,9 +58,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             self.command_at = -math.inf
             self.collisions = 0
             self.started = time.monotonic()
-            stamped = self.p["stamped"]
-            twist_type = TwistStamped if stamped else Twist
-            self.create_subscription(twist_type, self.p["cmd_topic"], self.on_cmd, 10)
+            twist = twist_type(self.p["stamped"])
+            self.create_subscription(twist, self.p["cmd_topic"], self.on_cmd, 10)
             self.image_pub = self.create_publisher(
                 Image, self.p["image_topic"], qos_profile_sensor_data
             )
@@ -78,7 +72,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             if self.p["operator"]:
                 rng = np.random.default_rng(self.p["seed"])
                 self.operator = Operator(self.sim, OperatorConfig(), rng)
-                self.teleop_pub = self.create_publisher(twist_type, self.p["cmd_topic"], 10)
+                self.teleop_pub = self.create_publisher(twist, self.p["cmd_topic"], 10)
                 self.create_timer(1.0 / self.p["operator_rate_hz"], self.on_operator)
             self.get_logger().info(f"arena {self.p['seed']}: {self.sim.instruction}")
 
@@ -133,16 +127,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             msg = velocity_message(*self.operator.command(), self.p["stamped"], stamp)
             self.teleop_pub.publish(msg)
 
-    rclpy.init(args=argv)
-    node = SimBridge()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.sim.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(SimBridge, argv, lambda node: node.sim.close())
 
 
 if __name__ == "__main__":

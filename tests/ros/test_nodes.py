@@ -30,6 +30,7 @@ def start_loop(ros, backend, **infer):
     ros.start("bridge", "sim_bridge", seed=OPEN_ARENA)
     ros.start("infer", "infer_node", backend=backend, **infer)
     ros.wait_for("/litevla/action", 3, timeout_s=60)
+    ros.wait_for(STATUS_TOPIC, 2, timeout_s=30)
 
 
 def test_the_bridge_publishes_camera_and_odometry(ros):
@@ -57,10 +58,9 @@ def test_a_policy_that_emits_garbage_never_moves_the_robot(ros):
 
 def test_valid_actions_drive_the_robot_at_the_control_rate(ros):
     start_loop(ros, "tests.ros.fakes:forward")
-    first = statuses(ros)[-1]["pose"] if statuses(ros) else None
+    first = statuses(ros)[-1]["pose"]
     time.sleep(3.0)
     last = statuses(ros)[-1]["pose"]
-    first = first or statuses(ros)[0]["pose"]
     moved = np.hypot(last[0] - first[0], last[1] - first[1])
     assert 0.15 < moved < 0.4, f"forward_0.1 for ~3 s moved {moved:.3f} m"
     arrivals = [t for t, msg in ros.messages("/cmd_vel")[-40:]]
