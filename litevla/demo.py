@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -120,17 +121,12 @@ def _gguf_mb(folder: Path) -> float:
     return sum(f.stat().st_size for f in folder.glob("*.gguf")) / 1e6
 
 
-def _agreement(reference: object, other: object, dataset: Path, samples: pd.DataFrame) -> float:
+def _agreement(reference: Any, other: Any, dataset: Path) -> float:
     """Share of validation frames on which two policies give the same answer text."""
-    from PIL import Image
+    from litevla.runtime.bench import validation_frames
 
-    rows = samples[samples["split"] == "val"].sample(AGREEMENT_FRAMES, random_state=0)
-    same = []
-    for image_file, instruction in zip(rows["image"], rows["instruction"], strict=True):
-        frame = np.asarray(Image.open(dataset / image_file).convert("RGB"))
-        answers = [p.predict(frame, instruction).text for p in (reference, other)]
-        same.append(answers[0] == answers[1])
-    return float(np.mean(same))
+    frames = validation_frames(dataset, AGREEMENT_FRAMES)
+    return float(np.mean([reference.predict(*f).text == other.predict(*f).text for f in frames]))
 
 
 def run_demo(out: Path) -> Path:
@@ -177,7 +173,7 @@ def run_demo(out: Path) -> Path:
     _stage("5/6 export to GGUF (Q4_0 text model, FP32 output, F16 mmproj) and run it")
     export_gguf(run / "merged", EDGE_DIR, ExportConfig())
     edge = load_policy(PolicyConfig(backend="gguf", checkpoint=EDGE_DIR))
-    agreement = _agreement(policy, edge, DEFAULT_DATASET, samples)
+    agreement = _agreement(policy, edge, DEFAULT_DATASET)
     edge_eval = evaluate(lambda sim: edge, EVAL_SEEDS)
     print(f"GGUF vs torch fp32 on {AGREEMENT_FRAMES} validation frames: {agreement:.1%} agree")
 

@@ -46,18 +46,29 @@ def _memory_mb(field: str) -> float:
     raise RuntimeError(f"{field} not in /proc/self/status")
 
 
-def _frames(dataset: Path | None, count: int, side: int) -> list[np.ndarray]:
-    """Validation frames of ``dataset``, or seeded random frames of ``side`` px."""
-    if dataset is None:
-        rng = np.random.default_rng(0)
-        return [rng.integers(0, 256, (side, side, 3), dtype=np.uint8) for _ in range(count)]
+def validation_frames(dataset: Path, count: int) -> list[tuple[np.ndarray, str]]:
+    """``count`` validation frames of a prepared dataset with their instructions (seeded)."""
     import pandas as pd
     from PIL import Image
 
     table = pd.read_parquet(dataset / "samples.parquet")
     rows = table[table["split"] == "val"]
     picks = np.random.default_rng(0).permutation(len(rows))[:count]
-    return [np.asarray(Image.open(dataset / rows["image"].iloc[i]).convert("RGB")) for i in picks]
+    return [
+        (
+            np.asarray(Image.open(dataset / rows["image"].iloc[i]).convert("RGB")),
+            rows["instruction"].iloc[i],
+        )
+        for i in picks
+    ]
+
+
+def _inputs(dataset: Path | None, count: int, side: int) -> list[tuple[np.ndarray, str]]:
+    """Validation frames of ``dataset``, or one seeded random frame of ``side`` px."""
+    if dataset is not None:
+        return validation_frames(dataset, count)
+    frame = np.random.default_rng(0).integers(0, 256, (side, side, 3), dtype=np.uint8)
+    return [(frame, INSTRUCTION)]
 
 
 def child(job: dict[str, Any]) -> dict[str, Any]:
@@ -65,13 +76,13 @@ def child(job: dict[str, Any]) -> dict[str, Any]:
     from litevla.runtime import load_policy
 
     config = PolicyConfig(**{**job["config"], "checkpoint": Path(job["config"]["checkpoint"])})
-    frames = _frames(job["dataset"] and Path(job["dataset"]), job["frames"], job["side"])
+    inputs = _inputs(job["dataset"] and Path(job["dataset"]), job["frames"], job["side"])
     started = time.perf_counter()
     policy = load_policy(config)
     load_s = time.perf_counter() - started
     for _ in range(job["warmup"]):
-        policy.predict(frames[0], INSTRUCTION)
-    predictions = [policy.predict(frames[0], INSTRUCTION) for _ in range(job["repeats"])]
+        policy.predict(*inputs[0])
+    predictions = [policy.predict(*inputs[0]) for _ in range(job["repeats"])]
     answer = answer_text(predictions[0].text)
     if config.backend == "gguf":
         answer_tokens = len(policy.llama.tokenize(answer.encode(), add_bos=False, special=True))
@@ -79,10 +90,10 @@ def child(job: dict[str, Any]) -> dict[str, Any]:
         answer_tokens = len(policy.processor.tokenizer(answer, add_special_tokens=False).input_ids)
     answers, raw = [], []
     if job["dataset"]:
-        answers = [policy.predict(frame, INSTRUCTION).text for frame in frames]
+        answers = [policy.predict(*frame).text for frame in inputs]
     if job["dataset"] and job["raw"]:
         unconstrained = load_policy(replace(config, constrained=False))
-        raw = [unconstrained.predict(frame, INSTRUCTION).parsed for frame in frames]
+        raw = [unconstrained.predict(*frame).parsed for frame in inputs]
     gc.collect()
     if config.backend == "gguf":
         weights = sum((config.checkpoint / name).stat().st_size for name in job["gguf_files"])
