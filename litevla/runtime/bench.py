@@ -22,7 +22,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -154,8 +154,14 @@ def query_flops(checkpoint: Path, side: int, prompt_tokens: int, new_tokens: int
     )
 
 
+def _older_than(marker: Path, checkpoint: Path) -> bool:
+    """Whether ``marker`` is missing or was written before ``checkpoint``'s weights changed."""
+    source = max(path.stat().st_mtime for path in checkpoint.glob("*.safetensors"))
+    return not marker.exists() or marker.stat().st_mtime < source
+
+
 def _prepare(checkpoint: Path, backends: list[str], work: Path, export: Any) -> dict[str, Path]:
-    """Folder each backend loads: NF4 variants saved once, the GGUF export made once."""
+    """Folder each backend loads: NF4 variants and the GGUF export, remade when stale."""
     folders = {backend: checkpoint for backend in backends}
     for backend in backends:
         if backend.startswith("bnb-"):
@@ -163,7 +169,7 @@ def _prepare(checkpoint: Path, backends: list[str], work: Path, export: Any) -> 
 
             mode = backend.removeprefix("bnb-")
             target = work / mode
-            if not (target / "config.json").exists():
+            if _older_than(target / "config.json", checkpoint):
                 print(f"quantizing {checkpoint} -> {mode}", flush=True)
                 quantize(checkpoint, mode, target)
             folders[backend] = target
@@ -171,7 +177,7 @@ def _prepare(checkpoint: Path, backends: list[str], work: Path, export: Any) -> 
             from litevla.edge.export import export_gguf
 
             target = work / f"gguf-{export.quant}-mmproj-{export.mmproj_type}"
-            if not (target / "export.json").exists():
+            if _older_than(target / "export.json", checkpoint):
                 print(f"exporting {checkpoint} -> GGUF {export.quant}", flush=True)
                 export_gguf(checkpoint, target, export)
             folders[backend] = target
@@ -202,13 +208,155 @@ def _summary(name: str, result: dict[str, Any], reference: dict[str, Any] | None
     return row
 
 
+@dataclass(frozen=True)
+class BenchConfig:
+    """What ``litevla bench latency`` measures (also read from YAML by the experiments)."""
+
+    arch: str = ""
+    """``smolvlm-256m``: the architecture with RANDOM weights (built once under ``work``)."""
+    checkpoint: Path | None = None
+    """A merged checkpoint instead of ``arch``."""
+    backends: tuple[str, ...] = BACKENDS
+    image_size: int = 0
+    threads: int = 2
+    warmup: int = 2
+    repeats: int = 10
+    gguf_quant: str = "Q4_0"
+    mmproj_type: str = "f16"
+    bnb_bf16_repack: bool = False
+    dataset: Path | None = None
+    """Score agreement and raw parse failures on this prepared dataset's val frames."""
+    frames: int = 200
+    raw: bool = True
+    work: Path = Path("runs/bench/latency")
+
+    def __post_init__(self) -> None:
+        if bool(self.arch) == (self.checkpoint is not None):
+            raise ValueError("give exactly one of arch (smolvlm-256m) or checkpoint")
+        unknown = set(self.backends) - set(BACKENDS)
+        if unknown:
+            raise ValueError(f"unknown backends {sorted(unknown)}; choose from {BACKENDS}")
+
+
+def measure(config: BenchConfig) -> dict[str, Any]:
+    """Run every backend in a child process; ``{"meta": ..., "rows": [...], "answers": ...}``."""
+    backends = list(config.backends)
+    if "torch" not in backends:
+        backends.insert(0, "torch")  # the reference every ratio is measured against
+    work = config.work / (config.arch or "_".join(config.checkpoint.resolve().parts[-3:]))
+    checkpoint = config.checkpoint
+    if config.arch:
+        from litevla.model.build import init_smolvlm_256m
+
+        checkpoint = work / "random-weights"
+        if not (checkpoint / "config.json").exists():
+            init_smolvlm_256m(checkpoint)
+    from litevla.edge.export import ExportConfig
+
+    export = ExportConfig(quant=config.gguf_quant, mmproj_type=config.mmproj_type)
+    folders = _prepare(checkpoint, backends, work, export)
+    processor = json.loads((checkpoint / "processor_config.json").read_text())
+    side = config.image_size or processor["image_processor"]["max_image_size"]["longest_edge"]
+    peaks = {d: matmul_peak_gflops(d, config.threads) for d in ("float32", "bfloat16")}
+    results = {}
+    for backend in backends:
+        job = {
+            "config": {
+                "backend": backend,
+                "checkpoint": str(folders[backend]),
+                "image_size": config.image_size,
+                "threads": config.threads,
+                "bnb_bf16_repack": config.bnb_bf16_repack,
+            },
+            "dataset": str(config.dataset) if config.dataset else None,
+            "frames": config.frames if config.dataset else 1,
+            "side": side,
+            "warmup": config.warmup,
+            "repeats": config.repeats,
+            "raw": config.raw,
+            "gguf_files": ["model.gguf", "mmproj.gguf"],
+        }
+        print(f"running {backend} ...", flush=True)
+        command = [sys.executable, "-m", "litevla.runtime.bench", "--child", json.dumps(job)]
+        output = subprocess.run(command, capture_output=True, text=True)
+        if output.returncode:
+            print(f"{backend} failed:\n{output.stderr[-3000:]}")
+            continue
+        results[backend] = json.loads(output.stdout.strip().splitlines()[-1])
+    flops = query_flops(checkpoint, side, _prompt_tokens(checkpoint, side), NEW_TOKENS)
+    reference = results.get("torch")
+    rows = [_summary(name, result, reference) for name, result in results.items()]
+    for row in rows:
+        row["gflops_per_s"] = flops / row["median_s"] / 1e9
+        row["efficiency_fp32"] = row["gflops_per_s"] / peaks["float32"]
+    meta = {
+        "source": config.arch or str(checkpoint),
+        "random_weights": bool(config.arch),
+        "side": side,
+        "threads": config.threads,
+        "warmup": config.warmup,
+        "repeats": config.repeats,
+        "peaks_gflops": peaks,
+        "gflop_per_query": flops / 1e9,
+        "gguf": f"{config.gguf_quant} hybrid, mmproj {config.mmproj_type}",
+        "bnb_bf16_repack": config.bnb_bf16_repack,
+    }
+    answers = {name: [r["answer"], r["answer_tokens"]] for name, r in results.items()}
+    return {"meta": meta, "rows": rows, "answers": answers}
+
+
+def _prompt_tokens(checkpoint: Path, side: int) -> int:
+    from transformers import AutoTokenizer
+
+    from litevla.edge.gguf_policy import split_prompt
+
+    tokenizer = AutoTokenizer.from_pretrained(checkpoint)
+    config = json.loads((checkpoint / "config.json").read_text())
+    image_tokens = (side // config["vision_config"]["patch_size"] // config["scale_factor"]) ** 2
+    text = "".join(split_prompt(INSTRUCTION))
+    return len(tokenizer(text, add_special_tokens=False)["input_ids"]) + image_tokens
+
+
+def print_table(measured: dict[str, Any]) -> None:
+    meta = measured["meta"]
+    weights = "RANDOM weights" if meta["random_weights"] else "trained weights"
+    print(
+        f"\n{meta['source']} ({weights}), {meta['side']} px, {meta['threads']} threads, "
+        f"{meta['repeats']} timed queries after {meta['warmup']} warm-up; matmul peak "
+        f"fp32 {meta['peaks_gflops']['float32']:.0f} GFLOP/s, bf16 "
+        f"{meta['peaks_gflops']['bfloat16']:.0f} GFLOP/s; ~{meta['gflop_per_query']:.2f} "
+        "GFLOP per query"
+    )
+    print(
+        f"{'backend':<11} {'median':>7} {'p90':>7} {'min':>7} {'vision':>7} {'prefill':>7} "
+        f"{'decode':>7} {'weights':>9} {'rss':>7} {'peak':>7} {'speedup':>7} {'size':>6} "
+        f"{'GF/s':>5} {'eff':>5} {'agree':>6} {'raw-fail':>8}"
+    )
+    for row in measured["rows"]:
+        agreement = f"{row['agreement']:.1%}" if "agreement" in row else "-"
+        failures = f"{row['raw_parse_failures']:.1%}" if "raw_parse_failures" in row else "-"
+        print(
+            f"{row['backend']:<11} {row['median_s']:7.3f} {row['p90_s']:7.3f} {row['min_s']:7.3f} "
+            f"{row['vision']:7.3f} {row['prefill']:7.3f} {row['decode']:7.3f} "
+            f"{row['weight_mb']:7.1f}MB {row['rss_mb']:5.0f}MB {row['peak_rss_mb']:5.0f}MB "
+            f"{row.get('speedup', 1.0):6.2f}x {row.get('size_ratio', 1.0):5.0%} "
+            f"{row['gflops_per_s']:5.0f} {row['efficiency_fp32']:5.0%} {agreement:>6} "
+            f"{failures:>8}"
+        )
+    print(
+        "seconds per query; size = weights / torch fp32 weights; GF/s = matmul GFLOP per "
+        "query / median; eff = GF/s / fp32 peak (bf16 and int8 kernels can exceed 100%)"
+    )
+    for name, (answer, tokens) in measured["answers"].items():
+        print(f"{name}: answer {answer!r} ({tokens} tokens)")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         prog="litevla bench latency", description=__doc__.splitlines()[0]
     )
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument("--arch", choices=["smolvlm-256m"])
-    source.add_argument("--checkpoint", type=Path)
+    parser.add_argument("--arch", choices=["smolvlm-256m"], default="")
+    parser.add_argument("--checkpoint", type=Path)
     parser.add_argument("--backends", default=",".join(BACKENDS))
     parser.add_argument("--image-size", type=int, default=0, help="0: the checkpoint's own")
     parser.add_argument("--threads", type=int, default=2)
@@ -229,111 +377,30 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.child:
         print(json.dumps(child(json.loads(args.child))))
         return
-    if not (args.arch or args.checkpoint):
-        parser.error("one of --arch or --checkpoint is required")
-    backends = args.backends.split(",")
-    unknown = set(backends) - set(BACKENDS)
-    if unknown:
-        parser.error(f"unknown backends {sorted(unknown)}; choose from {', '.join(BACKENDS)}")
-    if "torch" not in backends:
-        backends.insert(0, "torch")  # the reference every ratio is measured against
-    work = args.work / (args.arch or args.checkpoint.name)
-    checkpoint = args.checkpoint
-    if args.arch:
-        from litevla.model.build import init_smolvlm_256m
-
-        checkpoint = work / "random-weights"
-        if not (checkpoint / "config.json").exists():
-            init_smolvlm_256m(checkpoint)
-    from litevla.edge.export import ExportConfig
-
-    export = ExportConfig(quant=args.gguf_quant, mmproj_type=args.mmproj_type)
-    folders = _prepare(checkpoint, backends, work, export)
-    side = (
-        args.image_size
-        or json.loads((checkpoint / "processor_config.json").read_text())["image_processor"][
-            "max_image_size"
-        ]["longest_edge"]
-    )
-    peaks = {dtype: matmul_peak_gflops(dtype, args.threads) for dtype in ("float32", "bfloat16")}
-    results = {}
-    for backend in backends:
-        job = {
-            "config": {
-                "backend": backend,
-                "checkpoint": str(folders[backend]),
-                "image_size": args.image_size,
-                "threads": args.threads,
-                "bnb_bf16_repack": args.bnb_bf16_repack,
-            },
-            "dataset": str(args.dataset) if args.dataset else None,
-            "frames": args.frames if args.dataset else 1,
-            "side": side,
-            "warmup": args.warmup,
-            "repeats": args.repeats,
-            "raw": not args.no_raw,
-            "gguf_files": ["model.gguf", "mmproj.gguf"],
-        }
-        print(f"running {backend} ...", flush=True)
-        command = [sys.executable, "-m", "litevla.runtime.bench", "--child", json.dumps(job)]
-        output = subprocess.run(command, capture_output=True, text=True)
-        if output.returncode:
-            print(f"{backend} failed:\n{output.stderr[-3000:]}")
-            continue
-        results[backend] = json.loads(output.stdout.strip().splitlines()[-1])
-    _print_table(results, peaks, checkpoint, side, args)
-
-
-def _print_table(
-    results: dict[str, dict], peaks: dict[str, float], checkpoint: Path, side: int, args: Any
-) -> None:
-    from transformers import AutoTokenizer
-
-    from litevla.edge.gguf_policy import split_prompt
-
-    tokenizer = AutoTokenizer.from_pretrained(checkpoint)
-    config = json.loads((checkpoint / "config.json").read_text())
-    image_tokens = (side // config["vision_config"]["patch_size"] // config["scale_factor"]) ** 2
-    text = "".join(split_prompt(INSTRUCTION))
-    prompt_tokens = len(tokenizer(text, add_special_tokens=False)["input_ids"]) + image_tokens
-    flops = query_flops(checkpoint, side, prompt_tokens, NEW_TOKENS)
-    reference = results.get("torch")
-    rows = [_summary(name, result, reference) for name, result in results.items()]
-    weights = "RANDOM weights" if args.arch else "trained weights"
-    print(
-        f"\n{args.arch or checkpoint} ({weights}), {side} px, {args.threads} threads, "
-        f"{args.repeats} timed queries after {args.warmup} warm-up; matmul peak "
-        f"fp32 {peaks['float32']:.0f} GFLOP/s, bf16 {peaks['bfloat16']:.0f} GFLOP/s; "
-        f"~{flops / 1e9:.2f} GFLOP per query"
-    )
-    header = (
-        f"{'backend':<11} {'median':>7} {'p90':>7} {'min':>7} {'vision':>7} {'prefill':>7} "
-        f"{'decode':>7} {'weights':>9} {'rss':>7} {'peak':>7} {'speedup':>7} {'size':>6} "
-        f"{'GF/s':>5} {'eff':>5} {'agree':>6} {'raw-fail':>8}"
-    )
-    print(header)
-    for row in rows:
-        achieved = flops / row["median_s"] / 1e9
-        efficiency = achieved / peaks["float32"]
-        agreement = f"{row['agreement']:.1%}" if "agreement" in row else "-"
-        failures = f"{row['raw_parse_failures']:.1%}" if "raw_parse_failures" in row else "-"
-        print(
-            f"{row['backend']:<11} {row['median_s']:7.3f} {row['p90_s']:7.3f} {row['min_s']:7.3f} "
-            f"{row['vision']:7.3f} {row['prefill']:7.3f} {row['decode']:7.3f} "
-            f"{row['weight_mb']:7.1f}MB {row['rss_mb']:5.0f}MB {row['peak_rss_mb']:5.0f}MB "
-            f"{row.get('speedup', 1.0):6.2f}x {row.get('size_ratio', 1.0):5.0%} "
-            f"{achieved:5.0f} {efficiency:5.0%} {agreement:>6} {failures:>8}"
+    try:
+        config = BenchConfig(
+            arch=args.arch,
+            checkpoint=args.checkpoint,
+            backends=tuple(args.backends.split(",")),
+            image_size=args.image_size,
+            threads=args.threads,
+            warmup=args.warmup,
+            repeats=args.repeats,
+            gguf_quant=args.gguf_quant,
+            mmproj_type=args.mmproj_type,
+            bnb_bf16_repack=args.bnb_bf16_repack,
+            dataset=args.dataset,
+            frames=args.frames,
+            raw=not args.no_raw,
+            work=args.work,
         )
-    print(
-        "seconds per query; size = weights / torch fp32 weights; GF/s = matmul GFLOP per "
-        "query / median; eff = GF/s / fp32 peak (bf16 and int8 kernels can exceed 100%)"
-    )
-    for name, result in results.items():
-        print(f"{name}: answer {result['answer']!r} ({result['answer_tokens']} tokens)")
+    except ValueError as error:
+        parser.error(str(error))
+    measured = measure(config)
+    print_table(measured)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        meta = {"peaks_gflops": peaks, "gflop_per_query": flops / 1e9, "side": side}
-        args.json.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
+        args.json.write_text(json.dumps(measured, indent=2) + "\n")
 
 
 if __name__ == "__main__":
