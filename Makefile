@@ -50,8 +50,11 @@ train: setup
 	$(VENV)/bin/litevla train --config configs/train/tiny_sim.yaml
 	$(VENV)/bin/litevla eval sim --policy runs/train/tiny_sim/merged
 
+# Table 1: latency/memory on the SmolVLM-256M architecture (random weights), stability on the
+# trained tiny policy (trained first when missing). Writes experiments/table1/RESULTS.md.
 reproduce-table1: setup
-	@echo "make reproduce-table1: lands with the reproduction issue; nothing to run yet." && exit 1
+	test -f runs/train/tiny_sim/merged/config.json || $(MAKE) train
+	$(PY) experiments/table1/run.py
 
 reproduce: setup
 	@echo "make reproduce: lands with the reproduction issue; nothing to run yet." && exit 1

@@ -300,6 +300,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         "gflop_per_query": flops / 1e9,
         "gguf": f"{config.gguf_quant} hybrid, mmproj {config.mmproj_type}",
         "bnb_bf16_repack": config.bnb_bf16_repack,
+        "frames": config.frames if config.dataset else 0,
     }
     answers = {name: [r["answer"], r["answer_tokens"]] for name, r in results.items()}
     return {"meta": meta, "rows": rows, "answers": answers}

@@ -1,0 +1,16 @@
+# Table 1 of the paper, re-measured here: `make reproduce-table1`.
+latency:            # SmolVLM-256M architecture with RANDOM weights (latency does not depend on them)
+  arch: smolvlm-256m
+  image_size: 0     # the architecture's own 512 px (64 image tokens), as SmolVLM-256M ships
+  threads: 2
+  warmup: 2
+  repeats: 10
+  backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8]
+stability:          # the trained tiny policy: agreement with fp32, parse failures without grammar
+  checkpoint: runs/train/tiny_sim/merged
+  dataset: runs/data/sim_default
+  frames: 200
+  threads: 2
+  warmup: 1
+  repeats: 3
+  backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8]

@@ -1,0 +1,208 @@
+"""Table 1 re-measured: latency, memory and stability of every LiteVLA variant on this machine.
+
+``python experiments/table1/run.py`` (``make reproduce-table1``) runs the latency benchmark on
+the SmolVLM-256M architecture (random weights) and the stability pass on the trained tiny policy,
+saves ``runs/experiments/table1/results.json`` and writes ``RESULTS.md`` and ``table1.png`` here.
+``--render-only`` rewrites those two from the saved results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+from datetime import UTC, datetime
+from importlib.metadata import version
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+HERE = Path(__file__).resolve().parent
+RESULTS = Path("runs/experiments/table1/results.json")
+PATHS = ("checkpoint", "dataset", "work")
+PACKAGES = ("torch", "transformers", "bitsandbytes", "llama-cpp-python")
+
+
+def verdict(holds: bool) -> str:
+    return "reproduced" if holds else "not reproduced"
+
+
+def bench_config(section: dict[str, Any]) -> Any:
+    from litevla.runtime.bench import BenchConfig
+
+    fields = {k: Path(v) if k in PATHS else v for k, v in section.items()}
+    fields["backends"] = tuple(fields.get("backends", ()))
+    return BenchConfig(**fields)
+
+
+def cpu_name() -> str:
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor()
+
+
+def run(config_path: Path) -> dict[str, Any]:
+    from litevla.runtime.bench import measure
+
+    config = yaml.safe_load(config_path.read_text())
+    results = {name: measure(bench_config(config[name])) for name in ("latency", "stability")}
+    results["environment"] = {
+        "cpu": cpu_name(),
+        "cores": os.cpu_count(),
+        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "versions": {p: version(p) for p in PACKAGES},
+    }
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(results, indent=2) + "\n")
+    return results
+
+
+def verdicts(results: dict[str, Any], expected: dict[str, Any]) -> list[tuple[str, ...]]:
+    """(claim, expected, measured, verdict) for each claim of ``expected.yaml``."""
+    latency = {row["backend"]: row for row in results["latency"]["rows"]}
+    stability = {row["backend"]: row for row in results["stability"]["rows"]}
+    claims = expected["claims"]
+    out = []
+    speedup = latency["bnb-hybrid"]["speedup"]
+    claim = claims["hybrid_speedup"]
+    out.append(
+        (
+            claim["text"],
+            f"{claim['expected']:.0f}x",
+            f"{speedup:.2f}x",
+            verdict(speedup >= claim["expected"] / claim["tolerance_factor"]),
+        )
+    )
+    paper_rows = ("torch", "bnb-hybrid", "bnb-nf4")
+    fastest = min(paper_rows, key=lambda b: latency[b]["median_s"])
+    out.append(
+        (
+            claims["nf4_fastest"]["text"],
+            "bnb-nf4",
+            f"{fastest} ({latency[fastest]['median_s']:.2f} s)",
+            verdict(fastest == "bnb-nf4"),
+        )
+    )
+    claim = claims["hybrid_memory_saving"]
+    saving = 1 - latency["bnb-hybrid"]["size_ratio"]
+    full_saving = 1 - latency["bnb-nf4"]["size_ratio"]
+    out.append(
+        (
+            claim["text"],
+            f"{claim['expected']:.0%} +- {claim['tolerance']:.0%}",
+            f"hybrid {saving:.0%} (full NF4 {full_saving:.0%})",
+            verdict(abs(saving - claim["expected"]) <= claim["tolerance"]),
+        )
+    )
+    claim = claims["nf4_unstable"]
+    hybrid, full = stability["bnb-hybrid"], stability["bnb-nf4"]
+    gap = hybrid["agreement"] - full["agreement"]
+    more_failures = full.get("raw_parse_failures", 0) > hybrid.get("raw_parse_failures", 0)
+    out.append(
+        (
+            claim["text"],
+            f"gap >= {claim['min_gap']:.0%}",
+            f"hybrid {hybrid['agreement']:.1%}, full {full['agreement']:.1%}; raw parse failures "
+            f"{hybrid.get('raw_parse_failures', 0):.1%} / {full.get('raw_parse_failures', 0):.1%}",
+            verdict(gap >= claim["min_gap"] or more_failures),
+        )
+    )
+    return out
+
+
+def plot(results: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = results["latency"]["rows"]
+    names = [row["backend"] for row in rows]
+    _, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
+    left.bar(names, [row["median_s"] for row in rows], color="tab:blue")
+    left.set_ylabel("seconds per query (median)")
+    left.set_title(f"SmolVLM-256M arch., random weights, {results['latency']['meta']['side']} px")
+    right.bar(names, [row["weight_mb"] for row in rows], color="tab:orange")
+    right.set_ylabel("weights (MB)")
+    right.set_title("Serialized weights")
+    for axis in (left, right):
+        axis.tick_params(axis="x", rotation=30)
+    plt.tight_layout()
+    plt.savefig(path, dpi=120)
+    plt.close("all")
+
+
+def render(results: dict[str, Any]) -> Path:
+    expected = yaml.safe_load((HERE / "expected.yaml").read_text())
+    latency = {row["backend"]: row for row in results["latency"]["rows"]}
+    stability = {row["backend"]: row for row in results["stability"]["rows"]}
+    env = results["environment"]
+    meta = results["latency"]["meta"]
+    lines = [
+        "# Table 1, re-measured",
+        "",
+        f"Run {env['date']} on {env['cpu']} ({env['cores']} cores), {meta['threads']} threads; "
+        + ", ".join(f"{k} {v}" for k, v in env["versions"].items())
+        + ". Generated by `make reproduce-table1`; do not edit.",
+        "",
+        f"Latency: the SmolVLM-256M architecture with **RANDOM weights** at {meta['side']} px "
+        f"({meta['repeats']} timed queries after {meta['warmup']} warm-up, median and min), one "
+        "child process per backend. Latency and memory do not depend on weight values. "
+        "Stability: the trained tiny policy on "
+        f"{results['stability']['meta']['frames']} validation frames. The paper's "
+        "latencies are Raspberry Pi 4 figures; this is an x86_64 machine, so compare ratios, "
+        "not seconds.",
+        "",
+        "| paper row | precision | backend | paper latency | measured median (min) "
+        "| paper / measured | weights | peak RSS | agreement with fp32 | raw parse failures |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    extra = [b for b in latency if b not in {r["backend"] for r in expected["rows"]}]
+    table_rows = [
+        (r["row"], r["precision"], r["backend"], r["latency_s"]) for r in expected["rows"]
+    ]
+    table_rows += [("(project)", "", backend, None) for backend in extra]
+    for row, precision, backend, paper_s in table_rows:
+        measured = latency[backend]
+        stable = stability.get(backend, {})
+        ratio = f"{paper_s / measured['median_s']:.0f}x" if paper_s else "-"
+        paper = f"{paper_s:g} s" if paper_s else "-"
+        lines.append(
+            f"| {row} | {precision} | `{backend}` | {paper} | {measured['median_s']:.2f} s "
+            f"({measured['min_s']:.2f}) | {ratio} | {measured['weight_mb']:.0f} MB | "
+            f"{measured['peak_rss_mb']:.0f} MB | {stable.get('agreement', 1.0):.1%} | "
+            f"{stable.get('raw_parse_failures', 0.0):.1%} |"
+        )
+    lines += [
+        "",
+        "The paper's first two rows are the same architecture: merging LoRA leaves SmolVLM-256M's "
+        "shape unchanged, so `torch` fp32 measures both. The paper gives them 11 s and 18 min "
+        "(a 98x gap) for one forward pass of the same network.",
+        "",
+        "| claim | expected | measured here | verdict |",
+        "| --- | --- | --- | --- |",
+        *(f"| {c} | {e} | {m} | {v} |" for c, e, m, v in verdicts(results, expected)),
+        "",
+        "![Table 1 latency and weights](table1.png)",
+        "",
+    ]
+    plot(results, HERE / "table1.png")
+    out = HERE / "RESULTS.md"
+    out.write_text("\n".join(lines))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", type=Path, default=HERE / "config.yaml")
+    parser.add_argument("--render-only", action="store_true")
+    args = parser.parse_args()
+    results = json.loads(RESULTS.read_text()) if args.render_only else run(args.config)
+    print(f"wrote {render(results)}")
+
+
+if __name__ == "__main__":
+    main()
