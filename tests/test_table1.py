@@ -1,0 +1,36 @@
+"""Table 1's verdicts follow the tolerances in expected.yaml."""
+
+import importlib.util
+from pathlib import Path
+
+import yaml
+
+TABLE1 = Path(__file__).resolve().parents[1] / "experiments" / "table1"
+spec = importlib.util.spec_from_file_location("table1_run", TABLE1 / "run.py")
+table1 = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(table1)
+
+
+def results(hybrid_s, nf4_s, hybrid_size, agreements):
+    def row(backend, median, size, agreement):
+        return {
+            "backend": backend,
+            "median_s": median,
+            "speedup": 10.0 / median,
+            "size_ratio": size,
+            "agreement": agreement,
+            "raw_parse_failures": 0.0,
+        }
+
+    latency = [row("torch", 10.0, 1.0, 1.0), row("bnb-hybrid", hybrid_s, hybrid_size, 1.0)]
+    latency.append(row("bnb-nf4", nf4_s, 0.24, 1.0))
+    stability = [row("bnb-hybrid", 1, 1, agreements[0]), row("bnb-nf4", 1, 1, agreements[1])]
+    return {"latency": {"rows": latency}, "stability": {"rows": stability}}
+
+
+def test_the_paper_shape_is_reproduced_and_its_opposite_is_not():
+    expected = yaml.safe_load((TABLE1 / "expected.yaml").read_text())
+    as_paper = table1.verdicts(results(1.1, 0.9, 0.25, (0.99, 0.80)), expected)
+    assert [v[-1] for v in as_paper] == ["reproduced"] * 4
+    opposite = table1.verdicts(results(12.0, 15.0, 0.40, (0.80, 0.79)), expected)
+    assert [v[-1] for v in opposite] == ["not reproduced"] * 4
