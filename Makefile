@@ -56,8 +56,9 @@ reproduce-table1: setup
 	test -f runs/train/tiny_sim/merged/config.json || $(MAKE) train
 	$(PY) experiments/table1/run.py
 
-reproduce: setup
-	@echo "make reproduce: lands with the reproduction issue; nothing to run yet." && exit 1
+# Every experiment that exists, then the claims ledger paper/CLAIMS.md from their results.
+reproduce: reproduce-table1
+	$(PY) paper/ledger.py
 
 clean:
 	rm -rf runs build dist *.egg-info .pytest_cache .ruff_cache
