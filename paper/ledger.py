@@ -116,7 +116,7 @@ SOURCES: dict[str, Callable[[str], Measured]] = {
 }
 
 
-def build() -> Path:
+def build(out: Path = HERE / "CLAIMS.md") -> Path:
     claims = yaml.safe_load((HERE / "claims.yaml").read_text())
     lines = [
         "# Claims ledger",
@@ -134,7 +134,6 @@ def build() -> Path:
             f"| {claim['id']} | {claim['claim']} | {claim['where']} | {claim['expected']} | "
             f"{measured} | {verdict} | {origin} |"
         )
-    out = HERE / "CLAIMS.md"
     out.write_text("\n".join(lines) + "\n")
     return out
 
