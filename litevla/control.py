@@ -21,11 +21,13 @@ Zero velocity, always, when:
 - no prediction has arrived for ``stale_timeout_s`` (the watchdog: reasoning has stalled), even
   in the middle of a chunk.
 
-The clock is injectable, so all of this is tested without ROS and without sleeping.
+The clock is injectable, so all of this is tested without ROS and without sleeping. The
+executor is shared by the inference thread and the control timer, so its state is locked.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -56,10 +58,8 @@ class Command:
     linear_x: float
     angular_z: float
     reason: str
-    """``executing``, ``stop``, ``chunk_done``, ``unparsed``, ``fault``, ``stale`` or ``idle``."""
-
-
-ZERO_REASONS = ("stop", "chunk_done", "unparsed", "fault", "stale", "idle")
+    """``executing``, ``stop``, ``chunk_done``, ``unparsed``, ``fault``, ``stale``, ``idle`` or
+    ``closed``."""
 
 
 class ChunkExecutor:
@@ -74,6 +74,8 @@ class ChunkExecutor:
         self._started = 0.0
         self._last_fresh = -float("inf")
         self._fault = ""
+        self._closed = False
+        self._lock = threading.Lock()
 
     def submit(self, prediction: Prediction) -> None:
         """Replace the running chunk with ``prediction``, starting now."""
@@ -81,30 +83,44 @@ class ChunkExecutor:
             try:
                 self.config.limits.check(prediction.action)
             except ActionParseError as error:
-                prediction = Prediction(STOP, prediction.text, False, str(error))
-        self._prediction = prediction
-        self._started = self._last_fresh = self.clock()
-        self._fault = ""
+                prediction = Prediction(
+                    STOP, prediction.text, False, str(error), prediction.latency_s
+                )
+        with self._lock:
+            self._prediction = prediction
+            self._started = self._last_fresh = self.clock()
+            self._fault = ""
 
     def fault(self, reason: str) -> None:
         """The policy failed: stop until the next prediction arrives."""
-        self._fault = reason
-        self._prediction = None
+        with self._lock:
+            self._fault = reason
+            self._prediction = None
+
+    def close(self) -> None:
+        """Zero velocity from now on, whatever arrives later (shutting down)."""
+        with self._lock:
+            self._closed = True
 
     def command(self) -> Command:
         """The velocity to publish now."""
+        with self._lock:
+            prediction, started, fresh = self._prediction, self._started, self._last_fresh
+            fault, closed = self._fault, self._closed
         now = self.clock()
-        if self._fault:
+        if closed:
+            return Command(0.0, 0.0, "closed")
+        if fault:
             return Command(0.0, 0.0, "fault")
-        if self._prediction is None:
+        if prediction is None:
             return Command(0.0, 0.0, "idle")
-        if now - self._last_fresh > self.config.stale_timeout_s:
+        if now - fresh > self.config.stale_timeout_s:
             return Command(0.0, 0.0, "stale")
-        if not self._prediction.parsed:
+        if not prediction.parsed:
             return Command(0.0, 0.0, "unparsed")
-        action = self._prediction.action
+        action = prediction.action
         if action.verb == "stop":
             return Command(0.0, 0.0, "stop")
-        if now - self._started >= action.duration_s:
+        if now - started >= action.duration_s:
             return Command(0.0, 0.0, "chunk_done")
         return Command(action.linear_x, action.angular_z, "executing")

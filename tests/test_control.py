@@ -102,3 +102,11 @@ def test_the_executor_enforces_its_own_limits(run):
 def test_bad_config_is_refused():
     with pytest.raises(ValueError, match="control_rate_hz"):
         ExecutorConfig(control_rate_hz=0)
+
+
+def test_after_close_nothing_moves_the_robot_again(run):
+    _, executor = run
+    executor.submit(predict("forward_0.2_5.0s"))
+    executor.close()
+    executor.submit(predict("forward_0.2_5.0s"))  # a query that finished during shutdown
+    assert executor.command() == Command(0.0, 0.0, "closed")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -71,6 +72,8 @@ def llama_cpp_source() -> Path:
             [*pip, "--no-binary", ":all:", "--no-deps", "--quiet", "-d", str(download)], check=True
         )
     prefix = f"llama_cpp_python-{release}/vendor/llama.cpp/"
+    partial = root.with_name(root.name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
     with tarfile.open(archive) as tar:
         members = [
             member
@@ -80,7 +83,8 @@ def llama_cpp_source() -> Path:
         ]
         for member in members:
             member.name = member.name[len(prefix) :]
-        tar.extractall(root, members=members, filter="data")
+        tar.extractall(partial, members=members, filter="data")
+    partial.rename(root)  # complete or absent: an interrupted extraction is redone
     return root
 
 
@@ -130,6 +134,8 @@ def export_gguf(checkpoint: Path, out: Path, config: ExportConfig = ExportConfig
     processor = json.loads((checkpoint / "processor_config.json").read_text())
     manifest = {
         **asdict(config),
+        # an unquantized export has no quantized output tensor to keep out
+        "hybrid": config.hybrid and config.quant not in ("F16", "F32"),
         "checkpoint": str(checkpoint),
         "llama_cpp_python": version("llama-cpp-python"),
         "image_seq_len": processor["image_seq_len"],

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -69,7 +70,7 @@ class GgufPolicy:
                 "export a checkpoint whose processor uses that size"
             )
         self._c, self._mtmd = llama_c, mtmd_cpp
-        threads = config.threads or None
+        threads = config.threads or os.cpu_count()  # llama-cpp-python's own default is half
         self.llama = Llama(
             model_path=str(folder / TEXT_FILE),
             n_ctx=512,
@@ -129,19 +130,21 @@ class GgufPolicy:
             bitmaps = (mtmd.mtmd_bitmap_p_ctypes * 1)(bitmap)
             if mtmd.mtmd_tokenize(self.mtmd, chunks, ctypes.byref(text), bitmaps, 1):
                 raise RuntimeError("mtmd could not tokenize the frame")
+            images = [
+                mtmd.mtmd_input_chunks_get(chunks, i)
+                for i in range(mtmd.mtmd_input_chunks_size(chunks))
+                if mtmd.mtmd_input_chunk_get_type(mtmd.mtmd_input_chunks_get(chunks, i))
+                == mtmd.MTMD_INPUT_CHUNK_TYPE_IMAGE
+            ]
+            expected = self.manifest["image_seq_len"]
+            overview = images[-1] if images else None  # idefics3 in mtmd: tiles, then overview
+            if overview is None or mtmd.mtmd_input_chunk_get_n_tokens(overview) != expected:
+                raise RuntimeError(f"mtmd gave no global image of {expected} tokens")
+        except BaseException:
+            mtmd.mtmd_input_chunks_free(chunks)
+            raise
         finally:
             mtmd.mtmd_bitmap_free(bitmap)
-        images = [
-            mtmd.mtmd_input_chunks_get(chunks, i)
-            for i in range(mtmd.mtmd_input_chunks_size(chunks))
-            if mtmd.mtmd_input_chunk_get_type(mtmd.mtmd_input_chunks_get(chunks, i))
-            == mtmd.MTMD_INPUT_CHUNK_TYPE_IMAGE
-        ]
-        overview = images[-1]  # idefics3 in mtmd: tiles first, overview last
-        expected = self.manifest["image_seq_len"]
-        if mtmd.mtmd_input_chunk_get_n_tokens(overview) != expected:
-            mtmd.mtmd_input_chunks_free(chunks)
-            raise RuntimeError(f"mtmd gave a global image of other than {expected} tokens")
         return chunks, overview
 
     def _resized(self, image: np.ndarray) -> np.ndarray:
@@ -208,7 +211,9 @@ class GgufPolicy:
         c.llama_sampler_reset(self.sampler)
         vocab = llama._model.vocab
         generated: list[int] = []
-        while len(generated) < self.config.max_new_tokens:
+        # the grammar ends every constrained answer; the cap guards unconstrained decoding
+        limit = self.config.max_new_tokens if not self.config.constrained else llama.n_ctx()
+        while len(generated) < limit and llama.n_tokens < llama.n_ctx():
             token = c.llama_sampler_sample(self.sampler, llama._ctx.ctx, -1)
             if c.llama_vocab_is_eog(vocab, token):  # <end_of_utterance>, <|im_end|>, ...
                 break

@@ -36,3 +36,10 @@ def loopback_environment(domain_id: int, base: Mapping[str, str] = os.environ) -
         "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
         "FASTDDS_DEFAULT_PROFILES_FILE": str(FASTDDS_LOCALHOST_PROFILE),
     }
+
+
+def sim_instruction(seed: int) -> str:
+    """The instruction of simulated arena ``seed`` (its target colour), for nodes beside it."""
+    from litevla.sim.world import SimConfig, make_arena
+
+    return make_arena(seed, SimConfig()).instruction

@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from litevla.ros import loopback_environment
+from litevla.ros import loopback_environment, sim_instruction
 from litevla.ros.infer_node import TIMING_TOPIC
-from litevla.ros.up import node_command
+from litevla.ros.up import node_command, stop_process
 
 
 def thread_cpu_s(pid: int) -> dict[int, float]:
@@ -57,6 +57,7 @@ def run_loop(
     os.environ.update(env)
     bridge = subprocess.Popen(node_command("sim_bridge", {"seed": seed, "stamped": True}), env=env)
     infer_parameters = {
+        "instruction": sim_instruction(seed),
         "backend": backend,
         "checkpoint": checkpoint,
         "stamped": True,
@@ -78,6 +79,8 @@ def run_loop(
     try:
         while not timings and infer.poll() is None:  # model loading and warm-up
             rclpy.spin_once(node, timeout_sec=0.1)
+        if infer.poll() is not None:
+            raise RuntimeError(f"litevla-infer exited with {infer.returncode} before answering")
         commands.clear()
         timings.clear()
         cpu_before, wall_before = thread_cpu_s(infer.pid), time.monotonic()
@@ -86,11 +89,12 @@ def run_loop(
             rclpy.spin_once(node, timeout_sec=0.05)
             if statuses and statuses[-1]["reached_target"]:
                 break
+        if infer.poll() is not None:
+            raise RuntimeError(f"litevla-infer exited with {infer.returncode} during the run")
         cpu_after, wall = thread_cpu_s(infer.pid), time.monotonic() - wall_before
     finally:
         for process in (infer, bridge):
-            process.terminate()
-            process.wait(timeout=15)
+            stop_process(process)
         node.destroy_node()
         rclpy.try_shutdown()
     used = {tid: cpu_after.get(tid, 0.0) - cpu_before.get(tid, 0.0) for tid in cpu_after}

@@ -120,7 +120,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                     self.get_logger().error(f"policy failed, stopping: {error!r}")
                     continue
                 self.executor_.submit(prediction)
-                if not self.context.ok():  # shut down while the query ran
+                if not self.running:  # shut down while the query ran
                     return
                 self.action_pub.publish(String(data=prediction.text))
                 latency = time.monotonic() - began
@@ -143,9 +143,8 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     def stop(node: InferNode) -> None:
         node.running = False
-        node.executor_.fault("shutting down")
-        if node.context.ok():  # after SIGINT/SIGTERM rclpy has shut it down already;
-            node.on_control_tick()  # the base's own cmd_vel timeout stops it then
+        node.executor_.close()  # a query finishing now cannot move the robot any more
+        node.on_control_tick()  # the last command is zero velocity
         node.worker.join(timeout=3)  # let a running query finish before teardown
 
     run_node(InferNode, argv, stop)

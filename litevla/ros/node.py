@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -10,19 +11,28 @@ import numpy as np
 from litevla.ros import keep_discovery_local
 
 
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
 def run_node(
     make_node: Callable[[], Any], argv: Sequence[str] | None, on_exit: Callable[[Any], None]
 ) -> None:
-    """Spin ``make_node()`` until Ctrl-C or SIGTERM, then ``on_exit(node)`` and tear down."""
+    """Spin ``make_node()`` until Ctrl-C or SIGTERM, then ``on_exit(node)`` and tear down.
+
+    rclpy's own signal handlers would shut the context down first, so that ``on_exit`` could
+    not publish anymore (no last zero velocity); here SIGINT and SIGTERM only stop the spin.
+    """
     keep_discovery_local()
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=argv)
+    signal.signal(signal.SIGTERM, _interrupt)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = make_node()
     try:
         rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except KeyboardInterrupt:
         pass
     finally:
         on_exit(node)

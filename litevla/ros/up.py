@@ -17,7 +17,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from litevla.ros import loopback_environment
+from litevla.ros import loopback_environment, sim_instruction
 
 
 def node_command(module: str, parameters: dict[str, object]) -> list[str]:
@@ -27,6 +27,17 @@ def node_command(module: str, parameters: dict[str, object]) -> list[str]:
         rendered = str(value).lower() if isinstance(value, bool) else str(value)
         command += ["-p", f"{name}:={rendered}"]
     return command
+
+
+def stop_process(process: subprocess.Popen, timeout_s: float = 10.0) -> None:
+    """SIGINT (a node's last command is zero velocity), then SIGKILL if it does not exit."""
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+    try:
+        process.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -39,29 +50,26 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seconds", type=float, default=0.0, help="stop after this; 0 = never")
     args = parser.parse_args(argv)
     env = loopback_environment(args.domain_id)
+    instruction = sim_instruction(args.seed)
     bridge = {"seed": args.seed, "operator": args.capture is not None}
     commands = [node_command("sim_bridge", bridge)]
     if args.capture:
-        commands.append(node_command("capture_node", {"dataset": args.capture}))
+        capture = {"dataset": args.capture, "instruction": instruction}
+        commands.append(node_command("capture_node", capture))
     else:
-        infer = {"backend": args.backend, "checkpoint": args.checkpoint}
+        infer = {"backend": args.backend, "checkpoint": args.checkpoint, "instruction": instruction}
         commands.append(node_command("infer_node", infer))
-    processes = [subprocess.Popen(command, env=env) for command in commands]
+    processes: list[subprocess.Popen] = []
     deadline = time.monotonic() + args.seconds if args.seconds else float("inf")
     try:
+        processes += [subprocess.Popen(command, env=env) for command in commands]
         while time.monotonic() < deadline and all(p.poll() is None for p in processes):
             time.sleep(0.2)
     except KeyboardInterrupt:
         pass
     finally:
         for process in processes:
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-        for process in processes:
-            try:
-                process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                process.kill()
+            stop_process(process)
 
 
 if __name__ == "__main__":

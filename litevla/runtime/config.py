@@ -26,7 +26,7 @@ class PolicyConfig:
     image_size: int = 0
     """Square side (px) fed to the vision tower; 0 keeps the checkpoint's processor size."""
     threads: int = 0
-    """CPU threads for inference; 0 keeps the library default (all cores)."""
+    """CPU threads for inference; 0 uses every core (torch's default; set for llama.cpp)."""
     max_new_tokens: int = 24
     """Cap for unconstrained decoding (constrained answers end by themselves)."""
     limits: SafetyLimits = field(default_factory=SafetyLimits)

@@ -66,6 +66,10 @@ def test_valid_actions_drive_the_robot_at_the_control_rate(ros):
     arrivals = [t for t, msg in ros.messages("/cmd_vel")[-40:]]
     assert abs(float(np.median(np.diff(arrivals))) - CONTROL_PERIOD_S) < 0.01
     assert all(msg.linear.x == 0.1 for _, msg in ros.messages("/cmd_vel")[-20:])
+    ros.stop("infer")  # SIGINT: the node's last command must be zero velocity
+    time.sleep(0.3)
+    last = ros.messages("/cmd_vel")[-1][1]
+    assert (last.linear.x, last.angular.z) == (0.0, 0.0)
 
 
 def first_zero_after(ros, instant):
