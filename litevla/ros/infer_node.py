@@ -60,6 +60,7 @@ def make_policy(backend: str, config: PolicyConfig) -> Policy:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
+    from rclpy.duration import Duration
     from rclpy.node import Node
     from std_msgs.msg import String
 
@@ -144,7 +145,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     def stop(node: InferNode) -> None:
         node.running = False
         node.executor_.close()  # a query finishing now cannot move the robot any more
-        node.on_control_tick()  # the last command is zero velocity
+        node.on_control_tick()  # the last command is zero velocity, delivered before teardown
+        node.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
         node.worker.join(timeout=3)  # let a running query finish before teardown
 
     run_node(InferNode, argv, stop)

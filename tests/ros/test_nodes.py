@@ -67,9 +67,9 @@ def test_valid_actions_drive_the_robot_at_the_control_rate(ros):
     assert abs(float(np.median(np.diff(arrivals))) - CONTROL_PERIOD_S) < 0.01
     assert all(msg.linear.x == 0.1 for _, msg in ros.messages("/cmd_vel")[-20:])
     ros.stop("infer")  # SIGINT: the node's last command must be zero velocity
-    time.sleep(0.3)
+    time.sleep(0.5)  # the listener thread takes what was delivered before the node exited
     last = ros.messages("/cmd_vel")[-1][1]
-    assert (last.linear.x, last.angular.z) == (0.0, 0.0)
+    assert (last.linear.x, last.angular.z) == (0.0, 0.0), ros.log("infer")[-1500:]
 
 
 def first_zero_after(ros, instant):
