@@ -27,7 +27,8 @@ def run_node(
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    signal.signal(signal.SIGTERM, _interrupt)
+    for signum in (signal.SIGINT, signal.SIGTERM):  # SIGINT too: a shell may start us ignoring it
+        signal.signal(signum, _interrupt)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = make_node()
     try:
