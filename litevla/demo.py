@@ -117,10 +117,6 @@ def _size_mb(folder: Path) -> float:
     return sum(f.stat().st_size for f in folder.glob("*.safetensors")) / 1e6
 
 
-def _gguf_mb(folder: Path) -> float:
-    return sum(f.stat().st_size for f in folder.glob("*.gguf")) / 1e6
-
-
 def _agreement(reference: Any, other: Any, dataset: Path) -> float:
     """Share of validation frames on which two policies give the same answer text."""
     from litevla.runtime.bench import validation_frames
@@ -133,7 +129,7 @@ def run_demo(out: Path) -> Path:
     """Run the existing stages, write ``out/REPORT.md`` with figures; returns its path."""
     from litevla.data.card import write_card
     from litevla.data.prepare import prepare_dataset
-    from litevla.edge.export import ExportConfig, export_gguf
+    from litevla.edge.export import ExportConfig, export_gguf, gguf_bytes
     from litevla.ros.bench import run_loop, summarize
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import compare_with_operator, evaluate
@@ -207,7 +203,7 @@ def run_demo(out: Path) -> Path:
         f"(operator: {operator.collision_rate:.0%}) |",
         f"| policy latency per query, torch fp32 | {1 / learned.queries_per_policy_second:.3f} s |",
         f"| merged weights on disk (fp32 safetensors) | {_size_mb(run / 'merged'):.1f} MB |",
-        f"| GGUF Q4_0 hybrid + F16 mmproj on disk | {_gguf_mb(EDGE_DIR):.1f} MB |",
+        f"| GGUF Q4_0 hybrid + F16 mmproj on disk | {gguf_bytes(EDGE_DIR) / 1e6:.1f} MB |",
         f"| GGUF answers equal to torch fp32 ({AGREEMENT_FRAMES} validation frames) | "
         f"{agreement:.1%} |",
         f"| closed-loop success with the GGUF policy | {edge_eval.success_rate:.0%}, "

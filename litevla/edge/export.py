@@ -112,6 +112,12 @@ def _quantize(source: Path, target: Path, config: ExportConfig) -> None:
         raise RuntimeError(f"llama_model_quantize failed for {source} -> {config.quant}")
 
 
+def gguf_bytes(folder: Path) -> int:
+    """Bytes of the text model and mmproj of an export, as its manifest recorded them."""
+    manifest = json.loads((Path(folder) / MANIFEST_FILE).read_text())
+    return sum(manifest["bytes"].values())
+
+
 def export_gguf(checkpoint: Path, out: Path, config: ExportConfig = ExportConfig()) -> Path:
     """Write ``model.gguf``, ``mmproj.gguf`` and ``export.json`` for ``checkpoint`` into ``out``."""
     checkpoint, out = Path(checkpoint), Path(out)

@@ -96,7 +96,9 @@ def child(job: dict[str, Any]) -> dict[str, Any]:
         raw = [unconstrained.predict(*frame).parsed for frame in inputs]
     gc.collect()
     if config.backend == "gguf":
-        weights = sum((config.checkpoint / name).stat().st_size for name in job["gguf_files"])
+        from litevla.edge.export import gguf_bytes
+
+        weights = gguf_bytes(config.checkpoint)
     else:
         from litevla.runtime.quantize import weight_bytes
 
@@ -274,7 +276,6 @@ def measure(config: BenchConfig) -> dict[str, Any]:
             "warmup": config.warmup,
             "repeats": config.repeats,
             "raw": config.raw,
-            "gguf_files": ["model.gguf", "mmproj.gguf"],
         }
         print(f"running {backend} ...", flush=True)
         command = [sys.executable, "-m", "litevla.runtime.bench", "--child", json.dumps(job)]
