@@ -44,10 +44,11 @@ SPEED_DECIMALS = 2
 DURATION_DECIMALS = 1
 """Durations resolve to 0.1 s."""
 
-_NUMBER = r"(?:0|[1-9][0-9]*)\.[0-9]"
+NUMBER_PATTERN = r"(?:0|[1-9][0-9]*)\.[0-9]"
+"""A canonical decimal's integer part and first digit; other action languages reuse it."""
 _ACTION_RE = re.compile(
-    rf"stop|(forward|backward|turn_left|turn_right)_({_NUMBER}{{1,{SPEED_DECIMALS}}})"
-    rf"_({_NUMBER}{{{DURATION_DECIMALS}}})s",
+    rf"stop|(forward|backward|turn_left|turn_right)_({NUMBER_PATTERN}{{1,{SPEED_DECIMALS}}})"
+    rf"_({NUMBER_PATTERN}{{{DURATION_DECIMALS}}})s",
     re.ASCII,
 )
 
@@ -56,7 +57,7 @@ class ActionParseError(ValueError):
     """Text that is not a valid action within the safety limits; it must not move the robot."""
 
 
-def _format_decimal(value: float, decimals: int) -> str:
+def format_decimal(value: float, decimals: int) -> str:
     """Canonical decimal: at least one and at most ``decimals`` fractional digits."""
     text = f"{value:.{decimals}f}"
     while text.endswith("0") and not text.endswith(".0"):
@@ -64,7 +65,8 @@ def _format_decimal(value: float, decimals: int) -> str:
     return text
 
 
-def _on_grid(value: float, decimals: int) -> bool:
+def on_grid(value: float, decimals: int) -> bool:
+    """Whether ``value`` is finite and has at most ``decimals`` fractional digits."""
     scaled = value * 10**decimals
     return math.isfinite(value) and abs(scaled - round(scaled)) < 1e-6
 
@@ -88,12 +90,12 @@ class Action:
             if self.speed != 0.0 or self.duration_s != 0.0:
                 raise ValueError("'stop' is bare: speed and duration_s must be 0")
             return
-        if not (_on_grid(self.speed, SPEED_DECIMALS) and round(self.speed, SPEED_DECIMALS) > 0):
+        if not (on_grid(self.speed, SPEED_DECIMALS) and round(self.speed, SPEED_DECIMALS) > 0):
             raise ValueError(
                 f"speed {self.speed!r} must be > 0 with at most {SPEED_DECIMALS} decimals"
             )
         if not (
-            _on_grid(self.duration_s, DURATION_DECIMALS)
+            on_grid(self.duration_s, DURATION_DECIMALS)
             and round(self.duration_s, DURATION_DECIMALS) > 0
         ):
             raise ValueError(
@@ -168,8 +170,8 @@ def format_action(action: Action) -> str:
     """The canonical string for ``action``; ``parse_action`` inverts it."""
     if action.verb == "stop":
         return "stop"
-    speed = _format_decimal(action.speed, SPEED_DECIMALS)
-    duration = _format_decimal(action.duration_s, DURATION_DECIMALS)
+    speed = format_decimal(action.speed, SPEED_DECIMALS)
+    duration = format_decimal(action.duration_s, DURATION_DECIMALS)
     return f"{action.verb}_{speed}_{duration}s"
 
 
@@ -213,10 +215,10 @@ def parse_action(text: str, limits: SafetyLimits = DEFAULT_LIMITS) -> Action:
     return limits.check(action)
 
 
-def _grid_strings(maximum: float, decimals: int) -> list[str]:
+def grid_strings(maximum: float, decimals: int) -> list[str]:
     """Every canonical decimal string in (0, maximum] on the grammar's grid."""
     steps = math.floor(maximum * 10**decimals + 1e-6)
-    return [_format_decimal(k / 10**decimals, decimals) for k in range(1, steps + 1)]
+    return [format_decimal(k / 10**decimals, decimals) for k in range(1, steps + 1)]
 
 
 def _gbnf_choice(strings: list[str]) -> str:
@@ -229,10 +231,10 @@ def action_language(limits: SafetyLimits = DEFAULT_LIMITS) -> list[str]:
     The language is finite, so a token-level decoder can hold all of it; see
     ``litevla.runtime.constrained``.
     """
-    durations = _grid_strings(limits.max_duration_s, DURATION_DECIMALS)
+    durations = grid_strings(limits.max_duration_s, DURATION_DECIMALS)
     strings = ["stop"]
     for verb in (*LINEAR_VERBS, *ANGULAR_VERBS):
-        for speed in _grid_strings(limits.max_speed(verb), SPEED_DECIMALS):
+        for speed in grid_strings(limits.max_speed(verb), SPEED_DECIMALS):
             strings += [f"{verb}_{speed}_{duration}s" for duration in durations]
     return strings
 
@@ -252,9 +254,9 @@ def action_grammar_gbnf(limits: SafetyLimits = DEFAULT_LIMITS, prefix: str = "")
         "stop": '"stop"',
         "linear-verb": _gbnf_choice(list(LINEAR_VERBS)),
         "angular-verb": _gbnf_choice(list(ANGULAR_VERBS)),
-        "linear-speed": _gbnf_choice(_grid_strings(limits.max_linear_mps, SPEED_DECIMALS)),
-        "angular-speed": _gbnf_choice(_grid_strings(limits.max_angular_radps, SPEED_DECIMALS)),
-        "duration": _gbnf_choice(_grid_strings(limits.max_duration_s, DURATION_DECIMALS)),
+        "linear-speed": _gbnf_choice(grid_strings(limits.max_linear_mps, SPEED_DECIMALS)),
+        "angular-speed": _gbnf_choice(grid_strings(limits.max_angular_radps, SPEED_DECIMALS)),
+        "duration": _gbnf_choice(grid_strings(limits.max_duration_s, DURATION_DECIMALS)),
     }
     return "".join(f"{name} ::= {body}\n" for name, body in rules.items())
 
