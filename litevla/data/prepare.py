@@ -55,6 +55,14 @@ class PrepareConfig:
     """Largest |frame stamp - command stamp| for a match; farther frames stay unlabelled."""
     command_timeout_ms: float = 500.0
     """A command stops being in effect this long after it if no new one arrives (watchdog)."""
+    chunk_horizon_s: float = 1.0
+    """Longest duration a label carries (s): the action chunk a policy is asked for.
+
+    A label's duration is how long the operator keeps the command up, which is only
+    predictable from a frame near the end of a run. One second covers a 10 Hz policy's query
+    period many times over; a policy answering every few seconds, like SmolVLM-256M on a
+    Raspberry Pi 4, needs a longer horizon (e.g. 3.0).
+    """
     image_size: tuple[int, int] = IMAGE_SIZE
     """(height, width) of training images; other sizes get a resized copy."""
     mean: tuple[float, float, float] = SIGLIP_MEAN
@@ -66,8 +74,10 @@ class PrepareConfig:
     """Seed of the episode shuffle behind the split."""
 
     def __post_init__(self) -> None:
-        if not (self.tolerance_ms > 0 and self.command_timeout_ms > 0):
-            raise ValueError("PrepareConfig tolerance_ms and command_timeout_ms must be > 0")
+        if not (self.tolerance_ms > 0 and self.command_timeout_ms > 0 and self.chunk_horizon_s > 0):
+            raise ValueError(
+                "PrepareConfig tolerance_ms, command_timeout_ms and chunk_horizon_s must be > 0"
+            )
         if len(self.image_size) != 2 or min(self.image_size) < 1:
             raise ValueError(
                 f"PrepareConfig.image_size must be (height, width), got {self.image_size!r}"
@@ -307,7 +317,9 @@ def process_episode(
     check_stamps(frames["stamp_ns"], f"{rel}/frames.jsonl", "frame", problems)
     check_stamps(commands["stamp_ns"], f"{rel}/commands.jsonl", "command", problems)
     frames = check_frames(episode_dir, rel, frames, config.image_size, problems)
-    labelled = label_commands(commands, round(config.command_timeout_ms * 1e6))
+    labelled = label_commands(
+        commands, round(config.command_timeout_ms * 1e6), config.chunk_horizon_s
+    )
     invalid = labelled["label_error"].dropna().tolist()
     if invalid:
         problems.append(

@@ -12,6 +12,7 @@ as ROS teleop nodes do, not logged only when they change.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,8 +68,12 @@ def run_ends_ns(stamps_ns: np.ndarray, classes: list[object], timeout_ns: int) -
     return ends
 
 
-def label_commands(commands: pd.DataFrame, command_timeout_ns: int) -> pd.DataFrame:
+def label_commands(
+    commands: pd.DataFrame, command_timeout_ns: int, horizon_s: float = math.inf
+) -> pd.DataFrame:
     """Add ``verb``, ``speed``, ``duration_s``, ``action`` and ``label_error`` to ``commands``.
+
+    Durations longer than ``horizon_s`` are cut to it (see ``PrepareConfig.chunk_horizon_s``).
 
     ``commands`` needs ``stamp_ns``, ``linear`` and ``angular`` and is returned sorted by stamp.
     A command beyond the safety limits gets ``action=None`` and the reason in ``label_error``.
@@ -89,7 +94,7 @@ def label_commands(commands: pd.DataFrame, command_timeout_ns: int) -> pd.DataFr
     stamps = commands["stamp_ns"].to_numpy(dtype=np.int64)
     run_s = (run_ends_ns(stamps, classes, command_timeout_ns) - stamps) / 1e9
     actions = [
-        None if cls is None else label_from_velocity(float(lin), float(ang), float(run))
+        None if cls is None else label_from_velocity(float(lin), float(ang), min(run, horizon_s))
         for cls, lin, ang, run in zip(
             classes, commands["linear"], commands["angular"], run_s, strict=True
         )

@@ -3,9 +3,11 @@
 It plays the human with the joystick in the paper's data collection. It knows the room (the
 `Arena`) and the robot's pose, plans a path on a grid around walls and obstacles, then
 issues "pure" commands at teleop rate: turn in place while the bearing error is large, drive
-forward with small steering corrections once aligned, back up when something is close in front,
-and hold a stop at the target so that stop frames exist. Small Gaussian noise on the commands
-and occasional hesitation pauses make it look like a person rather than a controller.
+forward with small steering corrections once aligned, back up when something is close in front
+or when the bumper almost touches the target, and hold a stop at the target so that stop frames
+exist. Small Gaussian noise on the commands makes it look like a person rather than a controller.
+Turn overshoot and hesitation pauses can make it more human still, but they are off by default:
+a choice the camera frame cannot foresee is label noise to a policy that sees one frame.
 """
 
 import heapq
@@ -30,19 +32,21 @@ class OperatorConfig:
     """Speed in m/s once within `approach_within_m` of the target."""
     approach_within_m: float = 0.45
     """Distance (robot centre to target surface, m) below which the operator slows down."""
-    backward_mps: float = 0.1
-    """Reversing speed in m/s."""
+    backward_mps: float = 0.05
+    """Reversing speed in m/s (cautious: the camera cannot see behind)."""
     fast_turn_radps: float = 0.5
     """Turn-in-place rate in rad/s for bearing errors above `fast_turn_above_rad`."""
     slow_turn_radps: float = 0.25
     """Turn-in-place rate in rad/s for smaller bearing errors."""
     fast_turn_above_rad: float = 1.0
     """Bearing error (rad) above which the operator turns fast."""
-    turn_above_rad: float = 0.3
+    turn_above_rad: float = 0.15
     """Bearing error (rad) at which driving gives way to turning in place."""
-    aligned_below_rad: float = 0.08
-    """Bearing error (rad) at which turning in place gives way to driving."""
-    turn_overshoot_rad: float = 0.3
+    aligned_below_rad: float = 0.15
+    """Bearing error (rad) at which turning in place gives way to driving. Equal to
+    `turn_above_rad` by default: without hysteresis, whether the operator turns or drives
+    depends on what the camera sees, not on what it did before."""
+    turn_overshoot_rad: float = 0.0
     """Scale (rad) of how far a turn goes past alignment (half-normal), as a person's would."""
     steer_gain: float = 1.0
     """Steering correction while driving, rad/s per rad of bearing error."""
@@ -50,7 +54,12 @@ class OperatorConfig:
     """Largest steering correction in rad/s, small so the command stays a clean 'forward'."""
     stop_within_m: float = 0.25
     """Distance (robot centre to target surface, m) at which the operator stops."""
-    stop_hold_s: float = 4.0
+    back_off_target_within_m: float = 0.2
+    """Distance (robot centre to target surface, m) below which the operator backs off the
+    target: the bumper is then within 3 cm of it."""
+    back_off_target_until_m: float = 0.24
+    """Distance (m) at which backing off the target ends, inside the stop distance."""
+    stop_hold_s: float = 2.0
     """How long (s) the operator holds the stop at the target before ending the episode."""
     backup_within_m: float = 0.12
     """Free distance (m) ahead of the bumper below which the operator backs up."""
@@ -66,7 +75,7 @@ class OperatorConfig:
     """Standard deviation (m/s) of the noise on the linear command while moving."""
     angular_noise_radps: float = 0.006
     """Standard deviation (rad/s) of the noise on the angular command while moving."""
-    hesitations_per_s: float = 0.04
+    hesitations_per_s: float = 0.0
     """Rate (1/s) of hesitation pauses while driving."""
     hesitation_s: tuple[float, float] = (0.4, 1.2)
     """Range (s) of a hesitation pause's length, drawn uniformly."""
@@ -164,6 +173,7 @@ class Operator:
         self.turn_direction = 0  # +1 or -1 while turning in place (left or right), 0 driving
         self.turn_until_rad = 0.0
         self.backing = False
+        self.backing_off_target = False
         self.pause_until_s = 0.0
         self.hold_until_s: float | None = None
 
@@ -177,7 +187,13 @@ class Operator:
         cfg, sim, now = self.config, self.sim, self.sim.time_s
         if self.hold_until_s is not None or now < self.pause_until_s:
             return 0.0, 0.0
-        if sim.distance_to_target() <= cfg.stop_within_m:
+        distance = sim.distance_to_target()
+        if distance < cfg.back_off_target_within_m:
+            self.backing_off_target = True
+        if self.backing_off_target and distance < cfg.back_off_target_until_m:
+            return self._noisy(-cfg.backward_mps, 0.0)
+        self.backing_off_target = False
+        if distance <= cfg.stop_within_m:
             self.hold_until_s = now + cfg.stop_hold_s
             return 0.0, 0.0
         front = min(sim.clearance(bearing) for bearing in (-0.4, 0.0, 0.4))

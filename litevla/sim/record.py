@@ -199,9 +199,9 @@ def record_dataset(
 
 
 DEFAULT_DATASET = Path("runs/data/sim_default")
-DEFAULT_EPISODES = 40
+DEFAULT_EPISODES = 80
 DEFAULT_SEED = 0
-"""The embedded default dataset: 40 scripted-teleop episodes in arenas 0-39."""
+"""The embedded default dataset: 80 scripted-teleop episodes in arenas 0-79."""
 
 
 def ensure_default_dataset(root: Path) -> None:

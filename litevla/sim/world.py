@@ -6,7 +6,6 @@ Layout, colours, textures and lighting all vary with the seed (domain randomisat
 held-out seeds test generalisation to unseen rooms.
 """
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -54,12 +53,37 @@ class SimConfig:
     """Radius of the coloured target cylinders in metres."""
     success_radius_m: float = 0.35
     """The target counts as reached when the robot centre is this close to its surface (m)."""
-    start_facing_obstacle_prob: float = 0.6
-    """Chance that an episode starts close up facing a wall or box, so the operator backs up."""
-    start_distance_m: tuple[float, float] = (0.7, 1.5)
+    target_colours: tuple[str, ...] = ("red",)
+    """Colours the episode's target is drawn from; the other cylinders are distractors.
+
+    The default task always seeks the red cylinder, like the paper's single-task robot: the
+    frame alone then fixes the expert's action. Add colours for instruction-conditioned tasks.
+    """
+    start_facing_obstacle_prob: float = 0.0
+    """Chance that an episode starts close up facing a wall or box, so the operator backs up.
+
+    Off by default: where the target is out of view after backing up, the way the operator
+    turns depends on the map, not on the frame, and a single-frame policy cannot learn it.
+    """
+    start_close_to_target_prob: float = 0.25
+    """Chance that an episode starts almost touching the target, so the operator backs up."""
+    start_distance_m: tuple[float, float] = (0.6, 1.3)
     """Range (m) of the start distance between the robot and target centres."""
-    start_turned_away_rad: float = math.pi / 2
-    """Free starts face at least this far (rad) away from the target, so the operator turns."""
+    start_bearing_rad: tuple[float, float] = (0.25, 0.62)
+    """Range of |bearing| (rad) from the start heading to the target: in view (the camera sees
+    +-0.65 rad) yet off-centre enough that the operator often turns first."""
+
+    def __post_init__(self) -> None:
+        unknown = set(self.target_colours) - set(TARGET_COLOURS)
+        if not self.target_colours or unknown:
+            raise ValueError(
+                f"SimConfig.target_colours must be a non-empty subset of {list(TARGET_COLOURS)}, "
+                f"got {self.target_colours!r}"
+            )
+        if self.start_close_to_target_prob + self.start_facing_obstacle_prob > 1:
+            raise ValueError(
+                "SimConfig.start_close_to_target_prob + start_facing_obstacle_prob must be <= 1"
+            )
 
 
 @dataclass(frozen=True)
@@ -218,44 +242,65 @@ _PROBE_X, _PROBE_Y = np.array([-1.0, 1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0, 
 """Finite-difference stencil for the direction towards the nearest obstacle."""
 
 
+def _line_of_sight(arena: Arena, x: np.ndarray, y: np.ndarray, clearance_m: float) -> np.ndarray:
+    """Whether the straight drive from each (x, y) to the target keeps ``clearance_m`` from
+    every wall, box and distractor, so the operator can head straight for what it sees."""
+    t = np.linspace(0.0, 1.0, 24)[:, None]
+    xs, ys = x + t * (arena.target.x - x), y + t * (arena.target.y - y)
+    return (obstacle_distance(arena, xs, ys, include_target=False) >= clearance_m).all(axis=0)
+
+
 def _sample_start(
     arena: Arena, config: SimConfig, rng: np.random.Generator
 ) -> tuple[float, float, float]:
-    """Start pose near the target but turned away from it, or close up facing a wall or box.
+    """Start pose: the target in view with a clear way to it, almost touching the target, or
+    close up facing a wall or box.
 
-    The turned-away and close-up starts are what make the operator turn and back up, so the
+    Off-centre starts make the operator turn and the close-up ones make it back up, so the
     recorded action classes come out balanced instead of mostly `forward`.
     """
     half = arena.size_m / 2
     radius = config.base_radius_m
-    facing = rng.random() < config.start_facing_obstacle_prob
+    mode = rng.choice(
+        ["free", "close", "facing"],
+        p=[
+            1 - config.start_close_to_target_prob - config.start_facing_obstacle_prob,
+            config.start_close_to_target_prob,
+            config.start_facing_obstacle_prob,
+        ],
+    )
     for _ in range(1000):
         distance = rng.uniform(*config.start_distance_m, 256)
+        if mode == "close":  # centre to target surface just above the rim: 0.5-2 cm gap
+            distance = arena.target.radius + radius + rng.uniform(0.005, 0.02, 256)
         angle = rng.uniform(-np.pi, np.pi, 256)
         x = arena.target.x + distance * np.cos(angle)
         y = arena.target.y + distance * np.sin(angle)
-        gap = obstacle_distance(arena, x, y, include_target=True) - radius
-        ok = (np.maximum(np.abs(x), np.abs(y)) < half - radius) & (
-            (gap >= 0.03) & (gap <= 0.08) if facing else gap >= 0.3
-        )
+        gap = obstacle_distance(arena, x, y, include_target=mode != "close") - radius
+        inside = np.maximum(np.abs(x), np.abs(y)) < half - radius
+        if mode == "facing":
+            ok = inside & (gap >= 0.03) & (gap <= 0.08)
+        elif mode == "close":
+            ok = inside & (gap >= 0.3)
+        else:
+            ok = inside & (gap >= 0.3) & _line_of_sight(arena, x, y, radius + 0.13)
         if not ok.any():
             continue
         k = int(np.argmax(ok))
-        if facing:
+        if mode == "facing":
             probe = 1e-4
             around = obstacle_distance(
                 arena, x[k] + probe * _PROBE_X, y[k] + probe * _PROBE_Y, True
             )
             yaw = np.arctan2(around[3] - around[2], around[1] - around[0]) + np.pi
             yaw += rng.uniform(-0.25, 0.25)
-        else:  # angle[k] points from the target to the robot, so yaw = angle[k] faces away
-            yaw = angle[k] + rng.choice([-1, 1]) * rng.uniform(
-                0.0, np.pi - config.start_turned_away_rad
-            )
+        else:  # angle[k] points from the target to the robot, so angle[k] + pi faces it
+            low, high = config.start_bearing_rad if mode == "free" else (0.0, 0.2)
+            yaw = angle[k] + np.pi + rng.choice([-1, 1]) * rng.uniform(low, high)
         return float(x[k]), float(y[k]), wrap_angle(float(yaw))
     raise RuntimeError(
-        f"no start pose {config.start_distance_m} m from the target in arena seed {arena.seed}; "
-        "widen start_distance_m"
+        f"no {mode} start pose {config.start_distance_m} m from the target in arena seed "
+        f"{arena.seed}; widen start_distance_m or use fewer num_obstacles"
     )
 
 
@@ -277,7 +322,7 @@ def make_arena(seed: int, config: SimConfig) -> Arena:
         size_m=config.arena_size_m,
         cylinders=cylinders,
         boxes=boxes,
-        target_index=int(rng.integers(len(cylinders))),
+        target_index=[c.colour for c in cylinders].index(str(rng.choice(config.target_colours))),
         start_pose=(0.0, 0.0, 0.0),
         floor_rgb=(floor, (floor[0] * contrast, floor[1] * contrast, floor[2] * contrast)),
         floor_tile_m=float(rng.uniform(0.25, 0.6)),

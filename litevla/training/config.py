@@ -27,11 +27,15 @@ class LoraConfig:
 
 @dataclass(frozen=True)
 class OptimConfig:
-    """AdamW with linear warm-up and cosine decay, on the CPU by default."""
+    """AdamW with linear warm-up and cosine decay, on the CPU by default.
 
-    epochs: float = 2.0
+    The defaults train the tiny base; the paper's two epochs at 2e-4 are in
+    ``configs/train/smolvlm_256m_paper.yaml``.
+    """
+
+    epochs: float = 4.0
     batch_size: int = 16
-    lr: float = 2e-3
+    lr: float = 3e-3
     weight_decay: float = 0.0
     warmup_steps: int = 20
     grad_clip: float = 1.0

@@ -80,6 +80,17 @@ def test_run_length_is_capped_by_limits_and_speed_changes_split_runs() -> None:
     assert commands.loc[80, "action"] == "forward_0.1_1.0s"
 
 
+def test_horizon_cuts_durations_to_the_action_chunk() -> None:
+    velocities = [(0.2, 0.0)] * 30 + [(0.0, 0.5)] * 10
+    commands = label_commands(
+        commands_table([i * 100 for i in range(40)], velocities), TIMEOUT_NS, horizon_s=1.0
+    )
+    assert commands.loc[0, "action"] == "forward_0.2_1.0s"  # 3 s run, 1 s chunk
+    assert commands.loc[22, "action"] == "forward_0.2_1.0s"  # 0.8 s left rounds to 1.0
+    assert commands.loc[23, "action"] == "forward_0.2_0.5s"  # 0.7 s left rounds to 0.5
+    assert commands.loc[30, "action"] == "turn_left_0.5_1.0s"
+
+
 def test_run_ends_at_watchdog_gap_and_invalid_commands() -> None:
     stamps = np.array([0, 100, 200, 2000, 2100]) * MS
     ends = run_ends_ns(stamps, ["a", "a", "a", "a", None], TIMEOUT_NS)
