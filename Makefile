@@ -56,8 +56,12 @@ reproduce-table1: setup
 	test -f runs/train/tiny_sim/merged/config.json || $(MAKE) train
 	$(PY) experiments/table1/run.py
 
-# Every experiment that exists, then the claims ledger paper/CLAIMS.md from their results.
+# Every experiment, then the claims ledger paper/CLAIMS.md from their results.
 reproduce: reproduce-table1
+	$(PY) experiments/figure2/run.py
+	$(PY) experiments/pi4_estimate/run.py
+	$(PY) experiments/dataset/run.py
+	$(PY) experiments/figure3/run.py
 	$(PY) paper/ledger.py
 
 clean:

@@ -13,7 +13,7 @@
   measure: table1:nf4_fastest
 - id: memory-saving
   claim: The hybrid NF4 design uses about 75% less memory than FP32
-  where: Sec. I contributions, Figure 2
+  where: Sec. I contributions, Figure 2 (experiments/figure2)
   expected: 75% less
   measure: table1:hybrid_memory_saving
 - id: nf4-unstable
@@ -30,7 +30,7 @@
   claim: The baseline answers a query in about 11 s on a Raspberry Pi 4 CPU, i.e. 0.09 Hz
   where: Sec. III, Table I
   expected: 11 s per query on a Raspberry Pi 4
-  measure: not_testable:raspberry_pi
+  measure: pi4_estimate:torch
 - id: fp32-vs-baseline
   claim: FP32 LiteVLA (LoRA merged) takes about 18 min per forward pass where the FP32 baseline takes 11 s
   where: Table I, Sec. IV
@@ -38,7 +38,7 @@
   measure: table1:same_architecture
 - id: dataset-size
   claim: 15 083 teleoperated image-action pairs; about 13 000 used, 1 152 backward and about 2 990 per other class
-  where: Sec. III (dataset)
+  where: Sec. III (dataset; experiments/dataset)
   expected: 15 083 pairs / ~13 000 used
   measure: data_card:classes
 - id: split

@@ -19,6 +19,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 TABLE1_RESULTS = ROOT / "runs/experiments/table1/results.json"
 DATA_CARD = ROOT / "data_cards/sim_default.json"
+PAPER_TRAIN_CONFIG = ROOT / "configs/train/smolvlm_256m_paper.yaml"
+PI4_RESULTS = ROOT / "runs/experiments/pi4_estimate/results.json"
 Measured = tuple[str, str, str]
 """(measured value, verdict, hardware or source)."""
 
@@ -77,21 +79,25 @@ def data_card(key: str) -> Measured:
 
 
 def config(key: str) -> Measured:
+    from litevla.config import load_config
     from litevla.data.prepare import PrepareConfig
     from litevla.training.config import TrainConfig
 
     train, prepare = TrainConfig(), PrepareConfig()
+    paper = load_config(TrainConfig(), PAPER_TRAIN_CONFIG)
     if key == "split":
         holds = abs(prepare.val_fraction - 0.15) < 1e-9
         return f"val_fraction {prepare.val_fraction} (by episode)", _verdict(holds), "PrepareConfig"
     if key == "lora":
-        lora = train.lora
+        lora = paper.lora
         text = (
             f"r={lora.r}, alpha={lora.alpha}, dropout={lora.dropout}, "
-            f"{'/'.join(lora.target_modules)}, {train.optim.epochs:g} epochs"
+            f"{'/'.join(lora.target_modules)}, {paper.optim.epochs:g} epochs (the tiny default "
+            f"trains {train.optim.epochs:g} epochs with the same adapters)"
         )
-        holds = (lora.r, lora.alpha, lora.dropout, train.optim.epochs) == (8, 8, 0.1, 2.0)
-        return text, _verdict(holds), "TrainConfig"
+        holds = (lora.r, lora.alpha, lora.dropout, paper.optim.epochs) == (8, 8, 0.1, 2.0)
+        holds = holds and lora == train.lora
+        return text, _verdict(holds), PAPER_TRAIN_CONFIG.relative_to(ROOT).as_posix()
     size = prepare.image_size
     text = (
         f"{size[0]}x{size[1]}, mean {prepare.mean}, std {prepare.std}, hflip p={train.hflip_prob}"
@@ -99,9 +105,15 @@ def config(key: str) -> Measured:
     return text, _verdict(tuple(size) == (224, 224) and train.hflip_prob > 0), "PrepareConfig"
 
 
-def not_testable(key: str) -> Measured:
-    reasons = {"raspberry_pi": "no Raspberry Pi 4 here; run `make reproduce-table1` on one"}
-    return "-", "not testable here", reasons[key]
+def pi4_estimate(key: str) -> Measured:
+    if not PI4_RESULTS.exists():
+        return "not run", "not run yet", "`python experiments/pi4_estimate/run.py`"
+    rows = {row["backend"]: row for row in json.loads(PI4_RESULTS.read_text())["rows"]}
+    text = (
+        f"ESTIMATE {rows[key]['estimate_s']:.1f} s per query from measured FLOPs and bytes and "
+        "assumed Pi 4 rates (`experiments/pi4_estimate/RESULTS.md`)"
+    )
+    return text, "not testable here (no Raspberry Pi 4)", "experiments/pi4_estimate/config.yaml"
 
 
 def _verdict(holds: bool) -> str:
@@ -112,7 +124,7 @@ SOURCES: dict[str, Callable[[str], Measured]] = {
     "table1": table1,
     "data_card": data_card,
     "config": config,
-    "not_testable": not_testable,
+    "pi4_estimate": pi4_estimate,
 }
 
 

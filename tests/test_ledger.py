@@ -9,12 +9,26 @@ ledger = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(ledger)
 
 
+def _rows(tmp_path):
+    text = ledger.build(tmp_path / "CLAIMS.md").read_text()
+    return {line.split(" | ")[0].strip("| "): line for line in text.splitlines()[6:]}
+
+
 def test_every_claim_gets_a_row_and_missing_runs_are_named(tmp_path, monkeypatch):
     monkeypatch.setattr(ledger, "TABLE1_RESULTS", tmp_path / "absent.json")
-    text = ledger.build(tmp_path / "CLAIMS.md").read_text()
-    rows = {line.split(" | ")[0].strip("| "): line for line in text.splitlines()[6:]}
+    monkeypatch.setattr(ledger, "PI4_RESULTS", tmp_path / "absent_pi4.json")
+    rows = _rows(tmp_path)
     assert "not run yet" in rows["hybrid-speedup"]
+    assert "not run yet" in rows["baseline-rate"]
     assert "| reproduced |" in rows["lora"] and "| reproduced |" in rows["split"]
-    assert "not testable here" in rows["baseline-rate"]
     claims = ledger.yaml.safe_load((LEDGER.parent / "claims.yaml").read_text())
     assert set(rows) == {claim["id"] for claim in claims}
+
+
+def test_a_pi_estimate_is_labelled_an_estimate_and_not_a_reproduction(tmp_path, monkeypatch):
+    estimate = tmp_path / "pi4.json"
+    estimate.write_text('{"rows": [{"backend": "torch", "estimate_s": 18.4}]}')
+    monkeypatch.setattr(ledger, "PI4_RESULTS", estimate)
+    row = _rows(tmp_path)["baseline-rate"]
+    assert "ESTIMATE 18.4 s" in row
+    assert "not testable here" in row and "| reproduced |" not in row

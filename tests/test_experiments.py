@@ -1,0 +1,94 @@
+"""The figure, estimate and dataset experiments compute what their READMEs say."""
+
+import importlib.util
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import yaml
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(f"{name}_run", EXPERIMENTS / name / "run.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def table1_results():
+    def row(backend, median, weights, peak):
+        return {"backend": backend, "median_s": median, "weight_mb": weights, "peak_rss_mb": peak}
+
+    return {
+        "latency": {
+            "meta": {"gflop_per_query": 120.0, "side": 512, "peaks_gflops": {"float32": 300.0}},
+            "rows": [
+                row("torch", 1.0, 1000.0, 2000.0),
+                row("bnb-hybrid", 1.1, 360.0, 1200.0),
+                row("bnb-nf4", 1.2, 250.0, 1000.0),
+                row("gguf", 2.0, 380.0, 500.0),
+            ],
+        },
+        "environment": {"date": "today", "cpu": "test cpu"},
+    }
+
+
+def test_pi4_estimate_is_compute_plus_weight_reads_per_token():
+    pi4 = load("pi4_estimate")
+    config = yaml.safe_load((EXPERIMENTS / "pi4_estimate" / "config.yaml").read_text())
+    counts = Counter(text_model=100_000_000, lm_head=20_000_000)
+    rows = {r["backend"]: r for r in pi4.estimate(config, table1_results(), counts)["rows"]}
+    pi = config["pi4"]
+    compute = 120.0 / pi["sustained_fp32_gflops"]
+    fp32_read = config["new_tokens"] * 120_000_000 * 4.0 / (pi["sustained_read_gbs"] * 1e9)
+    assert rows["torch"]["estimate_s"] == pytest.approx(compute + fp32_read)
+    assert rows["bnb-nf4"]["decode_read_s"] == pytest.approx(fp32_read * 0.5625 / 4.0)
+    assert rows["bnb-nf4"]["estimate_s"] < rows["bnb-hybrid"]["estimate_s"]
+    assert rows["bnb-hybrid"]["estimate_s"] < rows["torch"]["estimate_s"]
+    assert rows["torch"]["scaled_from_here_s"] == pytest.approx(300.0 / pi["sustained_fp32_gflops"])
+
+
+def test_parameter_counts_read_the_safetensors_header_per_part(tmp_path):
+    torch = pytest.importorskip("torch")
+    from safetensors.torch import save_file
+
+    save_file(
+        {
+            "model.text_model.layers.0.weight": torch.zeros(3, 4),
+            "model.vision_model.patch.weight": torch.zeros(5),
+            "lm_head.weight": torch.zeros(2, 3),
+        },
+        tmp_path / "model.safetensors",
+    )
+    counts = load("pi4_estimate").parameter_counts(tmp_path)
+    assert counts == {"text_model": 12, "vision_model": 5, "lm_head": 6}
+
+
+def test_figure2_savings_are_shares_of_fp32():
+    figure2 = load("figure2")
+    rows = {r["backend"]: r for r in table1_results()["latency"]["rows"]}
+    saved = figure2.savings(rows)
+    assert saved["torch"] == {"weights": 0.0, "peak_rss": 0.0}
+    assert saved["bnb-nf4"]["weights"] == pytest.approx(0.75)
+    assert saved["gguf"]["peak_rss"] == pytest.approx(0.75)
+
+
+def test_dataset_shares_follow_the_paper_counts():
+    dataset = load("dataset")
+    expected = yaml.safe_load((EXPERIMENTS / "dataset" / "expected.yaml").read_text())
+    classes = ["backward", "forward", "stop", "turn_left", "turn_right"]
+    shares = dataset.paper_shares(expected, classes)
+    assert sum(shares.values()) == pytest.approx(1.0)
+    assert shares["backward"] == pytest.approx(1152 / (1152 + 4 * 2990))
+
+
+def test_figure3_lists_every_roadmap_phase(tmp_path, monkeypatch):
+    figure3 = load("figure3")
+    monkeypatch.setattr(figure3, "HERE", tmp_path)
+    text = figure3.render().read_text()
+    from roadmap import PHASES
+
+    for phase in PHASES:
+        assert f"| {phase.number} | {phase.name} | `{phase.package}` |" in text
