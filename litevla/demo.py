@@ -94,25 +94,6 @@ def plot_confusion(confusion: dict[str, dict[str, int]], path: Path) -> None:
     plt.close("all")
 
 
-def trained_policy(dataset_sha: str) -> Path:
-    """The default LoRA run, trained unless one with this config on this dataset exists."""
-    from dataclasses import asdict
-
-    from litevla.training.config import TrainConfig
-    from litevla.training.train import train
-
-    config = TrainConfig()
-    wanted = json.loads(json.dumps(asdict(config), default=str))
-    metadata_file = config.out / "metadata.json"
-    if metadata_file.exists():
-        metadata = json.loads(metadata_file.read_text())
-        if metadata["dataset_samples_sha256"] == dataset_sha and metadata["config"] == wanted:
-            print(f"reusing the fine-tuned policy in {config.out}")
-            return config.out
-    train(config)
-    return config.out
-
-
 def _size_mb(folder: Path) -> float:
     return sum(f.stat().st_size for f in folder.glob("*.safetensors")) / 1e6
 
@@ -135,6 +116,7 @@ def run_demo(out: Path) -> Path:
     from litevla.sim.evaluate import compare_with_operator, evaluate
     from litevla.sim.record import DEFAULT_DATASET, ensure_default_dataset
     from litevla.training.card import EVAL_DIR, write_model_card
+    from litevla.training.train import default_policy
 
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -156,7 +138,7 @@ def run_demo(out: Path) -> Path:
     print(f"wrote {card}")
 
     _stage("3/6 pre-train the tiny SmolVLM base, LoRA-fine-tune it on actions")
-    run = trained_policy(manifest["samples_sha256"])
+    run = default_policy()
     metadata = json.loads((run / "metadata.json").read_text())
     final = metadata["final"]
     plot_confusion(final["confusion"], out / "confusion.png")

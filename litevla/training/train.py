@@ -322,3 +322,22 @@ def train(config: TrainConfig) -> dict[str, Any]:
     (config.out / "metadata.json").write_text(json.dumps(metadata, indent=2) + "\n")
     print(f"wrote {write_model_card(config.out)}")
     return metadata
+
+
+def default_policy() -> Path:
+    """The embedded default run (``make train``): its folder, trained first unless a run with
+    today's default config on today's default dataset exists there."""
+    from litevla.sim.record import DEFAULT_DATASET, ensure_default_dataset
+
+    config = TrainConfig()
+    ensure_default_dataset(DEFAULT_DATASET)
+    dataset_sha = json.loads((DEFAULT_DATASET / "manifest.json").read_text())["samples_sha256"]
+    wanted = json.loads(json.dumps(asdict(config), default=str))
+    metadata_file = config.out / "metadata.json"
+    if metadata_file.exists():
+        metadata = json.loads(metadata_file.read_text())
+        if metadata["dataset_samples_sha256"] == dataset_sha and metadata["config"] == wanted:
+            print(f"reusing the fine-tuned policy in {config.out}")
+            return config.out
+    train(config)
+    return config.out
