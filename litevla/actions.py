@@ -149,18 +149,23 @@ class SafetyLimits:
         if action.verb == "stop":
             return action
         unit = "rad/s" if action.verb in ANGULAR_VERBS else "m/s"
-        limit = self.max_speed(action.verb)
-        if action.speed > limit + 1e-9:
-            raise ActionParseError(
-                f"{format_action(action)!r}: speed {action.speed} {unit} exceeds the limit "
-                f"{limit} {unit}"
-            )
-        if action.duration_s > self.max_duration_s + 1e-9:
-            raise ActionParseError(
-                f"{format_action(action)!r}: duration {action.duration_s} s exceeds the limit "
-                f"{self.max_duration_s} s"
-            )
+        check_within(
+            format_action(action),
+            (action.speed, self.max_speed(action.verb), unit),
+            (action.duration_s, self.max_duration_s),
+        )
         return action
+
+
+def check_within(text: str, speed: tuple[float, float, str], duration: tuple[float, float]) -> None:
+    """Raise ActionParseError naming ``text`` when (speed, limit, unit) or (duration s, limit s)
+    is beyond its limit; shared by every action language built on this grammar."""
+    value, limit, unit = speed
+    if value > limit + 1e-9:
+        raise ActionParseError(f"{text!r}: speed {value} {unit} exceeds the limit {limit} {unit}")
+    value, limit = duration
+    if value > limit + 1e-9:
+        raise ActionParseError(f"{text!r}: duration {value} s exceeds the limit {limit} s")
 
 
 DEFAULT_LIMITS = SafetyLimits()

@@ -19,7 +19,7 @@ import pandas as pd
 from litevla.actions import VERBS
 
 EVAL_SEEDS = range(1000, 1020)
-"""Held-out arenas: teleop data uses seeds 0-39, pre-training 500 000 and up."""
+"""Held-out arenas: teleop data uses seeds 0-79, pre-training 500 000 and up."""
 EDGE_DIR = Path("runs/edge/tiny_sim")
 """Where the demo exports the GGUF policy (the default checkpoint of ``litevla-infer``)."""
 AGREEMENT_FRAMES = 200

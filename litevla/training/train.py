@@ -280,6 +280,7 @@ def train(config: TrainConfig) -> dict[str, Any]:
     if config.eval_max_samples:
         picks = np.random.default_rng(config.seed).permutation(len(val_samples))
         val_samples = [val_samples[i] for i in sorted(picks[: config.eval_max_samples])]
+    torch.manual_seed(config.seed)  # adapters start the same whether or not the base was just made
     model = add_lora(model, config.lora)
     trainable, total = model.get_nb_trainable_parameters()
     print(f"LoRA: {trainable:,} trainable of {total:,} parameters ({trainable / total:.2%})")

@@ -34,6 +34,7 @@ from litevla.actions import (
     NUMBER_PATTERN,
     SPEED_DECIMALS,
     ActionParseError,
+    check_within,
     format_decimal,
     grid_strings,
     on_grid,
@@ -143,17 +144,11 @@ class DroneLimits:
         if action.verb == "hover":
             return action
         unit = "rad/s" if action.verb in YAW_VERBS else "m/s"
-        limit = self.max_speed(action.verb)
-        if action.speed > limit + 1e-9:
-            raise ActionParseError(
-                f"{format_drone_action(action)!r}: speed {action.speed} {unit} exceeds the "
-                f"limit {limit} {unit}"
-            )
-        if action.duration_s > self.max_duration_s + 1e-9:
-            raise ActionParseError(
-                f"{format_drone_action(action)!r}: duration {action.duration_s} s exceeds the "
-                f"limit {self.max_duration_s} s"
-            )
+        check_within(
+            format_drone_action(action),
+            (action.speed, self.max_speed(action.verb), unit),
+            (action.duration_s, self.max_duration_s),
+        )
         return action
 
 
