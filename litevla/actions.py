@@ -65,6 +65,16 @@ def format_decimal(value: float, decimals: int) -> str:
     return text
 
 
+def on_grammar_grid(speed: float, duration_s: float) -> tuple[float, float]:
+    """``(speed, duration_s)`` rounded onto the grammar's grid; ValueError unless both are
+    > 0 and already on it (at most SPEED_DECIMALS and DURATION_DECIMALS digits)."""
+    if not (on_grid(speed, SPEED_DECIMALS) and round(speed, SPEED_DECIMALS) > 0):
+        raise ValueError(f"speed {speed!r} must be > 0 with at most {SPEED_DECIMALS} decimals")
+    if not (on_grid(duration_s, DURATION_DECIMALS) and round(duration_s, DURATION_DECIMALS) > 0):
+        raise ValueError(f"duration_s {duration_s!r} must be > 0 with {DURATION_DECIMALS} decimal")
+    return round(speed, SPEED_DECIMALS), round(duration_s, DURATION_DECIMALS)
+
+
 def on_grid(value: float, decimals: int) -> bool:
     """Whether ``value`` is finite and has at most ``decimals`` fractional digits."""
     scaled = value * 10**decimals
@@ -90,19 +100,9 @@ class Action:
             if self.speed != 0.0 or self.duration_s != 0.0:
                 raise ValueError("'stop' is bare: speed and duration_s must be 0")
             return
-        if not (on_grid(self.speed, SPEED_DECIMALS) and round(self.speed, SPEED_DECIMALS) > 0):
-            raise ValueError(
-                f"speed {self.speed!r} must be > 0 with at most {SPEED_DECIMALS} decimals"
-            )
-        if not (
-            on_grid(self.duration_s, DURATION_DECIMALS)
-            and round(self.duration_s, DURATION_DECIMALS) > 0
-        ):
-            raise ValueError(
-                f"duration_s {self.duration_s!r} must be > 0 with {DURATION_DECIMALS} decimal"
-            )
-        object.__setattr__(self, "speed", round(self.speed, SPEED_DECIMALS))
-        object.__setattr__(self, "duration_s", round(self.duration_s, DURATION_DECIMALS))
+        speed, duration_s = on_grammar_grid(self.speed, self.duration_s)
+        object.__setattr__(self, "speed", speed)
+        object.__setattr__(self, "duration_s", duration_s)
 
     @property
     def linear_x(self) -> float:

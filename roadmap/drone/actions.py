@@ -37,7 +37,7 @@ from litevla.actions import (
     check_within,
     format_decimal,
     grid_strings,
-    on_grid,
+    on_grammar_grid,
 )
 
 DroneVerb = Literal[
@@ -89,19 +89,9 @@ class DroneAction:
             if self.speed != 0.0 or self.duration_s != 0.0:
                 raise ValueError("'hover' is bare: speed and duration_s must be 0")
             return
-        if not (on_grid(self.speed, SPEED_DECIMALS) and round(self.speed, SPEED_DECIMALS) > 0):
-            raise ValueError(
-                f"speed {self.speed!r} must be > 0 with at most {SPEED_DECIMALS} decimals"
-            )
-        if not (
-            on_grid(self.duration_s, DURATION_DECIMALS)
-            and round(self.duration_s, DURATION_DECIMALS) > 0
-        ):
-            raise ValueError(
-                f"duration_s {self.duration_s!r} must be > 0 with {DURATION_DECIMALS} decimal"
-            )
-        object.__setattr__(self, "speed", round(self.speed, SPEED_DECIMALS))
-        object.__setattr__(self, "duration_s", round(self.duration_s, DURATION_DECIMALS))
+        speed, duration_s = on_grammar_grid(self.speed, self.duration_s)
+        object.__setattr__(self, "speed", speed)
+        object.__setattr__(self, "duration_s", duration_s)
 
     def twist(self) -> Twist6:
         """The body-frame velocity this action holds for its duration."""
