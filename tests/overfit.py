@@ -1,4 +1,7 @@
-"""Three synthetic scenes and the action a tiny policy learns for each (see ``tiny_policy``)."""
+"""Three synthetic scenes and the action a tiny policy learns for each (see ``tiny_policy``),
+and the one way tests train a tiny policy from scratch."""
+
+from pathlib import Path
 
 import numpy as np
 
@@ -14,3 +17,20 @@ def scene(name: str, seed: int = 0) -> np.ndarray:
     """A noisy frame of one colour; the policy learned one action per colour."""
     noise = np.random.default_rng(seed).integers(-25, 25, (224, 224, 3))
     return np.clip(np.array(SCENES[name][0]) + noise, 0, 255).astype(np.uint8)
+
+
+def train_tiny_policy(root: Path, samples: list, optim: object, desc: str) -> Path:
+    """Train a fresh tiny SmolVLM on ``samples`` (no flips); return its merged folder."""
+    import torch
+
+    from litevla.model.build import init_tiny
+    from litevla.model.loading import load_model
+    from litevla.training.train import fit
+
+    torch.manual_seed(0)
+    model, processor = load_model(init_tiny(root / "base"))
+    fit(model, processor, samples, optim, seed=0, flip_prob=0.0, desc=desc, evaluate=lambda e: {})
+    model.eval()
+    model.save_pretrained(root / "merged")
+    processor.save_pretrained(root / "merged")
+    return root / "merged"

@@ -12,17 +12,15 @@ import json
 import time
 
 import pytest
-import torch
 
 from litevla.data.prepare import prepare_dataset
-from litevla.model.build import init_tiny
-from litevla.model.loading import load_model
 from litevla.ros import sim_instruction
 from litevla.ros.sim_bridge import STATUS_TOPIC
 from litevla.sim.record import RecordConfig, record_dataset
 from litevla.training.config import OptimConfig
 from litevla.training.data import action_samples
-from litevla.training.train import fit
+
+from ..overfit import train_tiny_policy
 
 ARENA = 1000
 """The arena whose operator episode the policy learns, and where it drives."""
@@ -34,22 +32,8 @@ def arena_policy(tmp_path_factory):
     root = tmp_path_factory.mktemp("arena_policy")
     record_dataset(root / "data", 1, ARENA, RecordConfig(show_progress=False))
     prepare_dataset(root / "data")  # one episode: all of it lands in the train split
-    torch.manual_seed(0)
-    model, processor = load_model(init_tiny(root / "base"))
-    fit(
-        model,
-        processor,
-        action_samples(root / "data", "train"),
-        OptimConfig(epochs=60, batch_size=16, lr=2e-3, warmup_steps=10),
-        seed=0,
-        flip_prob=0.0,
-        desc="arena policy",
-        evaluate=lambda epoch: {},
-    )
-    model.eval()
-    model.save_pretrained(root / "merged")
-    processor.save_pretrained(root / "merged")
-    return root / "merged"
+    optim = OptimConfig(epochs=60, batch_size=16, lr=2e-3, warmup_steps=10)
+    return train_tiny_policy(root, action_samples(root / "data", "train"), optim, "arena policy")
 
 
 @pytest.fixture(scope="module")
