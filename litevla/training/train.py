@@ -328,11 +328,11 @@ def train(config: TrainConfig) -> dict[str, Any]:
 def default_policy() -> Path:
     """The embedded default run (``make train``): its folder, trained first unless a run with
     today's default config on today's default dataset exists there."""
-    from litevla.sim.record import DEFAULT_DATASET, ensure_default_dataset
+    from litevla.sim.record import ensure_default_dataset
 
     config = TrainConfig()
-    ensure_default_dataset(DEFAULT_DATASET)
-    dataset_sha = json.loads((DEFAULT_DATASET / "manifest.json").read_text())["samples_sha256"]
+    ensure_default_dataset(config.dataset)
+    dataset_sha = json.loads((config.dataset / "manifest.json").read_text())["samples_sha256"]
     wanted = json.loads(json.dumps(asdict(config), default=str))
     metadata_file = config.out / "metadata.json"
     if metadata_file.exists():
