@@ -93,10 +93,18 @@ def config(key: str) -> Measured:
         text = (
             f"r={lora.r}, alpha={lora.alpha}, dropout={lora.dropout}, "
             f"{'/'.join(lora.target_modules)}, {paper.optim.epochs:g} epochs (the tiny default "
-            f"trains {train.optim.epochs:g} epochs with the same adapters)"
+            f"trains {train.optim.epochs:g} epochs with the same adapters on its text model "
+            f"and its vision tower {train.lora.vision_tower})"
         )
-        holds = (lora.r, lora.alpha, lora.dropout, paper.optim.epochs) == (8, 8, 0.1, 2.0)
-        holds = holds and lora == train.lora
+        adapters = (lora.r, lora.alpha, lora.dropout, lora.target_modules)
+        holds = adapters == (8, 8, 0.1, ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj"))
+        holds = holds and paper.optim.epochs == 2.0 and lora.vision_tower == "lora"
+        holds = holds and adapters == (
+            train.lora.r,
+            train.lora.alpha,
+            train.lora.dropout,
+            train.lora.target_modules,
+        )
         return text, _verdict(holds), PAPER_TRAIN_CONFIG.relative_to(ROOT).as_posix()
     size = prepare.image_size
     text = (

@@ -6,7 +6,9 @@
 base: HuggingFaceTB/SmolVLM-256M-Instruct
 dataset: runs/data/sim_default
 out: runs/train/smolvlm_256m
-lora: {r: 8, alpha: 8, dropout: 0.1, target_modules: [q_proj, k_proj, v_proj, o_proj, gate_proj]}
+lora:
+  {r: 8, alpha: 8, dropout: 0.1, target_modules: [q_proj, k_proj, v_proj, o_proj, gate_proj],
+   vision_tower: lora}
 optim: {epochs: 2.0, batch_size: 4, lr: 0.0002, warmup_steps: 50}
 hflip_prob: 0.5
 eval_batch_size: 8

@@ -55,13 +55,14 @@ class PrepareConfig:
     """Largest |frame stamp - command stamp| for a match; farther frames stay unlabelled."""
     command_timeout_ms: float = 500.0
     """A command stops being in effect this long after it if no new one arrives (watchdog)."""
-    chunk_horizon_s: float = 1.0
+    chunk_horizon_s: float = 0.5
     """Longest duration a label carries (s): the action chunk a policy is asked for.
 
-    A label's duration is how long the operator keeps the command up, which is only
-    predictable from a frame near the end of a run. One second covers a 10 Hz policy's query
-    period many times over; a policy answering every few seconds, like SmolVLM-256M on a
-    Raspberry Pi 4, needs a longer horizon (e.g. 3.0).
+    A label's duration is how long the operator keeps the command up, which a frame shows
+    only near the end of a run. 0.5 s, the action language's shortest duration, makes every
+    moving label one chunk long, so a frame decides its label; a 10 Hz policy answers five
+    times within it. A policy answering every few seconds, like SmolVLM-256M on a Raspberry
+    Pi 4, needs a longer horizon (e.g. 3.0), whose durations are then learned too.
     """
     image_size: tuple[int, int] = IMAGE_SIZE
     """(height, width) of training images; other sizes get a resized copy."""

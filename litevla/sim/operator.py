@@ -50,15 +50,20 @@ class OperatorConfig:
     """Scale (rad) of how far a turn goes past alignment (half-normal), as a person's would."""
     steer_gain: float = 1.0
     """Steering correction while driving, rad/s per rad of bearing error."""
-    max_steer_radps: float = 0.12
-    """Largest steering correction in rad/s, small so the command stays a clean 'forward'."""
-    stop_within_m: float = 0.25
-    """Distance (robot centre to target surface, m) at which the operator stops."""
-    back_off_target_within_m: float = 0.2
+    max_steer_radps: float = 0.0
+    """Largest steering correction in rad/s. 0 by default: the operator drives straight or
+    turns in place, the two motions an action string describes, so every label is the
+    motion that was executed (a 'forward' label of a curving drive teaches a policy to
+    drift off the target)."""
+    stop_within_m: float = 0.32
+    """Distance (robot centre to target surface, m) at which the operator stops: the bumper
+    is then 15 cm from the target, inside the 0.35 m success radius."""
+    back_off_target_within_m: float = 0.24
     """Distance (robot centre to target surface, m) below which the operator backs off the
-    target: the bumper is then within 3 cm of it."""
+    target: the bumper is then within 7 cm of it."""
     back_off_target_until_m: float = 0.24
-    """Distance (m) at which backing off the target ends, inside the stop distance."""
+    """Distance (m) at which backing off the target ends. Equal to the start distance by
+    default, so the 8 cm between it and `stop_within_m` is all stop, whatever came before."""
     stop_hold_s: float = 2.0
     """How long (s) the operator holds the stop at the target before ending the episode."""
     backup_within_m: float = 0.12

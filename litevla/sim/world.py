@@ -66,7 +66,13 @@ class SimConfig:
     turns depends on the map, not on the frame, and a single-frame policy cannot learn it.
     """
     start_close_to_target_prob: float = 0.25
-    """Chance that an episode starts almost touching the target, so the operator backs up."""
+    """Chance that an episode starts near the target (see ``start_close_gap_m``), where the
+    operator backs off or stops at once: the close, off-centre views a policy drifts into."""
+    start_close_gap_m: tuple[float, float] = (0.005, 0.15)
+    """Range (m) of the gap between bumper and target in close starts: below 0.07 m the
+    operator backs off, above it the robot is already where the operator stops."""
+    start_close_bearing_rad: tuple[float, float] = (0.0, 0.5)
+    """Range of |bearing| (rad) to the target in close starts."""
     start_distance_m: tuple[float, float] = (0.6, 1.3)
     """Range (m) of the start distance between the robot and target centres."""
     start_bearing_rad: tuple[float, float] = (0.25, 0.62)
@@ -253,7 +259,7 @@ def _line_of_sight(arena: Arena, x: np.ndarray, y: np.ndarray, clearance_m: floa
 def _sample_start(
     arena: Arena, config: SimConfig, rng: np.random.Generator
 ) -> tuple[float, float, float]:
-    """Start pose: the target in view with a clear way to it, almost touching the target, or
+    """Start pose: the target in view with a clear way to it, near the target, or
     close up facing a wall or box.
 
     Off-centre starts make the operator turn and the close-up ones make it back up, so the
@@ -271,8 +277,8 @@ def _sample_start(
     )
     for _ in range(1000):
         distance = rng.uniform(*config.start_distance_m, 256)
-        if mode == "close":  # centre to target surface just above the rim: 0.5-2 cm gap
-            distance = arena.target.radius + radius + rng.uniform(0.005, 0.02, 256)
+        if mode == "close":
+            distance = arena.target.radius + radius + rng.uniform(*config.start_close_gap_m, 256)
         angle = rng.uniform(-np.pi, np.pi, 256)
         x = arena.target.x + distance * np.cos(angle)
         y = arena.target.y + distance * np.sin(angle)
@@ -295,7 +301,8 @@ def _sample_start(
             yaw = np.arctan2(around[3] - around[2], around[1] - around[0]) + np.pi
             yaw += rng.uniform(-0.25, 0.25)
         else:  # angle[k] points from the target to the robot, so angle[k] + pi faces it
-            low, high = config.start_bearing_rad if mode == "free" else (0.0, 0.2)
+            close = mode == "close"
+            low, high = config.start_close_bearing_rad if close else config.start_bearing_rad
             yaw = angle[k] + np.pi + rng.choice([-1, 1]) * rng.uniform(low, high)
         return float(x[k]), float(y[k]), wrap_angle(float(yaw))
     raise RuntimeError(

@@ -42,7 +42,11 @@ def write_model_card(run: Path) -> Path:
     metadata: dict[str, Any] = json.loads((run / "metadata.json").read_text())
     config, final = metadata["config"], metadata["final"]
     lora = config["lora"]
-    vision = "adapted" if lora["vision"] else "frozen"
+    vision = {
+        "lora": "adapted with LoRA too",
+        "full": "trained in full (the adapters are in the text model only)",
+        "frozen": "frozen",
+    }[lora["vision_tower"]]
     sha = metadata["dataset_samples_sha256"]
     substitute = config["base"] == TINY_BASE
     lines = [

@@ -11,18 +11,35 @@ TINY_BASE = "tiny"
 """``TrainConfig.base`` value that builds and pre-trains the offline tiny SmolVLM here."""
 
 
+VISION_TOWER_MODES = ("lora", "full", "frozen")
+
+
 @dataclass(frozen=True)
 class LoraConfig:
-    """LoRA adapters; defaults are the paper's (r=8, alpha=8, dropout 0.1, q/k/v/o/gate)."""
+    """LoRA adapters: r, alpha, dropout and targets are the paper's (r=8, alpha=8, dropout 0.1,
+    q/k/v/o/gate); ``vision_tower`` is where the tiny default departs from it."""
 
     r: int = 8
     alpha: int = 8
     dropout: float = 0.1
     target_modules: tuple[str, ...] = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj")
-    vision: bool = True
-    """Adapt the SigLIP tower too. Its attention also names q_proj/k_proj/v_proj, so PEFT's
-    plain name matching (what the paper's target list does) adapts it; False restricts the
-    adapters to the text model."""
+    vision_tower: str = "full"
+    """What trains in the SigLIP tower, whose attention also names q_proj/k_proj/v_proj:
+
+    - ``lora``: adapters there too, as PEFT's plain name matching of the paper's target list
+      does (the paper's setting, for a pretrained SmolVLM);
+    - ``full``: the tower and the connector train in full (PEFT ``modules_to_save``) and the
+      adapters stay in the text model. The tiny base has no pretrained vision for low-rank
+      adapters to adjust; with adapters in the tower instead, its exact-match was 40-79%;
+    - ``frozen``: the tower does not train; adapters in the text model only.
+    """
+
+    def __post_init__(self) -> None:
+        if self.vision_tower not in VISION_TOWER_MODES:
+            raise ValueError(
+                f"LoraConfig.vision_tower must be one of {VISION_TOWER_MODES}, "
+                f"not {self.vision_tower!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -33,9 +50,9 @@ class OptimConfig:
     ``configs/train/smolvlm_256m_paper.yaml``.
     """
 
-    epochs: float = 4.0
+    epochs: float = 6.0
     batch_size: int = 16
-    lr: float = 3e-3
+    lr: float = 1e-3
     weight_decay: float = 0.0
     warmup_steps: int = 20
     grad_clip: float = 1.0

@@ -249,15 +249,19 @@ def pretrained_tiny_base(config: TrainConfig) -> Path:
 
 
 def add_lora(model: Any, lora: LoraConfig) -> Any:
-    """Wrap ``model`` with PEFT LoRA adapters; only the adapters train."""
+    """Wrap ``model`` with PEFT LoRA adapters (and a trainable vision tower if asked)."""
     from peft import LoraConfig as PeftLoraConfig
     from peft import get_peft_model
 
     targets: list[str] | str = list(lora.target_modules)
-    if not lora.vision:
+    if lora.vision_tower != "lora":
         targets = rf".*text_model\..*\.({'|'.join(lora.target_modules)})$"
     peft_config = PeftLoraConfig(
-        r=lora.r, lora_alpha=lora.alpha, lora_dropout=lora.dropout, target_modules=targets
+        r=lora.r,
+        lora_alpha=lora.alpha,
+        lora_dropout=lora.dropout,
+        target_modules=targets,
+        modules_to_save=["vision_model", "connector"] if lora.vision_tower == "full" else None,
     )
     return get_peft_model(model, peft_config)
 
@@ -283,7 +287,7 @@ def train(config: TrainConfig) -> dict[str, Any]:
     torch.manual_seed(config.seed)  # adapters start the same whether or not the base was just made
     model = add_lora(model, config.lora)
     trainable, total = model.get_nb_trainable_parameters()
-    print(f"LoRA: {trainable:,} trainable of {total:,} parameters ({trainable / total:.2%})")
+    print(f"trainable: {trainable:,} of {total:,} parameters ({trainable / total:.2%})")
     config.out.mkdir(parents=True, exist_ok=True)
     state_path = config.out / "train_state.pt"
     if not config.resume:

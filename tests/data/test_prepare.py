@@ -41,11 +41,11 @@ def test_clean_dataset_writes_samples_labels_and_manifest(record_episode) -> Non
     samples = pd.read_parquet(root / "samples.parquet")
     assert len(samples) == 70
     assert (samples.groupby("episode")["split"].nunique() == 1).all()
-    assert set(samples["action"]) == {f"forward_0.2_{d / 2:.1f}s" for d in range(1, 3)}
+    assert set(samples["action"]) == {"forward_0.2_0.5s"}  # every run cut to the 0.5 s chunk
     first = samples.iloc[0]
     assert first["image"] == "episodes/episode_000000/frames/000000.png"
     assert first["instruction"] == "reach the cube"
-    assert first["action"] == "forward_0.2_1.0s"  # 10 commands at 10 Hz
+    assert first["action"] == "forward_0.2_0.5s"  # 10 commands at 10 Hz, a 1 s run
 
     label = json.loads((root / "episodes/episode_000000/labels/000000.json").read_text())
     assert label == {
@@ -54,7 +54,7 @@ def test_clean_dataset_writes_samples_labels_and_manifest(record_episode) -> Non
         "stamp_ns": 1_005_000_000,
         "linear": 0.2,
         "angular": 0.0,
-        "action": "forward_0.2_1.0s",
+        "action": "forward_0.2_0.5s",
         "command_stamp_ns": 1_000_000_000,
     }
 

@@ -32,16 +32,17 @@ def test_more_target_colours_give_instruction_conditioned_episodes() -> None:
     assert min(colours.values()) > 0.3 * len(SEEDS)
 
 
-def test_starts_see_the_target_or_almost_touch_it() -> None:
+def test_starts_see_the_target_or_are_near_it() -> None:
     config = SimConfig()
     low, high = config.start_bearing_rad
     rim = config.base_radius_m
     close = 0
     for seed in SEEDS:
         bearing, distance = _bearing_and_distance(seed, config)
-        if distance < rim + 0.03:
+        if distance < rim + config.start_close_gap_m[1] + 1e-9:
             close += 1
-            assert bearing <= 0.2 + 1e-9
+            assert distance >= rim + config.start_close_gap_m[0] - 1e-9
+            assert bearing <= config.start_close_bearing_rad[1] + 1e-9
         else:
             assert low - 1e-9 <= bearing <= high + 1e-9
             assert config.start_distance_m[0] - 0.1 <= distance <= config.start_distance_m[1]

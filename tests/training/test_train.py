@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 import torch
 from transformers import AutoProcessor, Idefics3ForConditionalGeneration
 
@@ -10,22 +11,36 @@ from litevla.training.data import action_samples, collate
 from litevla.training.train import add_lora, answer_token_hits, fit, score, train
 
 
+def _trainable(tiny_base, lora: LoraConfig) -> list[str]:
+    model = add_lora(Idefics3ForConditionalGeneration.from_pretrained(tiny_base), lora)
+    return [n for n, p in model.named_parameters() if p.requires_grad]
+
+
 def test_lora_adapts_only_the_configured_projections(tiny_base):
-    with_vision = add_lora(
-        Idefics3ForConditionalGeneration.from_pretrained(tiny_base), LoraConfig()
-    )
-    names = [n for n, p in with_vision.named_parameters() if p.requires_grad]
+    names = _trainable(tiny_base, LoraConfig(vision_tower="lora"))
     assert names and all("lora_" in n for n in names)
     assert any("vision_model" in n and "q_proj" in n for n in names)
     assert any("text_model" in n and "gate_proj" in n for n in names)
     assert not any("up_proj" in n or "lm_head" in n or "connector" in n for n in names)
-    text_only = add_lora(
-        Idefics3ForConditionalGeneration.from_pretrained(tiny_base), LoraConfig(vision=False)
-    )
-    names = [n for n, p in text_only.named_parameters() if p.requires_grad]
-    assert names and not any("vision_model" in n for n in names)
-    adapter = text_only.peft_config["default"]
-    assert (adapter.r, adapter.lora_alpha, adapter.lora_dropout) == (8, 8, 0.1)
+    names = _trainable(tiny_base, LoraConfig(vision_tower="frozen"))
+    assert names and all("lora_" in n for n in names)
+    assert not any("vision_model" in n for n in names)
+
+
+def test_full_vision_side_trains_tower_and_connector_with_text_adapters(tiny_base):
+    names = _trainable(tiny_base, LoraConfig())
+    vision = [n for n in names if "vision_model" in n or "connector" in n]
+    assert any("patch_embedding" in n for n in vision) and any("mlp.fc1" in n for n in vision)
+    assert any("connector" in n and "modality_projection" in n for n in vision)
+    assert not any("lora_" in n for n in vision)
+    text = [n for n in names if n not in vision]
+    assert text and all("lora_" in n and "text_model" in n for n in text)
+    assert not any("lm_head" in n or "embed_tokens" in n for n in names)
+
+
+def test_vision_tower_mode_is_checked():
+    with pytest.raises(ValueError, match="vision_tower"):
+        LoraConfig(vision_tower="half")
 
 
 def test_fit_learns_a_few_samples(sim_dataset, tiny_base):
@@ -61,12 +76,17 @@ def test_train_writes_adapter_merged_model_and_metadata_then_resumes(
         dataset=sim_dataset,
         out=tmp_path / "run",
         optim=OptimConfig(epochs=1, batch_size=16, warmup_steps=2),
-        eval_max_samples=24,
+        eval_max_samples=16,
     )
     metadata = train(config)
     assert (config.out / "adapter" / "adapter_config.json").exists()
     merged = Idefics3ForConditionalGeneration.from_pretrained(config.out / "merged")
     assert not any("lora" in name for name, _ in merged.named_parameters())
+    base_weights = Idefics3ForConditionalGeneration.from_pretrained(tiny_base).state_dict()
+    tower = next(name for name in base_weights if name.endswith("patch_embedding.weight"))
+    assert not torch.equal(merged.state_dict()[tower], base_weights[tower]), (
+        "the merged model carries the trained vision tower, not the base's"
+    )
     AutoProcessor.from_pretrained(config.out / "merged")
     saved = json.loads((config.out / "metadata.json").read_text())
     assert saved["config"]["lora"]["r"] == 8
@@ -76,8 +96,8 @@ def test_train_writes_adapter_merged_model_and_metadata_then_resumes(
     )
     assert saved["git_revision"]
     final = metadata["final"]
-    assert final["samples"] == 24 and 0.0 <= final["accuracy"] <= 1.0
-    assert sum(sum(row.values()) for row in final["confusion"].values()) == 24
+    assert final["samples"] == 16 and 0.0 <= final["accuracy"] <= 1.0
+    assert sum(sum(row.values()) for row in final["confusion"].values()) == 16
 
     longer = TrainConfig(
         **{**config.__dict__, "optim": OptimConfig(epochs=2, batch_size=16), "resume": True}
