@@ -44,7 +44,7 @@ def write_model_card(run: Path) -> Path:
     lora = config["lora"]
     vision = {
         "lora": "adapted with LoRA too",
-        "full": "trained in full (the adapters are in the text model only)",
+        "full": "and connector trained in full (the adapters are in the text model only)",
         "frozen": "frozen",
     }[lora["vision_tower"]]
     sha = metadata["dataset_samples_sha256"]
