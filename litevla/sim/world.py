@@ -90,6 +90,16 @@ class SimConfig:
             raise ValueError(
                 "SimConfig.start_close_to_target_prob + start_facing_obstacle_prob must be <= 1"
             )
+        low, high = self.start_close_gap_m
+        if not 0 < low <= high:
+            raise ValueError(
+                f"SimConfig.start_close_gap_m must be 0 < low <= high, got {low, high}"
+            )
+        low, high = self.start_close_bearing_rad
+        if not 0 <= low <= high:
+            raise ValueError(
+                f"SimConfig.start_close_bearing_rad must be 0 <= low <= high, got {low, high}"
+            )
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,9 @@
 """Print training throughput: samples/s for the tiny model, s/step for SmolVLM-256M at batch 1.
 
-Both run LoRA (the paper's settings) on synthetic 224-px frames; the 256M model has random
-weights, which does not change its speed. Run with ``litevla bench train``; numbers are the
-min and median over the timed steps after warm-up.
+Both run on synthetic 224-px frames: the tiny model with the default recipe (text adapters,
+vision tower and connector in full), the 256M model with the paper's LoRA (adapters in the
+tower too) and random weights, which do not change its speed. Run with
+``litevla bench train``; numbers are the min and median over the timed steps after warm-up.
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.skip_256m:
         return
     config = idefics3_config(SMOLVLM_256M, SMOLVLM_256M_VOCAB, processor.image_token_id, 2)
-    model = add_lora(Idefics3ForConditionalGeneration(config), LoraConfig())
+    model = add_lora(Idefics3ForConditionalGeneration(config), LoraConfig(vision_tower="lora"))
     processor.image_processor.size = {"longest_edge": SMOLVLM_256M.image_size}
     processor.image_processor.max_image_size = {"longest_edge": SMOLVLM_256M.image_size}
     processor.image_seq_len = SMOLVLM_256M.image_seq_len

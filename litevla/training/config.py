@@ -65,8 +65,10 @@ class PretrainStageConfig:
     captions: PretrainConfig = field(default_factory=PretrainConfig)
     vision_steps: int = 0
     """Steps of direct vision-tower supervision (linear probe) before the captions; 0 skips
-    it. 600 steps teach the tower grounding (73.6% on visible cylinders in held-out views)
-    but the caption stage still collapses to the prior, so it is off until that is fixed."""
+    it. 600 steps teach the tower grounding (73.6% on visible cylinders in held-out views),
+    yet the caption stage still ends at the prior. With 300 steps, a fine-tuning seed that
+    otherwise stayed at the prior for three epochs (62.6% in the end) left it in the first
+    (71.2%); measured on that one seed only, so it is off by default."""
     vision_lr: float = 1e-3
     vision_batch_size: int = 32
     optim: OptimConfig = field(default_factory=lambda: OptimConfig(epochs=1.0, lr=3e-3))

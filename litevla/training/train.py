@@ -285,9 +285,10 @@ def train(config: TrainConfig) -> dict[str, Any]:
         picks = np.random.default_rng(config.seed).permutation(len(val_samples))
         val_samples = [val_samples[i] for i in sorted(picks[: config.eval_max_samples])]
     torch.manual_seed(config.seed)  # adapters start the same whether or not the base was just made
+    total = sum(p.numel() for p in model.parameters())  # before PEFT copies modules_to_save
     model = add_lora(model, config.lora)
-    trainable, total = model.get_nb_trainable_parameters()
-    print(f"trainable: {trainable:,} of {total:,} parameters ({trainable / total:.2%})")
+    trainable = sum(p.numel() for p in model.parameters() if p.requires_grad)
+    print(f"trainable: {trainable:,} parameters; the model has {total:,}")
     config.out.mkdir(parents=True, exist_ok=True)
     state_path = config.out / "train_state.pt"
     if not config.resume:

@@ -50,6 +50,19 @@ def test_starts_see_the_target_or_are_near_it() -> None:
     assert abs(share - config.start_close_to_target_prob) < 0.1, share
 
 
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("start_close_gap_m", (0.0, 0.1)),
+        ("start_close_gap_m", (0.2, 0.1)),
+        ("start_close_bearing_rad", (0.4, 0.1)),
+    ],
+)
+def test_close_start_ranges_are_checked(field: str, value: tuple[float, float]) -> None:
+    with pytest.raises(ValueError, match=field):
+        SimConfig(**{field: value})
+
+
 def test_free_starts_have_a_clear_way_to_the_target() -> None:
     config = SimConfig(start_close_to_target_prob=0.0)
     for seed in SEEDS:
