@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib.util
 import json
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -93,18 +94,13 @@ def config(key: str) -> Measured:
         text = (
             f"r={lora.r}, alpha={lora.alpha}, dropout={lora.dropout}, "
             f"{'/'.join(lora.target_modules)}, {paper.optim.epochs:g} epochs (the tiny default "
-            f"trains {train.optim.epochs:g} epochs with the same adapters on its text model "
-            f"and its vision tower {train.lora.vision_tower})"
+            f"trains {train.optim.epochs:g} epochs with the same adapters and "
+            f"vision_tower={train.lora.vision_tower})"
         )
-        adapters = (lora.r, lora.alpha, lora.dropout, lora.target_modules)
-        holds = adapters == (8, 8, 0.1, ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj"))
-        holds = holds and paper.optim.epochs == 2.0 and lora.vision_tower == "lora"
-        holds = holds and adapters == (
-            train.lora.r,
-            train.lora.alpha,
-            train.lora.dropout,
-            train.lora.target_modules,
-        )
+        targets = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj")
+        adapters = (lora.r, lora.alpha, lora.dropout, lora.target_modules, lora.vision_tower)
+        holds = adapters == (8, 8, 0.1, targets, "lora") and paper.optim.epochs == 2.0
+        holds = holds and replace(train.lora, vision_tower="lora") == lora
         return text, _verdict(holds), PAPER_TRAIN_CONFIG.relative_to(ROOT).as_posix()
     size = prepare.image_size
     text = (
