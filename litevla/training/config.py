@@ -66,9 +66,9 @@ class PretrainStageConfig:
     vision_steps: int = 0
     """Steps of direct vision-tower supervision (linear probe) before the captions; 0 skips
     it. 600 steps teach the tower grounding (73.6% on visible cylinders in held-out views),
-    yet the caption stage still ends at the prior. With 300 steps, a fine-tuning seed that
-    otherwise stayed at the prior for three epochs (62.6% in the end) left it in the first
-    (71.2%); measured on that one seed only, so it is off by default."""
+    yet the caption stage still ends at the prior. With 300 steps, fine-tuning seed 2 left
+    the prior in its first epoch instead of its fourth (71.2% exact-match, not 62.6%), but
+    seed 0 fell from 88.8% to 71.8%, so it is off by default."""
     vision_lr: float = 1e-3
     vision_batch_size: int = 32
     optim: OptimConfig = field(default_factory=lambda: OptimConfig(epochs=1.0, lr=3e-3))
