@@ -1,9 +1,16 @@
 """Three synthetic scenes and the action a tiny policy learns for each (see ``tiny_policy``),
 and the one way tests train a tiny policy from scratch."""
 
+from __future__ import annotations
+
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # the tests import torch-side modules only where they train
+    from litevla.training.config import OptimConfig
+    from litevla.training.data import Sample
 
 INSTRUCTION = "drive to the red cylinder"
 SCENES = {
@@ -19,7 +26,7 @@ def scene(name: str, seed: int = 0) -> np.ndarray:
     return np.clip(np.array(SCENES[name][0]) + noise, 0, 255).astype(np.uint8)
 
 
-def train_tiny_policy(root: Path, samples: list, optim: object, desc: str) -> Path:
+def train_tiny_policy(root: Path, samples: list[Sample], optim: OptimConfig, desc: str) -> Path:
     """Train a fresh tiny SmolVLM on ``samples`` (no flips); return its merged folder."""
     import torch
 
