@@ -35,6 +35,16 @@ def _sim_record(args: argparse.Namespace) -> None:
     )
 
 
+def _sim_label_ceiling(args: argparse.Namespace) -> None:
+    from litevla.sim.ceiling import label_ceiling
+
+    ceiling = label_ceiling(args.dataset, args.neighbours)
+    print(
+        f"{args.dataset}: a {args.neighbours}-NN oracle on the true target bearing and distance "
+        f"gets {ceiling:.1%} of the validation labels exactly right"
+    )
+
+
 def _sim_bench(args: argparse.Namespace) -> None:
     from litevla.sim.bench import main as bench_main
 
@@ -170,6 +180,14 @@ def build_parser() -> argparse.ArgumentParser:
     record.add_argument("--seed", type=int, default=0, help="arena seed of the first episode")
     record.add_argument("--out", type=Path, required=True, help="dataset folder to write")
     record.add_argument("--set", **SET_OPTION)
+    ceiling = add(
+        sim,
+        "label-ceiling",
+        _sim_label_ceiling,
+        "exact-match of an oracle that knows the target's true bearing and distance",
+    )
+    ceiling.add_argument("dataset", type=Path, help="prepared simulated dataset")
+    ceiling.add_argument("--neighbours", type=int, default=5)
     add(sim, "bench", _sim_bench, "print recording throughput (frames/s) on this machine", True)
 
     data = commands.add_parser("data", help="teleoperation datasets").add_subparsers(

@@ -2,8 +2,8 @@
 
 It plays the human with the joystick in the paper's data collection. It knows the room (the
 `Arena`) and the robot's pose, plans a path on a grid around walls and obstacles, then
-issues "pure" commands at teleop rate: turn in place while the bearing error is large, drive
-forward with small steering corrections once aligned, back up when something is close in front
+issues "pure" commands at teleop rate: turn in place until the next path corner is nearly
+dead ahead, drive straight until it drifts well off, back up when something is close in front
 or when the bumper almost touches the target, and hold a stop at the target so that stop frames
 exist. Small Gaussian noise on the commands makes it look like a person rather than a controller.
 Turn overshoot and hesitation pauses can make it more human still, but they are off by default:
@@ -42,10 +42,14 @@ class OperatorConfig:
     """Bearing error (rad) above which the operator turns fast."""
     turn_above_rad: float = 0.15
     """Bearing error (rad) at which driving gives way to turning in place."""
-    aligned_below_rad: float = 0.15
-    """Bearing error (rad) at which turning in place gives way to driving. Equal to
-    `turn_above_rad` by default: without hysteresis, whether the operator turns or drives
-    depends on what the camera sees, not on what it did before."""
+    aligned_below_rad: float = 0.07
+    """Bearing error (rad) at which turning in place gives way to driving. Below
+    `turn_above_rad`, so a drive starts well inside the band in which the operator keeps
+    driving. With the two equal, every drive after a turn ran along the bearing of the switch
+    and the last turn frames looked like the drive's: the default fine-tuning (seed 0) then
+    confused turn and forward in 47 of 645 validation frames, against 14 with this gap. One
+    0.5 s turn chunk at `slow_turn_radps` (0.125 rad) is less than twice this value, so a
+    policy that turns in whole chunks settles inside the band instead of swinging across it."""
     turn_overshoot_rad: float = 0.0
     """Scale (rad) of how far a turn goes past alignment (half-normal), as a person's would."""
     steer_gain: float = 1.0
@@ -105,6 +109,7 @@ class PathPlanner:
         self.free = gap > 0
         penalty = 1.0 + 4.0 * np.clip(1.0 - gap / 0.3, 0.0, 1.0)  # up to 5x within 0.3 m
         self.centres = centres
+        self.target = (arena.target.x, arena.target.y)
         self.cost_to_go = self._dijkstra(self._cell_of(arena.target.x, arena.target.y), penalty)
 
     def _index(self, coordinate: np.ndarray) -> np.ndarray:
@@ -134,7 +139,12 @@ class PathPlanner:
         return cost
 
     def path(self, x: float, y: float) -> list[tuple[float, float]]:
-        """Corner points from (x, y) to the target, after string-pulling the grid path."""
+        """Corner points from (x, y) to the target, after string-pulling the grid path.
+
+        The last point is the target's centre, not its grid cell's: aiming at a cell centre up
+        to half a cell off would put the bearing the operator steers by up to 0.06 rad away
+        from the one the camera shows at close range.
+        """
         reachable = np.isfinite(self.cost_to_go)
         start = self._cell_of(x, y)
         if not reachable[start]:  # e.g. starting closer to a wall than the planning margin
@@ -155,7 +165,7 @@ class PathPlanner:
         for previous, point in itertools.pairwise(points):
             if not self.visible(corners[-1], point):
                 corners.append(previous)
-        return [*corners[1:], points[-1]]
+        return [*corners[1:], self.target]
 
     def visible(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
         """Whether the straight segment a-b crosses free cells only."""

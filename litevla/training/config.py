@@ -68,7 +68,8 @@ class PretrainStageConfig:
     it. 600 steps teach the tower grounding (73.6% on visible cylinders in held-out views),
     yet the caption stage still ends at the prior. With 300 steps, fine-tuning seed 2 left
     the prior in its first epoch instead of its fourth (71.2% exact-match, not 62.6%), but
-    seed 0 fell from 88.8% to 71.8%, so it is off by default."""
+    seed 0 fell from 88.8% to 71.8% (both on the operator's earlier, single-threshold data),
+    so it is off by default."""
     vision_lr: float = 1e-3
     vision_batch_size: int = 32
     optim: OptimConfig = field(default_factory=lambda: OptimConfig(epochs=1.0, lr=3e-3))

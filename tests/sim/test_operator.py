@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from litevla.actions import VERBS, label_from_velocity
-from litevla.sim.operator import Operator, OperatorConfig
+from litevla.sim.operator import Operator, OperatorConfig, PathPlanner
 from litevla.sim.robot import TurtleBotSim
 from litevla.sim.world import SimConfig
 
@@ -63,17 +63,33 @@ def test_every_action_class_is_recorded(drives: list[Drive]) -> None:
     assert max(share["forward"], share["stop"]) <= 0.6, share
 
 
-def test_the_operator_turns_or_drives_by_what_it_sees_not_by_what_it_did() -> None:
-    # No hysteresis by default: the same view gets the same command, whatever came before.
+def test_the_operator_turns_until_aligned_then_drives_until_the_error_grows() -> None:
+    # A turn ends at `aligned_below_rad` (0.07), well inside the band in which a drive goes on
+    # (up to `turn_above_rad`, 0.15), so drives do not run along the bearing of the switch.
     sim = TurtleBotSim(1000, SimConfig(start_close_to_target_prob=0.0))
     operator = Operator(sim, OperatorConfig(), np.random.default_rng(0))
     x, y, _ = sim.arena.start_pose
     facing = np.arctan2(sim.arena.target.y - y, sim.arena.target.x - x)
     verbs = []
-    for error in (0.4, 0.1, 0.4, 0.1, -0.4):
+    for error in (0.4, 0.1, 0.05, 0.1, 0.2, 0.05, -0.4):
         sim.place(x, y, facing - error)  # the target lies `error` rad to the left
         verbs.append(label_from_velocity(*operator.command(), 0.05).verb)
-    assert verbs == ["turn_left", "forward", "turn_left", "forward", "turn_right"]
+    assert verbs == [
+        "turn_left",
+        "turn_left",
+        "forward",
+        "forward",
+        "turn_left",
+        "forward",
+        "turn_right",
+    ]
+
+
+def test_the_path_ends_at_the_target_centre_not_its_grid_cell() -> None:
+    sim = TurtleBotSim(1000, SimConfig())
+    x, y, _ = sim.arena.start_pose
+    end = PathPlanner(sim, OperatorConfig()).path(x, y)[-1]
+    assert end == (sim.arena.target.x, sim.arena.target.y)
 
 
 def test_operator_holds_the_stop_at_the_end(drives: list[Drive]) -> None:
