@@ -26,7 +26,7 @@ def generate_answers(
     texts = [generation_prompt(processor, question) for question in questions]
     inputs = processor(
         text=texts, images=[[image] for image in images], return_tensors="pt", padding=True
-    )
+    ).to(model.device)
     output = model.generate(
         **inputs,
         max_new_tokens=MAX_NEW_TOKENS,

@@ -104,3 +104,6 @@ class TrainConfig:
     seed: int = 0
     threads: int = 0
     """torch intra-op threads; 0 keeps torch's default (all cores)."""
+    cpu: bool = True
+    """Train on the CPU even where a GPU is visible, as the paper did; false lets accelerate
+    place the model: on a GPU, or one per process under ``accelerate launch``."""

@@ -73,18 +73,24 @@ def load_image(sample: Sample, flip: bool) -> tuple[np.ndarray, str]:
     return flipped, format_action(action)
 
 
+def draw_flips(samples: list[Sample], rng: np.random.Generator, flip_prob: float) -> list[bool]:
+    """Which of ``samples`` a batch flips: one draw per action sample, in order, so every
+    process of a distributed run draws the same flips for the same global batch."""
+    return [sample.mirror_action and rng.random() < flip_prob for sample in samples]
+
+
 def collate(
-    processor: Any, samples: list[Sample], rng: np.random.Generator | None, flip_prob: float
+    processor: Any, samples: list[Sample], flips: list[bool] | None = None
 ) -> dict[str, torch.Tensor]:
     """Tokenise prompt + answer per sample; labels are -100 except on the answer tokens.
 
-    The answer (separator, action, ``<end_of_utterance>``) is tokenised on its own and its
+    ``flips`` (from :func:`draw_flips`) mirrors the chosen samples; None flips none. The
+    answer (separator, action, ``<end_of_utterance>``) is tokenised on its own and its
     length masks everything before it: SmolVLM's template tokenises ``Assistant:`` and the
     answer separately, which a test checks.
     """
     images, texts, answer_lengths = [], [], []
-    for sample in samples:
-        flip = sample.mirror_action and rng is not None and rng.random() < flip_prob
+    for sample, flip in zip(samples, flips or [False] * len(samples), strict=True):
         image, answer = load_image(sample, flip)
         answer_ids = processor.tokenizer(answer_text(answer), add_special_tokens=False)
         images.append([image])

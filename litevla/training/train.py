@@ -24,7 +24,14 @@ from litevla.actions import VERBS, ActionParseError, parse_action
 from litevla.model.torch_policy import generate_answers
 from litevla.training.card import write_model_card
 from litevla.training.config import TINY_BASE, LoraConfig, OptimConfig, TrainConfig
-from litevla.training.data import IGNORE_INDEX, Sample, action_samples, collate, load_image
+from litevla.training.data import (
+    IGNORE_INDEX,
+    Sample,
+    action_samples,
+    collate,
+    draw_flips,
+    load_image,
+)
 
 INVALID = "invalid"
 """Confusion-matrix column for outputs that do not parse as an action."""
@@ -51,6 +58,7 @@ def _lr_at(step: int, total: int, optim: OptimConfig) -> float:
 @torch.no_grad()
 def answer_token_hits(model: Any, batch: dict[str, torch.Tensor]) -> torch.Tensor:
     """Per sample: whether every answer token is the model's argmax (teacher forcing)."""
+    batch = {k: v.to(model.device) for k, v in batch.items()}
     labels = batch["labels"]
     logits = model(**{k: v for k, v in batch.items() if k != "labels"}).logits
     predicted = logits[:, :-1].argmax(dim=-1)
@@ -66,7 +74,7 @@ def score(
     model.eval()
     hits: list[bool] = []
     for start in range(0, len(samples), batch_size):
-        batch = collate(processor, samples[start : start + batch_size], None, 0.0)
+        batch = collate(processor, samples[start : start + batch_size])
         hits += answer_token_hits(model, batch).tolist()
     metrics: dict[str, Any] = {"samples": len(samples), "accuracy": float(np.mean(hits))}
     if not actions:
@@ -114,12 +122,23 @@ def fit(
     desc: str,
     evaluate: Any,
     state_path: Path | None = None,
+    accelerator: Any = None,
 ) -> list[dict[str, Any]]:
     """Train the parameters that require grad; ``evaluate(epoch)`` returns metrics per epoch.
 
-    With ``state_path``, the trainable weights, optimizer and RNG are saved after each epoch
-    and a run finding that file resumes after the last finished epoch.
+    ``accelerator`` (an ``accelerate.Accelerator``; by default one on the CPU) places the
+    model. Under ``accelerate launch`` or ``torchrun`` every process draws the same batch
+    order and flips, trains on its share of each batch and averages gradients with the
+    others, so a batch is ``optim.batch_size`` samples however many processes share it; the
+    main process alone evaluates and saves. With ``state_path``, the trainable weights,
+    optimizer and RNG are saved after each epoch and a run finding that file resumes after
+    the last finished epoch.
     """
+    if accelerator is None:
+        from accelerate import Accelerator
+
+        accelerator = Accelerator(cpu=True)
+    rank, processes = accelerator.process_index, accelerator.num_processes
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.AdamW(params, lr=optim.lr, weight_decay=optim.weight_decay)
     steps_per_epoch = math.ceil(len(train) / optim.batch_size)
@@ -137,36 +156,37 @@ def fit(
         rng.bit_generator.state = state["rng"]
         step, first_epoch, history = state["step"], state["epoch"] + 1, state["history"]
         print(f"resuming {desc} after epoch {state['epoch'] + 1} (step {step})")
-    progress = tqdm(total=total_steps, initial=step, desc=desc, unit="step")
+    wrapped, optimizer = accelerator.prepare(model, optimizer)
+    progress = tqdm(total=total_steps, initial=step, desc=desc, unit="step", disable=rank != 0)
     for epoch in range(first_epoch, epochs):
-        model.train()
+        wrapped.train()
         order = rng.permutation(len(train))
         seen, started = 0, time.perf_counter()
         for start in range(0, len(order), optim.batch_size):
             if step >= total_steps:
                 break
-            batch = collate(
-                processor,
-                [train[i] for i in order[start : start + optim.batch_size]],
-                rng,
-                flip_prob,
-            )
+            picked = [train[i] for i in order[start : start + optim.batch_size]]
+            flips = draw_flips(picked, rng, flip_prob)
+            if len(picked) < processes:  # a last batch too small to give each process one
+                continue
+            batch = collate(processor, picked[rank::processes], flips[rank::processes])
             for group in optimizer.param_groups:
                 group["lr"] = _lr_at(step, total_steps, optim)
-            loss = model(**batch).loss
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(params, optim.grad_clip)
+            loss = wrapped(**{k: v.to(accelerator.device) for k, v in batch.items()}).loss
+            accelerator.backward(loss)
+            accelerator.clip_grad_norm_(params, optim.grad_clip)
             optimizer.step()
             optimizer.zero_grad(set_to_none=True)
             step += 1
-            seen += len(batch["input_ids"])
+            seen += len(picked)
             rate = seen / (time.perf_counter() - started)
             progress.set_postfix(loss=f"{loss.item():.4f}", samples_s=f"{rate:.1f}")
             progress.update()
-        metrics = {"epoch": epoch + 1, "step": step, "samples_per_s": rate, **evaluate(epoch)}
-        history.append(metrics)
-        tqdm.write(f"{desc} epoch {epoch + 1}: {json.dumps(_headline(metrics))}")
-        if state_path is not None:
+        if accelerator.is_main_process:
+            metrics = {"epoch": epoch + 1, "step": step, "samples_per_s": rate, **evaluate(epoch)}
+            history.append(metrics)
+            tqdm.write(f"{desc} epoch {epoch + 1}: {json.dumps(_headline(metrics))}")
+        if state_path is not None and accelerator.is_main_process:
             weights = {
                 n: p.detach().clone() for n, p in model.named_parameters() if p.requires_grad
             }
@@ -181,6 +201,7 @@ def fit(
                 },
                 state_path,
             )
+        accelerator.wait_for_everyone()
     progress.close()
     return history
 
@@ -190,8 +211,11 @@ def _headline(metrics: dict[str, Any]) -> dict[str, Any]:
     return {k: round(metrics[k], 4) for k in keys if k in metrics}
 
 
-def pretrained_tiny_base(config: TrainConfig) -> Path:
-    """Build the tiny base and pre-train it on simulator captions, unless already done."""
+def pretrained_tiny_base(config: TrainConfig, accelerator: Any) -> Path:
+    """Build the tiny base and pre-train it on simulator captions, unless already done.
+
+    Pre-training runs in one process: a multi-process run needs the base to exist.
+    """
     from litevla.model.build import init_tiny
     from litevla.model.loading import load_model
     from litevla.sim.world import SimConfig
@@ -204,6 +228,11 @@ def pretrained_tiny_base(config: TrainConfig) -> Path:
     if stamp.exists() and json.loads(stamp.read_text()) == fingerprint:
         print(f"reusing the pre-trained tiny base in {stage.out}")
         return stage.out
+    if accelerator.num_processes > 1:
+        raise RuntimeError(
+            f"the tiny base in {stage.out} is not pre-trained for this config; run "
+            "`litevla train` once in a single process (it pre-trains the base first)"
+        )
     random_base = init_tiny(stage.out.with_name(stage.out.name + "-random"))
     captions_dir = stage.out.with_name(stage.out.name + "-captions")
     print(f"rendering {stage.captions.arenas * stage.captions.views_per_arena} caption views")
@@ -239,6 +268,7 @@ def pretrained_tiny_base(config: TrainConfig) -> Path:
         flip_prob=0.0,
         desc="pre-train tiny base",
         evaluate=lambda epoch: score(model, processor, val, config.eval_batch_size, False),
+        accelerator=accelerator,
     )
     model.save_pretrained(stage.out)
     processor.save_pretrained(stage.out)
@@ -267,15 +297,24 @@ def add_lora(model: Any, lora: LoraConfig) -> Any:
 
 
 def train(config: TrainConfig) -> dict[str, Any]:
-    """Run Algorithm 1 steps 5-6 and write adapter, merged model and metadata to ``config.out``."""
+    """Run Algorithm 1 steps 5-6 and write adapter, merged model and metadata to ``config.out``.
+
+    Returns the metadata; in a multi-process run only the main process writes and
+    returns it (the others return an empty dict).
+    """
+    from accelerate import Accelerator
+
     from litevla.model.loading import load_model, set_image_size
     from litevla.sim.record import ensure_default_dataset
 
+    accelerator = Accelerator(cpu=config.cpu)
     torch.manual_seed(config.seed)
     if config.threads:
         torch.set_num_threads(config.threads)
-    ensure_default_dataset(config.dataset)
-    base = str(pretrained_tiny_base(config)) if config.base == TINY_BASE else config.base
+    with accelerator.main_process_first():
+        ensure_default_dataset(config.dataset)
+    tiny = config.base == TINY_BASE
+    base = str(pretrained_tiny_base(config, accelerator)) if tiny else config.base
     model, processor = load_model(base)
     if config.image_longest_edge:
         set_image_size(model, processor, config.image_longest_edge)
@@ -289,10 +328,11 @@ def train(config: TrainConfig) -> dict[str, Any]:
     model = add_lora(model, config.lora)
     trainable = sum(p.numel() for p in model.parameters() if p.requires_grad)
     print(f"trainable: {trainable:,} parameters; the model has {total:,}")
-    config.out.mkdir(parents=True, exist_ok=True)
     state_path = config.out / "train_state.pt"
-    if not config.resume:
-        state_path.unlink(missing_ok=True)
+    with accelerator.main_process_first():
+        config.out.mkdir(parents=True, exist_ok=True)
+        if not config.resume and accelerator.is_main_process:
+            state_path.unlink(missing_ok=True)
     started = time.perf_counter()
     history = fit(
         model,
@@ -304,7 +344,10 @@ def train(config: TrainConfig) -> dict[str, Any]:
         desc="LoRA fine-tune",
         evaluate=lambda epoch: score(model, processor, val_samples, config.eval_batch_size, True),
         state_path=state_path,
+        accelerator=accelerator,
     )
+    if not accelerator.is_main_process:
+        return {}
     model.save_pretrained(config.out / "adapter")
     merged = model.merge_and_unload()
     merged.save_pretrained(config.out / "merged")

@@ -4,13 +4,20 @@ import numpy as np
 from transformers import AutoProcessor
 
 from litevla.model.prompt import answer_text
-from litevla.training.data import IGNORE_INDEX, Sample, action_samples, collate, load_image
+from litevla.training.data import (
+    IGNORE_INDEX,
+    Sample,
+    action_samples,
+    collate,
+    draw_flips,
+    load_image,
+)
 
 
 def test_labels_cover_exactly_the_answer_tokens(sim_dataset, tiny_base):
     processor = AutoProcessor.from_pretrained(tiny_base)
     samples = action_samples(sim_dataset, "train")[:6]
-    batch = collate(processor, samples, rng=None, flip_prob=0.0)
+    batch = collate(processor, samples)
     for row, sample in enumerate(samples):
         scored = batch["labels"][row] != IGNORE_INDEX
         text = processor.tokenizer.decode(batch["input_ids"][row][scored])
@@ -27,7 +34,9 @@ def test_flip_mirrors_turns_and_the_image_but_never_captions(sim_dataset, tiny_b
     assert np.array_equal(flipped, image[:, ::-1])
     caption = Sample(base.image, "Where is the red cylinder?", "left, near", mirror_action=False)
     processor = AutoProcessor.from_pretrained(tiny_base)
-    batch = collate(processor, [turn, caption], rng=np.random.default_rng(0), flip_prob=1.0)
+    flips = draw_flips([turn, caption], np.random.default_rng(0), flip_prob=1.0)
+    assert flips == [True, False]
+    batch = collate(processor, [turn, caption], flips)
     answers = [
         processor.tokenizer.decode(batch["input_ids"][row][batch["labels"][row] != IGNORE_INDEX])
         for row in range(2)

@@ -49,7 +49,7 @@ def test_fit_learns_a_few_samples(sim_dataset, tiny_base):
     processor = AutoProcessor.from_pretrained(tiny_base)
     train_samples = action_samples(sim_dataset, "train")
     samples = train_samples[:: len(train_samples) // 8][:8]  # distinct scenes, not neighbours
-    batch = collate(processor, samples, None, 0.0)
+    batch = collate(processor, samples)
     model.eval()
     loss_before = model(**batch).loss.item()
     assert not answer_token_hits(model, batch).any()
