@@ -41,7 +41,10 @@ def arena_gguf(arena_policy, tmp_path_factory):
     from litevla.edge.export import ExportConfig, export_gguf
 
     out = tmp_path_factory.mktemp("arena_gguf")
-    export_gguf(arena_policy, out, ExportConfig())
+    # Q8_0: after Q4_0 this one-episode policy stopped 2-3 cm outside the success radius in
+    # one run of four, depending on which frames the real-time loop caught (the default
+    # policy's Q4_0 export is driven by `make demo` on 20 held-out arenas)
+    export_gguf(arena_policy, out, ExportConfig(quant="Q8_0"))
     return out
 
 
