@@ -1,24 +1,32 @@
 """Closed loop through ROS 2 with a learned policy: camera -> model -> /cmd_vel -> target.
 
-The policy is a tiny model trained in the fixture (about a minute) on the scripted operator's
-drive in one arena, then run through the sim bridge and ``litevla-infer`` in that arena, with
-the torch backend and with its GGUF export. It learned this arena, so the test proves the ROS
-loop around a trained model, not generalisation: ``litevla eval sim`` measures the default
+The policy is a tiny model trained in the fixture (about a minute and a half) on one arena:
+the scripted operator's drive there, and the oracle's action chunks on the same route (see
+``oracle_samples``). It then runs through the sim bridge and ``litevla-infer`` in that arena,
+with the torch backend and with its GGUF export. It learned this arena, so the test proves the
+ROS loop around a trained model, not generalisation: ``litevla eval sim`` measures the default
 policy on 20 held-out arenas, collisions included (a policy can creep into the target it
 reached; this test asks only that it gets there and stays).
 """
 
 import json
 import time
+from pathlib import Path
 
+import numpy as np
 import pytest
+from PIL import Image
 
 from litevla.data.prepare import prepare_dataset
+from litevla.model.prompt import action_question
+from litevla.policy import Prediction
 from litevla.ros import sim_instruction
 from litevla.ros.sim_bridge import STATUS_TOPIC
+from litevla.runtime import PolicyConfig, load_policy
+from litevla.sim.evaluate import EvalConfig, OraclePolicy, evaluate_episode
 from litevla.sim.record import RecordConfig, record_dataset
 from litevla.training.config import OptimConfig
-from litevla.training.data import action_samples
+from litevla.training.data import Sample, action_samples
 
 from ..overfit import train_tiny_policy
 
@@ -26,14 +34,61 @@ ARENA = 1000
 """The arena whose operator episode the policy learns, and where it drives."""
 
 
+class RecordingPolicy:
+    """Passes queries to ``policy`` and keeps each frame with its answer as a training sample."""
+
+    def __init__(self, policy: OraclePolicy, folder: Path) -> None:
+        self.policy, self.folder = policy, folder
+        self.samples: list[Sample] = []
+        folder.mkdir(parents=True)
+
+    def predict(self, image: np.ndarray, instruction: str) -> Prediction:
+        prediction = self.policy.predict(image, instruction)
+        path = self.folder / f"{len(self.samples):04d}.png"
+        Image.fromarray(image).save(path)
+        self.samples.append(Sample(path, action_question(instruction), prediction.text, True))
+        return prediction
+
+
+def oracle_samples(folder: Path, max_action_s: float) -> list[Sample]:
+    """The oracle's queries in ``ARENA`` when each chunk runs ``max_action_s`` before the next.
+
+    The operator turns until aligned within a hair and drives on from there, so a policy that
+    saw only its drive meets other bearings as soon as its own turns end elsewhere: 0.5 s
+    chunks overshoot, the ROS loop's 0.1 s replacements land wherever latency puts them. Such a
+    policy stopped 0.56 m from the target in the synchronous sim. With frames from two chunk
+    lengths it still stopped 0.5 m from it in 7 of 12 runs of a ROS-like loop (the newest answer
+    replacing the chunk after 50-150 ms); with the five below, in none of 12, nor of 20 when
+    trained on AVX2 kernels instead of AVX-512.
+    """
+    recorders: list[RecordingPolicy] = []
+
+    def recording_oracle(sim):
+        recorders.append(RecordingPolicy(OraclePolicy(sim), folder))
+        return recorders[-1]
+
+    assert evaluate_episode(recording_oracle, ARENA, EvalConfig(max_action_s=max_action_s)).success
+    return recorders[0].samples
+
+
 @pytest.fixture(scope="module")
 def arena_policy(tmp_path_factory):
-    """Merged checkpoint of a tiny model trained on the operator's drive in ``ARENA``."""
+    """Merged checkpoint of a tiny model trained on ``ARENA``. It reaches the target there in
+    the synchronous sim, with whole chunks and with 0.1 s ones, so a failure below is the ROS
+    loop's."""
     root = tmp_path_factory.mktemp("arena_policy")
     record_dataset(root / "data", 1, ARENA, RecordConfig(show_progress=False))
     prepare_dataset(root / "data")  # one episode: all of it lands in the train split
-    optim = OptimConfig(epochs=60, batch_size=16, lr=2e-3, warmup_steps=10)
-    return train_tiny_policy(root, action_samples(root / "data", "train"), optim, "arena policy")
+    samples = action_samples(root / "data", "train")
+    for max_action_s in (0.5, 0.35, 0.25, 0.15, 0.1):
+        samples += oracle_samples(root / f"oracle_{max_action_s}s", max_action_s)
+    optim = OptimConfig(epochs=30, batch_size=16, lr=2e-3, warmup_steps=10)
+    merged = train_tiny_policy(root, samples, optim, "arena policy")
+    policy = load_policy(PolicyConfig(backend="torch", checkpoint=str(merged)))
+    for max_action_s in (None, 0.1):  # whole chunks, and replaced every 0.1 s as in ROS
+        episode = evaluate_episode(lambda sim: policy, ARENA, EvalConfig(max_action_s=max_action_s))
+        assert episode.success, (max_action_s, episode.final_distance_m, episode.actions[-20:])
+    return merged
 
 
 @pytest.fixture(scope="module")
@@ -41,10 +96,7 @@ def arena_gguf(arena_policy, tmp_path_factory):
     from litevla.edge.export import ExportConfig, export_gguf
 
     out = tmp_path_factory.mktemp("arena_gguf")
-    # Q8_0: after Q4_0 this one-episode policy stopped 2-3 cm outside the success radius in
-    # one run of four, depending on which frames the real-time loop caught (the default
-    # policy's Q4_0 export is driven by `make demo` on 20 held-out arenas)
-    export_gguf(arena_policy, out, ExportConfig(quant="Q8_0"))
+    export_gguf(arena_policy, out, ExportConfig())  # Q4_0 text model, as deployed
     return out
 
 
