@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -102,7 +103,7 @@ def _train(args: argparse.Namespace) -> None:
 
 def _eval_sim(args: argparse.Namespace) -> None:
     from litevla.runtime import PolicyConfig, load_policy
-    from litevla.sim.evaluate import EvalConfig, compare_with_operator
+    from litevla.sim.evaluate import EvalConfig, compare_with_operator, measured_latency_s
     from litevla.training.card import EVAL_DIR, write_model_card
 
     run = args.policy.parent
@@ -110,8 +111,20 @@ def _eval_sim(args: argparse.Namespace) -> None:
     out = args.out or (run / EVAL_DIR if is_run else Path("runs/eval"))
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     policy = load_policy(PolicyConfig(backend=args.backend, checkpoint=args.policy))
-    compare_with_operator(policy, seeds, out, override(EvalConfig(), args.set))
-    if is_run:
+    config = override(EvalConfig(), args.set)
+    sweep = [(latency,) for latency in args.latency_s]
+    if args.latency_from:
+        sweep.append(measured_latency_s(args.latency_from, args.latency_backend or args.backend))
+    for latency in sweep or [config.latency_s]:
+        name = f"latency_{latency[0]:g}s" if len(latency) == 1 else "latency_measured"
+        executor = config.executor.covering(max(latency))
+        compare_with_operator(
+            policy,
+            seeds,
+            out / name if sweep else out,
+            replace(config, executor=executor, latency_s=latency),
+        )
+    if is_run and not sweep:
         print(f"updated {write_model_card(run)}")
 
 
@@ -245,6 +258,19 @@ def build_parser() -> argparse.ArgumentParser:
     sim_eval.add_argument(
         "--out", type=Path, default=None, help="default: <run>/eval_sim beside the checkpoint"
     )
+    sim_eval.add_argument(
+        "--latency-s",
+        type=float,
+        action="append",
+        default=[],
+        help="sim seconds from frame to answer (repeatable: one run each, in <out>/latency_Xs)",
+    )
+    sim_eval.add_argument(
+        "--latency-from",
+        type=Path,
+        help="draw each query's latency from a `litevla bench latency --json` file",
+    )
+    sim_eval.add_argument("--latency-backend", help="its row to draw from (default: --backend)")
     sim_eval.add_argument("--set", **SET_OPTION)
 
     bench = commands.add_parser("bench", help="benchmarks that print").add_subparsers(

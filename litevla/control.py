@@ -2,14 +2,32 @@
 
 The policy answers one action per query (``forward_0.2_3.0s``): a *chunk* of constant velocity
 for its duration. A control loop calls :meth:`ChunkExecutor.command` at ``control_rate_hz``
-and publishes what it returns; inference runs asynchronously and hands each prediction to
-:meth:`ChunkExecutor.submit`.
+and publishes what it returns; inference runs asynchronously, asks :meth:`ChunkExecutor.wants_frame`
+whether a frame may be queried, and hands each prediction to :meth:`ChunkExecutor.submit` with
+the time its frame was taken. The simulator's closed loop and the ROS 2 node both execute
+through this class, so an action means the same over time everywhere.
 
-Replacement policy: **the newest prediction replaces the running chunk at once.** It was
-computed from a newer frame, so it knows more than the chunk it replaces. (openpi's action-chunk
-broker finishes a chunk before it queries again; LeRobot's asynchronous client blends
-overlapping chunks. With one action per query there is nothing to blend, and waiting for the
-end of a 3 s chunk would ignore every newer frame.)
+Three execution policies (``ExecutorConfig.execution``), for a model that needs seconds:
+
+- ``stop_and_wait``: the robot stands still while a query runs, then the chunk runs in full
+  from its arrival; the next query waits for a frame taken after the chunk ended. Nothing
+  moves on a stale view, but the robot moves only between queries. (openpi's action-chunk
+  broker asks the model only when the running chunk is used up, so a slow model stops the
+  robot in the same way.)
+- ``replace_on_arrival``: the newest prediction replaces the running chunk when it arrives and
+  runs in full from then on; queries run back to back on the newest frame. The robot keeps
+  moving, but every chunk starts (and ends) one latency late: it overshoots by the distance
+  covered during the query.
+- ``latency_aware``: a chunk is anchored to its frame's time, as if it had started when its
+  frame was taken: the part already elapsed on arrival is skipped, so a turn computed on an
+  old frame ends when it should have, and a chunk shorter than the latency does nothing. The
+  next query waits for a frame taken after the running chunk took effect, so each decision
+  sees the motion of the one before. (LeRobot's asynchronous client does the same with
+  time-stamped actions: it drops those whose time has passed and asks for a new chunk before
+  the queue runs out; with one action per answer there is nothing to blend.)
+
+For every policy a prediction whose frame is older than ``max_frame_age_s`` on arrival is
+discarded and counted (:attr:`ChunkExecutor.discarded`): it never moves the robot.
 
 Zero velocity, always, when:
 
@@ -18,11 +36,13 @@ Zero velocity, always, when:
 - a prediction did not parse (it replaces the chunk, so a garbled answer stops the robot and
   never moves it);
 - the policy raised (:meth:`ChunkExecutor.fault`);
-- no prediction has arrived for ``stale_timeout_s`` (the watchdog: reasoning has stalled), even
-  in the middle of a chunk.
+- no prediction has arrived for ``stale_timeout_s`` while one is awaited (the watchdog:
+  reasoning has stalled), even in the middle of a chunk. Under ``stop_and_wait`` no prediction
+  is awaited while a chunk runs, so the watchdog counts from the chunk's end.
 
-The clock is injectable, so all of this is tested without ROS and without sleeping. The
-executor is shared by the inference thread and the control timer, so its state is locked.
+The clock is injectable (``time.monotonic``, a ROS clock, the simulator's time), so all of
+this is tested without ROS and without sleeping. The executor is shared by the inference thread
+and the control timer, so its state is locked.
 """
 
 from __future__ import annotations
@@ -30,25 +50,70 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Literal
 
 from litevla.actions import STOP, ActionParseError, SafetyLimits
 from litevla.policy import Prediction
 
+TIME_TOLERANCE_S = 1e-6
+"""Slack in time comparisons: a clock that advances in float sums (the simulator's) would
+otherwise run a chunk one control tick too long."""
+ExecutionPolicy = Literal["stop_and_wait", "replace_on_arrival", "latency_aware"]
+EXECUTION_POLICIES: tuple[ExecutionPolicy, ...] = (
+    "stop_and_wait",
+    "replace_on_arrival",
+    "latency_aware",
+)
+
 
 @dataclass(frozen=True)
 class ExecutorConfig:
-    """Control rate, watchdog and velocity limits of the chunk executor."""
+    """Control rate, execution policy, watchdog and velocity limits of the chunk executor."""
 
     control_rate_hz: float = 20.0
     stale_timeout_s: float = 1.5
     """Longest wait for a fresh prediction before stopping; must exceed the policy's worst
-    query latency."""
+    query latency (see :meth:`check_latency`)."""
     limits: SafetyLimits = field(default_factory=SafetyLimits)
+    execution: ExecutionPolicy = "latency_aware"
+    """How a chunk computed on an old frame is executed (module docstring)."""
+    max_frame_age_s: float = 1.5
+    """A prediction whose frame is older than this on arrival is discarded; must exceed the
+    policy's worst query latency."""
 
     def __post_init__(self) -> None:
-        if not self.control_rate_hz > 0 or not self.stale_timeout_s > 0:
-            raise ValueError("control_rate_hz and stale_timeout_s must be > 0")
+        if not (self.control_rate_hz > 0 and self.stale_timeout_s > 0 and self.max_frame_age_s > 0):
+            raise ValueError("control_rate_hz, stale_timeout_s and max_frame_age_s must be > 0")
+        if self.execution not in EXECUTION_POLICIES:
+            raise ValueError(f"execution {self.execution!r} is not one of {EXECUTION_POLICIES}")
+
+    def check_latency(self, latency_s: float) -> None:
+        """Refuse a policy that answers in ``latency_s``: its every answer would be stale."""
+        for name in ("stale_timeout_s", "max_frame_age_s"):
+            if getattr(self, name) <= latency_s:
+                raise ValueError(
+                    f"{name}={getattr(self, name)} s does not exceed the policy's latency of "
+                    f"{latency_s:.3g} s: every answer would be stopped by the watchdog or "
+                    f"discarded; raise {name} above it (e.g. to "
+                    f"{_room_for(latency_s):.3g} s)"
+                )
+
+    def covering(self, latency_s: float) -> ExecutorConfig:
+        """This config with ``stale_timeout_s`` and ``max_frame_age_s`` raised where they do not
+        leave room for a policy that answers in ``latency_s``."""
+        room = _room_for(latency_s)
+        return replace(
+            self,
+            stale_timeout_s=max(self.stale_timeout_s, room),
+            max_frame_age_s=max(self.max_frame_age_s, room),
+        )
+
+
+def _room_for(latency_s: float) -> float:
+    """Watchdog and age limit for a policy of ``latency_s``: half of it again plus half a second,
+    since queries vary and each may wait up to a camera period for a fresh frame."""
+    return 1.5 * latency_s + 0.5
 
 
 @dataclass(frozen=True)
@@ -72,13 +137,20 @@ class ChunkExecutor:
         self.clock = clock
         self._prediction: Prediction | None = None
         self._started = 0.0
-        self._last_fresh = -float("inf")
+        """When the running chunk counts as started (its frame's time under latency_aware)."""
+        self._arrived = -float("inf")
+        """When the running chunk took effect."""
         self._fault = ""
         self._closed = False
+        self.discarded = 0
+        """Predictions thrown away because their frame was older than ``max_frame_age_s``."""
         self._lock = threading.Lock()
 
-    def submit(self, prediction: Prediction) -> None:
-        """Replace the running chunk with ``prediction``, starting now."""
+    def submit(self, prediction: Prediction, frame_time_s: float) -> bool:
+        """Execute ``prediction``, computed on a frame taken at ``frame_time_s`` (clock time).
+
+        Returns False when it was discarded because its frame is too old.
+        """
         if prediction.parsed:
             try:
                 self.config.limits.check(prediction.action)
@@ -86,10 +158,34 @@ class ChunkExecutor:
                 prediction = Prediction(
                     STOP, prediction.text, False, str(error), prediction.latency_s
                 )
+        now = self.clock()
         with self._lock:
+            if now - frame_time_s > self.config.max_frame_age_s:
+                self.discarded += 1
+                return False
             self._prediction = prediction
-            self._started = self._last_fresh = self.clock()
+            self._arrived = now
+            self._started = frame_time_s if self.config.execution == "latency_aware" else now
             self._fault = ""
+        return True
+
+    def wants_frame(self, frame_time_s: float) -> bool:
+        """Whether a frame taken at ``frame_time_s`` may be sent to the policy now."""
+        with self._lock:
+            prediction, started, arrived = self._prediction, self._started, self._arrived
+        if prediction is None or self.config.execution == "replace_on_arrival":
+            return True
+        if self.config.execution == "latency_aware":
+            return frame_time_s >= arrived - TIME_TOLERANCE_S
+        end = self._chunk_end(prediction, started, arrived) - TIME_TOLERANCE_S
+        return self.clock() >= end and frame_time_s >= end
+
+    @staticmethod
+    def _chunk_end(prediction: Prediction, started: float, arrived: float) -> float:
+        """When the chunk stops moving the robot (its arrival for stop and unparsed answers)."""
+        if not prediction.parsed or prediction.action.verb == "stop":
+            return arrived
+        return started + prediction.action.duration_s
 
     def fault(self, reason: str) -> None:
         """The policy failed: stop until the next prediction arrives."""
@@ -105,7 +201,7 @@ class ChunkExecutor:
     def command(self) -> Command:
         """The velocity to publish now."""
         with self._lock:
-            prediction, started, fresh = self._prediction, self._started, self._last_fresh
+            prediction, started, arrived = self._prediction, self._started, self._arrived
             fault, closed = self._fault, self._closed
         now = self.clock()
         if closed:
@@ -114,13 +210,16 @@ class ChunkExecutor:
             return Command(0.0, 0.0, "fault")
         if prediction is None:
             return Command(0.0, 0.0, "idle")
-        if now - fresh > self.config.stale_timeout_s:
+        awaited_since = arrived
+        if self.config.execution == "stop_and_wait":
+            awaited_since = max(arrived, self._chunk_end(prediction, started, arrived))
+        if now - awaited_since > self.config.stale_timeout_s:
             return Command(0.0, 0.0, "stale")
         if not prediction.parsed:
             return Command(0.0, 0.0, "unparsed")
         action = prediction.action
         if action.verb == "stop":
             return Command(0.0, 0.0, "stop")
-        if now - started >= action.duration_s:
+        if now - started >= action.duration_s - TIME_TOLERANCE_S:
             return Command(0.0, 0.0, "chunk_done")
         return Command(action.linear_x, action.angular_z, "executing")

@@ -33,7 +33,7 @@ def test_idle_until_the_first_prediction(run):
 def test_a_chunk_runs_for_its_duration_then_stops(run):
     clock, executor = run
     executor = ChunkExecutor(ExecutorConfig(stale_timeout_s=5.0), clock)
-    executor.submit(predict("forward_0.2_3.0s"))
+    executor.submit(predict("forward_0.2_3.0s"), clock.now)
     for t in (0.0, 1.0, 2.95):
         clock.now = 100.0 + t
         assert executor.command() == Command(0.2, 0.0, "executing")
@@ -42,29 +42,29 @@ def test_a_chunk_runs_for_its_duration_then_stops(run):
 
 
 def test_turns_follow_rep_103(run):
-    _, executor = run
-    executor.submit(predict("turn_left_0.5_1.0s"))
+    clock, executor = run
+    executor.submit(predict("turn_left_0.5_1.0s"), clock.now)
     assert executor.command() == Command(0.0, 0.5, "executing")
-    executor.submit(predict("turn_right_0.25_1.0s"))
+    executor.submit(predict("turn_right_0.25_1.0s"), clock.now)
     assert executor.command() == Command(0.0, -0.25, "executing")
-    executor.submit(predict("backward_0.1_1.0s"))
+    executor.submit(predict("backward_0.1_1.0s"), clock.now)
     assert executor.command() == Command(-0.1, 0.0, "executing")
 
 
 def test_a_newer_prediction_replaces_the_running_chunk_and_restarts_its_clock(run):
     clock, executor = run
-    executor.submit(predict("forward_0.2_1.0s"))
+    executor.submit(predict("forward_0.2_1.0s"), clock.now)
     clock.now += 0.9
-    executor.submit(predict("turn_left_0.5_1.0s"))
+    executor.submit(predict("turn_left_0.5_1.0s"), clock.now)
     clock.now += 0.5
     assert executor.command() == Command(0.0, 0.5, "executing")
 
 
 @pytest.mark.parametrize("text", ["stop", "forward_9.0_1.0s", "go left", "", "forward_0.2_1.0s "])
 def test_stop_and_anything_unparsed_give_zero_velocity(run, text):
-    _, executor = run
-    executor.submit(predict("forward_0.2_3.0s"))
-    executor.submit(predict(text))
+    clock, executor = run
+    executor.submit(predict("forward_0.2_3.0s"), clock.now)
+    executor.submit(predict(text), clock.now)
     command = executor.command()
     assert (command.linear_x, command.angular_z) == (0.0, 0.0)
     assert command.reason == ("stop" if text == "stop" else "unparsed")
@@ -72,21 +72,21 @@ def test_stop_and_anything_unparsed_give_zero_velocity(run, text):
 
 def test_the_watchdog_stops_a_long_chunk_when_predictions_stall(run):
     clock, executor = run
-    executor.submit(predict("forward_0.2_5.0s"))
+    executor.submit(predict("forward_0.2_5.0s"), clock.now)
     clock.now += 1.0
     assert executor.command().reason == "executing"
     clock.now += 0.01
     assert executor.command() == Command(0.0, 0.0, "stale")
-    executor.submit(predict("forward_0.2_5.0s"))
+    executor.submit(predict("forward_0.2_5.0s"), clock.now)
     assert executor.command().reason == "executing", "a fresh prediction resumes"
 
 
 def test_a_policy_fault_stops_until_the_next_prediction(run):
-    _, executor = run
-    executor.submit(predict("forward_0.2_5.0s"))
+    clock, executor = run
+    executor.submit(predict("forward_0.2_5.0s"), clock.now)
     executor.fault("RuntimeError: boom")
     assert executor.command() == Command(0.0, 0.0, "fault")
-    executor.submit(predict("turn_left_0.5_1.0s"))
+    executor.submit(predict("turn_left_0.5_1.0s"), clock.now)
     assert executor.command().reason == "executing"
 
 
@@ -95,7 +95,7 @@ def test_the_executor_enforces_its_own_limits(run):
     strict = ChunkExecutor(ExecutorConfig(limits=SafetyLimits(max_linear_mps=0.1)), clock)
     prediction = predict("forward_0.2_1.0s")  # valid under the default limits
     assert prediction.parsed and format_action(parse_action(prediction.text)) == prediction.text
-    strict.submit(prediction)
+    strict.submit(prediction, clock.now)
     assert strict.command() == Command(0.0, 0.0, "unparsed")
 
 
@@ -105,8 +105,119 @@ def test_bad_config_is_refused():
 
 
 def test_after_close_nothing_moves_the_robot_again(run):
-    _, executor = run
-    executor.submit(predict("forward_0.2_5.0s"))
+    clock, executor = run
+    executor.submit(predict("forward_0.2_5.0s"), clock.now)
     executor.close()
-    executor.submit(predict("forward_0.2_5.0s"))  # a query that finished during shutdown
+    executor.submit(predict("forward_0.2_5.0s"), clock.now)  # a query that finished during shutdown
     assert executor.command() == Command(0.0, 0.0, "closed")
+
+
+def executor_for(clock, execution, **fields):
+    return ChunkExecutor(ExecutorConfig(execution=execution, **fields), clock)
+
+
+def test_latency_aware_anchors_a_chunk_to_its_frame_and_skips_what_elapsed():
+    clock = Clock()
+    executor = executor_for(clock, "latency_aware")
+    executor.submit(predict("forward_0.2_1.0s"), frame_time_s=clock.now - 0.6)
+    assert executor.command() == Command(0.2, 0.0, "executing")
+    clock.now += 0.39
+    assert executor.command().reason == "executing"
+    clock.now += 0.02
+    assert executor.command() == Command(0.0, 0.0, "chunk_done")
+
+
+def test_latency_aware_turns_a_chunk_shorter_than_its_latency_into_nothing():
+    clock = Clock()
+    executor = executor_for(clock, "latency_aware")
+    executor.submit(predict("turn_left_0.5_0.5s"), frame_time_s=clock.now - 1.0)
+    assert executor.command() == Command(0.0, 0.0, "chunk_done")
+
+
+def test_replace_on_arrival_runs_a_chunk_in_full_from_its_arrival():
+    clock = Clock()
+    executor = executor_for(clock, "replace_on_arrival")
+    executor.submit(predict("forward_0.2_1.0s"), frame_time_s=clock.now - 0.6)
+    clock.now += 0.99
+    assert executor.command() == Command(0.2, 0.0, "executing")
+    assert executor.wants_frame(clock.now - 5.0), "it queries whatever frame is newest"
+
+
+def test_latency_aware_waits_for_a_frame_that_shows_the_running_chunk():
+    clock = Clock()
+    executor = executor_for(clock, "latency_aware")
+    assert executor.wants_frame(clock.now - 0.3), "nothing runs yet: any frame will do"
+    executor.submit(predict("forward_0.2_3.0s"), frame_time_s=clock.now - 0.5)
+    assert not executor.wants_frame(clock.now - 0.01)
+    assert executor.wants_frame(clock.now)
+    clock.now += 0.1
+    assert executor.wants_frame(clock.now - 0.05)
+
+
+def test_stop_and_wait_queries_only_once_the_chunk_has_ended():
+    clock = Clock()
+    executor = executor_for(clock, "stop_and_wait", stale_timeout_s=1.0)
+    executor.submit(predict("forward_0.2_3.0s"), frame_time_s=clock.now - 1.0)
+    for elapsed in (0.0, 1.5, 2.9):  # no answer is awaited while the chunk runs: no watchdog
+        clock.now = 100.0 + elapsed
+        assert executor.command() == Command(0.2, 0.0, "executing")
+        assert not executor.wants_frame(clock.now)
+    clock.now = 103.0
+    assert executor.command() == Command(0.0, 0.0, "chunk_done"), "still while it thinks"
+    assert not executor.wants_frame(102.9), "a frame from before the chunk ended"
+    assert executor.wants_frame(103.0)
+    clock.now = 104.01
+    assert executor.command() == Command(0.0, 0.0, "stale"), "the watchdog counts from the end"
+
+
+def test_stop_and_wait_queries_again_at_once_after_a_stop():
+    clock = Clock()
+    executor = executor_for(clock, "stop_and_wait")
+    executor.submit(predict("stop"), frame_time_s=clock.now)
+    assert executor.command() == Command(0.0, 0.0, "stop")
+    assert executor.wants_frame(clock.now)
+
+
+@pytest.mark.parametrize("execution", ["stop_and_wait", "replace_on_arrival", "latency_aware"])
+def test_a_prediction_on_a_frame_older_than_the_limit_is_discarded_and_counted(execution):
+    clock = Clock()
+    executor = executor_for(clock, execution, max_frame_age_s=1.0, stale_timeout_s=1.0)
+    executor.submit(predict("turn_left_0.5_5.0s"), frame_time_s=clock.now)
+    clock.now += 0.5
+    assert not executor.submit(predict("forward_0.3_5.0s"), frame_time_s=clock.now - 1.01)
+    assert executor.discarded == 1
+    assert executor.command() == Command(0.0, 0.5, "executing"), "the running chunk goes on"
+    assert executor.submit(predict("forward_0.3_5.0s"), frame_time_s=clock.now - 0.99)
+    assert executor.command() == Command(0.3, 0.0, "executing")
+
+
+def test_too_old_answers_alone_end_in_the_watchdog_stop():
+    clock = Clock()
+    executor = executor_for(clock, "latency_aware", max_frame_age_s=1.0, stale_timeout_s=1.0)
+    executor.submit(predict("forward_0.2_5.0s"), frame_time_s=clock.now)
+    for _ in range(3):
+        clock.now += 0.4
+        executor.submit(predict("forward_0.2_5.0s"), frame_time_s=clock.now - 2.0)
+    assert executor.command() == Command(0.0, 0.0, "stale")
+    assert executor.discarded == 3
+
+
+def test_a_latency_the_watchdog_would_cut_is_refused_naming_both_numbers():
+    config = ExecutorConfig(stale_timeout_s=1.5, max_frame_age_s=4.0)
+    config.check_latency(1.2)
+    with pytest.raises(ValueError, match=r"stale_timeout_s=1.5 s .* latency of 2.5 s"):
+        config.check_latency(2.5)
+    with pytest.raises(ValueError, match="max_frame_age_s"):
+        ExecutorConfig(stale_timeout_s=9.0, max_frame_age_s=2.0).check_latency(2.5)
+
+
+def test_an_unknown_execution_policy_is_refused():
+    with pytest.raises(ValueError, match="execution"):
+        ExecutorConfig(execution="wait_and_see")
+
+
+def test_covering_raises_only_the_limits_that_leave_no_room_for_the_latency():
+    config = ExecutorConfig(stale_timeout_s=1.5, max_frame_age_s=9.0).covering(2.0)
+    assert (config.stale_timeout_s, config.max_frame_age_s) == (3.5, 9.0)
+    config.check_latency(2.0)
+    assert ExecutorConfig().covering(0.01) == ExecutorConfig()

@@ -89,7 +89,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             self.action_pub = self.create_publisher(String, self.p["action_topic"], 10)
             self.timing_pub = self.create_publisher(String, TIMING_TOPIC, 10)
             subscribe_frames(self, self.p["image_topic"], self.p["compressed"], self.on_frame)
-            self.newest: tuple[Any, Any] | None = None
+            self.newest: tuple[Any, Any, float] | None = None
             self.fresh = threading.Condition()
             self.running = True
             self.worker = threading.Thread(target=self.infer_forever, daemon=True)
@@ -101,7 +101,8 @@ def main(argv: Sequence[str] | None = None) -> None:
 
         def on_frame(self, frame: Any, msg: Any) -> None:
             with self.fresh:
-                self.newest = frame, msg  # a frame not yet taken is replaced: stale frames drop
+                # a frame not yet taken is replaced: stale frames drop
+                self.newest = frame, msg, self.executor_.clock()
                 self.fresh.notify()
 
         def infer_forever(self) -> None:
@@ -112,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                     taken, self.newest = self.newest, None
                 if taken is None:
                     continue
-                frame, msg = taken
+                frame, msg, received = taken
                 began = time.monotonic()
                 try:
                     prediction = self.policy.predict(frame, self.p["instruction"])
@@ -120,7 +121,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                     self.executor_.fault(f"{type(error).__name__}: {error}")
                     self.get_logger().error(f"policy failed, stopping: {error!r}")
                     continue
-                self.executor_.submit(prediction)
+                self.executor_.submit(prediction, received)
                 if not self.running:  # shut down while the query ran
                     return
                 self.action_pub.publish(String(data=prediction.text))

@@ -193,6 +193,7 @@ def _summary(name: str, result: dict[str, Any], reference: dict[str, Any] | None
         "median_s": statistics.median(totals),
         "p90_s": float(np.percentile(totals, 90)),
         "min_s": min(totals),
+        "totals_s": totals,
         **{p: statistics.median(t[p] for t in result["timings"]) for p in PHASES},
         "weight_mb": result["weight_bytes"] / 1e6,
         "rss_mb": result["rss_mb"],

@@ -1,13 +1,17 @@
-"""Closed-loop evaluation of a policy in the simulator: query, execute the action, repeat.
+"""Closed-loop evaluation of a policy in the simulator, with the query latency on sim time.
 
-Each query renders the forward camera, asks the policy for one action and runs it for its
-full duration (the paper's action-chunk semantics) before asking again. Physics advances
-synchronously on sim time while the policy thinks, so results do not depend on how fast the
-machine is; the policy's speed is reported separately as queries per wall second.
+The loop runs at the executor's control rate on sim time. When the
+:class:`~litevla.control.ChunkExecutor` wants a frame, the forward camera is rendered and the
+policy queried; its answer *arrives* ``latency_s`` sim seconds later, while the physics runs on
+and the executor keeps executing the chunk it has. So the same executor as on the robot decides
+what an answer means over time, and a slow model is evaluated as it would drive, deterministically
+and independently of how fast this machine is. The policy's own speed is reported separately, as
+queries per wall second. ``latency_s`` may hold several values: each query then draws one (a
+measured distribution, e.g. the per-query times of ``litevla bench latency --json``).
 
-Success rule: the episode succeeds once the policy has said ``stop`` (a parsed stop, not a
-parse failure) and the robot has stayed within the success radius for ``success_hold_s`` of
-consecutive stop ticks. Reaching the target without stopping, or stopping short, is a timeout.
+Success rule: the episode succeeds once the executor holds a predicted ``stop`` (a parsed stop,
+not a parse failure) with the robot within the success radius for ``success_hold_s`` of
+consecutive control ticks. Reaching the target without stopping, or stopping short, is a timeout.
 
 Policies are built per episode by a ``PolicyFactory`` that receives the episode's sim. A learned
 policy ignores it (``lambda sim: policy``); the privileged ``OraclePolicy`` needs it to plan.
@@ -17,7 +21,7 @@ A factory also gives a policy with memory a fresh state in every episode.
 import json
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +29,7 @@ import numpy as np
 from tqdm import tqdm
 
 from litevla.actions import format_action, label_from_velocity
+from litevla.control import ChunkExecutor, ExecutorConfig
 from litevla.policy import Policy, Prediction, prediction_from_text
 from litevla.sim.operator import Operator, OperatorConfig
 from litevla.sim.plot import plot_trajectories
@@ -36,34 +41,39 @@ PolicyFactory = Callable[[TurtleBotSim], Policy]
 """Builds the policy for one episode from its sim (learned policies ignore the argument)."""
 
 
+LATENCY_STREAM = 7
+"""Random stream (beside the arena seed) from which per-query latencies are drawn."""
+
+
 @dataclass(frozen=True)
 class EvalConfig:
     """How an episode is run and judged."""
 
     sim: SimConfig = field(default_factory=SimConfig)
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    """Control rate, execution policy and watchdog: what the ROS node runs with."""
+    latency_s: tuple[float, ...] = (0.0,)
+    """Sim seconds from taking a frame to its answer's arrival; each query draws one of these
+    uniformly (one value: a fixed latency)."""
     time_limit_s: float = 60.0
     """Sim seconds after which an episode ends as a timeout; a running action is cut short."""
-    control_hz: float = 20.0
-    """Rate (Hz) at which the current action's velocity is applied and the robot checked for
-    contact and success; its period must be a whole number of physics timesteps."""
-    stop_hold_s: float = 0.5
-    """Sim seconds a ``stop`` (or an unparseable output) is held before the next query."""
-    max_action_s: float | None = None
-    """Longest (s) one moving action runs before the next query; None runs its full duration."""
     success_hold_s: float = 0.5
     """Sim seconds the robot must stay within the success radius under a predicted ``stop``."""
 
     def __post_init__(self) -> None:
-        steps = 1.0 / (self.control_hz * self.sim.timestep_s)
+        steps = 1.0 / (self.executor.control_rate_hz * self.sim.timestep_s)
         if abs(steps - round(steps)) > 1e-9 or steps < 1:
             raise ValueError(
-                f"control period 1/{self.control_hz} s must be a whole number of "
-                f"{self.sim.timestep_s} s physics timesteps; pick e.g. control_hz=20"
+                f"control period 1/{self.executor.control_rate_hz} s must be a whole number of "
+                f"{self.sim.timestep_s} s physics timesteps; pick e.g. control_rate_hz=20"
             )
+        if not self.latency_s or min(self.latency_s) < 0:
+            raise ValueError(f"latency_s needs one or more values >= 0, got {self.latency_s}")
+        self.executor.check_latency(max(self.latency_s))
 
     def ticks(self, seconds: float) -> int:
         """Whole control periods in ``seconds``, at least one."""
-        return max(1, round(seconds * self.control_hz))
+        return max(1, round(seconds * self.executor.control_rate_hz))
 
 
 @dataclass(frozen=True)
@@ -81,6 +91,8 @@ class EpisodeEval:
     queries: int
     parse_failures: int
     """Queries whose text did not parse; each was executed as a stop."""
+    discarded: int
+    """Answers the executor threw away because their frame had grown too old."""
     actions: tuple[str, ...]
     """The policy's raw output text, one per query."""
     trajectory: tuple[tuple[float, float, float], ...]
@@ -148,7 +160,10 @@ class EvalReport:
     def summary(self) -> str:
         mean_time = self.mean_time_to_target_s
         time_text = "n/a" if mean_time is None else f"{mean_time:.1f} s"
+        latency = self.config.latency_s
+        latency_text = f"{np.mean(latency):.3g} s" + ("" if len(latency) == 1 else " mean")
         return (
+            f"{self.config.executor.execution}, latency {latency_text}: "
             f"{len(self.episodes)} episodes: success {self.success_rate:.0%}, "
             f"collision {self.collision_rate:.0%}, time to target {time_text}, "
             f"{self.mean_queries:.1f} queries/episode, parse failures "
@@ -167,6 +182,16 @@ class EvalReport:
             "queries_per_policy_second": self.queries_per_policy_second,
             "episodes": [episode.to_dict() for episode in self.episodes],
         }
+
+
+def measured_latency_s(bench_json: Path, backend: str) -> tuple[float, ...]:
+    """Per-query seconds of ``backend`` in a ``litevla bench latency --json`` file."""
+    rows = {row["backend"]: row for row in json.loads(Path(bench_json).read_text())["rows"]}
+    if backend not in rows:
+        raise ValueError(f"{bench_json} has no row for backend {backend!r}; it has {sorted(rows)}")
+    if "totals_s" not in rows[backend]:
+        raise ValueError(f"{bench_json} keeps no per-query times; re-run litevla bench latency")
+    return tuple(float(t) for t in rows[backend]["totals_s"])
 
 
 class ConstantPolicy:
@@ -200,42 +225,47 @@ class OraclePolicy:
 
 def evaluate_episode(make_policy: PolicyFactory, seed: int, config: EvalConfig) -> EpisodeEval:
     """Run one arena seed until the success rule is met or the time limit passes."""
-    period_s = 1.0 / config.control_hz
-    limit_ticks = round(config.time_limit_s * config.control_hz)
+    period_s = 1.0 / config.executor.control_rate_hz
+    limit_ticks = config.ticks(config.time_limit_s)
     success_ticks = config.ticks(config.success_hold_s)
+    latencies = np.random.default_rng([seed, LATENCY_STREAM])
     with TurtleBotSim(seed, config.sim) as sim:
         policy = make_policy(sim)
+        executor = ChunkExecutor(config.executor, clock=lambda: sim.time_s)
         start = sim.pose()
         trajectory = [(start.x, start.y, start.yaw)]
         texts: list[str] = []
-        tick = collision_ticks = parse_failures = held_ticks = 0
+        in_flight: tuple[float, float, Prediction] | None = None  # arrival, frame time, answer
+        collision_ticks = parse_failures = held_ticks = 0
         policy_wall_s = 0.0
         success = False
-        while tick < limit_ticks and not success:
-            image = sim.render()
-            began = time.perf_counter()
-            prediction = policy.predict(image, sim.instruction)
-            policy_wall_s += time.perf_counter() - began
-            texts.append(prediction.text)
-            parse_failures += not prediction.parsed
-            action = prediction.action
-            if action.verb == "stop":
-                run_ticks = config.ticks(config.stop_hold_s)
-            elif config.max_action_s is None:
-                run_ticks = config.ticks(action.duration_s)
-            else:
-                run_ticks = config.ticks(min(action.duration_s, config.max_action_s))
-            said_stop = prediction.parsed and action.verb == "stop"
-            for _ in range(min(run_ticks, limit_ticks - tick)):
-                sim.step(action.linear_x, action.angular_z, period_s)
-                tick += 1
-                pose = sim.pose()
-                trajectory.append((pose.x, pose.y, pose.yaw))
-                collision_ticks += sim.in_collision()
-                held_ticks = held_ticks + 1 if said_stop and sim.reached_target() else 0
-                if held_ticks >= success_ticks:
-                    success = True
-                    break
+        for _ in range(limit_ticks):
+            now = sim.time_s
+            if in_flight is not None and in_flight[0] <= now + 1e-9:
+                executor.submit(in_flight[2], in_flight[1])
+                in_flight = None
+            if in_flight is None and executor.wants_frame(now):
+                image = sim.render()
+                began = time.perf_counter()
+                prediction = policy.predict(image, sim.instruction)
+                policy_wall_s += time.perf_counter() - began
+                texts.append(prediction.text)
+                parse_failures += not prediction.parsed
+                latency = float(latencies.choice(config.latency_s))
+                if latency > 0:
+                    in_flight = (now + latency, now, prediction)
+                else:
+                    executor.submit(prediction, now)
+            command = executor.command()
+            sim.step(command.linear_x, command.angular_z, period_s)
+            pose = sim.pose()
+            trajectory.append((pose.x, pose.y, pose.yaw))
+            collision_ticks += sim.in_collision()
+            stopped_there = command.reason == "stop" and sim.reached_target()
+            held_ticks = held_ticks + 1 if stopped_there else 0
+            if held_ticks >= success_ticks:
+                success = True
+                break
         return EpisodeEval(
             seed=seed,
             instruction=sim.instruction,
@@ -245,6 +275,7 @@ def evaluate_episode(make_policy: PolicyFactory, seed: int, config: EvalConfig) 
             collision_ticks=collision_ticks,
             queries=len(texts),
             parse_failures=parse_failures,
+            discarded=executor.discarded,
             actions=tuple(texts),
             trajectory=tuple(trajectory),
             final_distance_m=sim.distance_to_target(),
@@ -300,11 +331,13 @@ def compare_with_operator(
 ) -> tuple[EvalReport, EvalReport]:
     """Evaluate ``policy`` and, on the same arenas, the scripted operator as the baseline.
 
+    The operator answers at once (latency 0): it stands for the human who drove the dataset.
     Writes ``out_dir/eval.json`` (+ plot) and ``out_dir/operator/eval.json`` (+ plot).
     """
     seeds = list(seeds)
     print("policy:")
     learned = main_eval_sim(lambda sim: policy, seeds, out_dir, config)
     print("scripted operator on the same arenas (baseline):")
-    operator = main_eval_sim(OraclePolicy, seeds, out_dir / "operator", config)
+    operator_config = replace(config, latency_s=(0.0,))
+    operator = main_eval_sim(OraclePolicy, seeds, out_dir / "operator", operator_config)
     return learned, operator

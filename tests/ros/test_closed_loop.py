@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from litevla.control import ExecutorConfig
 from litevla.data.prepare import prepare_dataset
 from litevla.model.prompt import action_question
 from litevla.policy import Prediction
@@ -50,8 +51,14 @@ class RecordingPolicy:
         return prediction
 
 
-def oracle_samples(folder: Path, max_action_s: float) -> list[Sample]:
-    """The oracle's queries in ``ARENA`` when each chunk runs ``max_action_s`` before the next.
+def replaced_after(latency_s: float) -> EvalConfig:
+    """Each answer arrives ``latency_s`` after its frame and replaces the running chunk."""
+    executor = ExecutorConfig(execution="replace_on_arrival")
+    return EvalConfig(executor=executor, latency_s=(latency_s,))
+
+
+def oracle_samples(folder: Path, latency_s: float) -> list[Sample]:
+    """The oracle's queries in ``ARENA`` when each answer replaces the chunk ``latency_s`` late.
 
     The operator turns until aligned within a hair and drives on from there, so a policy that
     saw only its drive meets other bearings as soon as its own turns end elsewhere: 0.5 s
@@ -67,7 +74,7 @@ def oracle_samples(folder: Path, max_action_s: float) -> list[Sample]:
         recorders.append(RecordingPolicy(OraclePolicy(sim), folder))
         return recorders[-1]
 
-    assert evaluate_episode(recording_oracle, ARENA, EvalConfig(max_action_s=max_action_s)).success
+    assert evaluate_episode(recording_oracle, ARENA, replaced_after(latency_s)).success
     return recorders[0].samples
 
 
@@ -80,14 +87,15 @@ def arena_policy(tmp_path_factory):
     record_dataset(root / "data", 1, ARENA, RecordConfig(show_progress=False))
     prepare_dataset(root / "data")  # one episode: all of it lands in the train split
     samples = action_samples(root / "data", "train")
-    for max_action_s in (0.5, 0.35, 0.25, 0.15, 0.1):
-        samples += oracle_samples(root / f"oracle_{max_action_s}s", max_action_s)
+    for latency_s in (0.5, 0.35, 0.25, 0.15, 0.1):
+        samples += oracle_samples(root / f"oracle_{latency_s}s", latency_s)
     optim = OptimConfig(epochs=30, batch_size=16, lr=2e-3, warmup_steps=10)
     merged = train_tiny_policy(root, samples, optim, "arena policy")
     policy = load_policy(PolicyConfig(backend="torch", checkpoint=str(merged)))
-    for max_action_s in (None, 0.1):  # whole chunks, and replaced every 0.1 s as in ROS
-        episode = evaluate_episode(lambda sim: policy, ARENA, EvalConfig(max_action_s=max_action_s))
-        assert episode.success, (max_action_s, episode.final_distance_m, episode.actions[-20:])
+    whole_chunks = EvalConfig(executor=ExecutorConfig(execution="stop_and_wait"))
+    for config in (whole_chunks, replaced_after(0.1)):  # the second as in ROS
+        episode = evaluate_episode(lambda sim: policy, ARENA, config)
+        assert episode.success, (config, episode.final_distance_m, episode.actions[-20:])
     return merged
 
 

@@ -1,11 +1,13 @@
 """Closed-loop evaluation: the oracle succeeds, stops and garbage never move, walls are hit."""
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from litevla.control import ExecutorConfig
 from litevla.policy import Prediction, prediction_from_text
 from litevla.sim.evaluate import (
     ConstantPolicy,
@@ -16,12 +18,15 @@ from litevla.sim.evaluate import (
     evaluate,
     evaluate_episode,
     main_eval_sim,
+    measured_latency_s,
 )
 from litevla.sim.robot import TurtleBotSim
 from litevla.sim.world import SimConfig, obstacle_distance
 
 SMALL = SimConfig(image_height=48, image_width=64)
 SHORT = EvalConfig(sim=SMALL, time_limit_s=3.0)
+WHOLE_CHUNKS = ExecutorConfig(execution="stop_and_wait")
+"""Each chunk runs in full before the next query."""
 
 
 def constant(text: str) -> PolicyFactory:
@@ -29,7 +34,7 @@ def constant(text: str) -> PolicyFactory:
 
 
 def assert_never_moved(episode: EpisodeEval) -> None:
-    assert len(episode.trajectory) == round(SHORT.time_limit_s * SHORT.control_hz) + 1
+    assert len(episode.trajectory) == round(SHORT.time_limit_s * SHORT.executor.control_rate_hz) + 1
     assert np.abs(np.array(episode.trajectory) - episode.trajectory[0]).max() < 1e-6
 
 
@@ -60,7 +65,7 @@ def test_stop_never_moves_the_robot_and_fails() -> None:
     episode = evaluate_episode(constant("stop"), 1000, SHORT)
     assert_never_moved(episode)
     assert not episode.success and episode.time_to_target_s is None
-    assert episode.queries == 6  # 3 s of 0.5 s stop holds
+    assert episode.queries == 60, "after a stop the executor asks again at the next tick"
     assert episode.parse_failures == 0
 
 
@@ -69,8 +74,8 @@ def test_garbage_never_moves_the_robot_and_every_query_is_a_parse_failure(text: 
     episode = evaluate_episode(constant(text), 1000, SHORT)
     assert_never_moved(episode)
     assert not episode.success
-    assert episode.queries == episode.parse_failures == 6
-    assert episode.actions == (text,) * 6
+    assert episode.queries == episode.parse_failures == 60
+    assert episode.actions == (text,) * 60
 
 
 def test_a_stop_that_did_not_parse_is_not_a_success() -> None:
@@ -91,7 +96,7 @@ def test_driving_into_a_wall_registers_collisions() -> None:
         sim.place(half - 0.5, float(ys[np.argmax(gaps)]), 0.0)
         return ConstantPolicy("forward_0.3_5.0s")
 
-    episode = evaluate_episode(facing_wall, 0, SHORT)
+    episode = evaluate_episode(facing_wall, 0, replace(SHORT, executor=WHOLE_CHUNKS))
     assert episode.collided
     assert 0 < episode.collision_ticks < len(episode.trajectory) - 1  # free at first
     assert episode.queries == 1
@@ -106,23 +111,68 @@ def test_same_seed_and_policy_give_the_same_episode() -> None:
 
 
 def test_time_limit_cuts_the_running_action() -> None:
-    config = EvalConfig(sim=SMALL, time_limit_s=2.3)
+    config = EvalConfig(sim=SMALL, executor=WHOLE_CHUNKS, time_limit_s=2.3)
     episode = evaluate_episode(constant("turn_left_0.5_5.0s"), 1000, config)
     assert episode.sim_time_s == pytest.approx(2.3)
     assert episode.queries == 1
     assert len(episode.trajectory) == 47
 
 
-def test_max_action_s_requeries_before_the_action_ends() -> None:
-    config = EvalConfig(sim=SMALL, time_limit_s=2.3, max_action_s=1.0)
+def test_replace_on_arrival_queries_back_to_back_while_the_chunk_runs() -> None:
+    executor = ExecutorConfig(execution="replace_on_arrival", stale_timeout_s=2.0)
+    config = EvalConfig(sim=SMALL, executor=executor, latency_s=(1.0,), time_limit_s=2.3)
     episode = evaluate_episode(constant("turn_left_0.5_5.0s"), 1000, config)
-    assert episode.sim_time_s == pytest.approx(2.3)
-    assert episode.queries == 3
+    assert episode.queries == 3, "asked at 0, 1 and 2 s"
+    yaws = [pose[2] for pose in episode.trajectory]
+    assert yaws[20] == pytest.approx(yaws[0]), "nothing moves before the first answer"
+    assert yaws[-1] - yaws[20] == pytest.approx(0.5 * 1.3, abs=0.1)
+
+
+def test_stop_and_wait_stands_still_while_each_query_runs() -> None:
+    executor = ExecutorConfig(execution="stop_and_wait", stale_timeout_s=2.0)
+    config = EvalConfig(sim=SMALL, executor=executor, latency_s=(1.0,), time_limit_s=4.5)
+    episode = evaluate_episode(constant("turn_left_0.5_1.0s"), 1000, config)
+    yaws = np.array([pose[2] for pose in episode.trajectory])
+    turning = np.abs(np.diff(yaws)) > 0.01
+    assert episode.queries == 3, "asked at 0, 2 and 4 s"
+    assert not turning[:20].any() and turning[22:38].all() and not turning[42:58].any()
+
+
+def test_latency_aware_skips_the_part_of_a_chunk_its_latency_used_up() -> None:
+    executor = ExecutorConfig(execution="latency_aware", stale_timeout_s=2.0)
+    config = EvalConfig(sim=SMALL, executor=executor, latency_s=(0.5,), time_limit_s=0.95)
+    turned = evaluate_episode(constant("turn_left_0.5_0.8s"), 1000, config).trajectory
+    assert turned[-1][2] - turned[0][2] == pytest.approx(0.5 * 0.3, abs=0.05)
+
+
+def test_latencies_are_drawn_per_query_and_reproducibly() -> None:
+    executor = ExecutorConfig(execution="replace_on_arrival", stale_timeout_s=3.0)
+    config = EvalConfig(sim=SMALL, executor=executor, latency_s=(0.2, 1.0), time_limit_s=8.0)
+    first, second = (evaluate_episode(constant("turn_left_0.5_5.0s"), 1000, config) for _ in "ab")
+    assert first.trajectory == second.trajectory
+    assert 8 < first.queries < 40, "some answers took 0.2 s and some 1 s"
+
+
+def test_answers_from_frames_older_than_the_limit_never_move_the_robot() -> None:
+    executor = ExecutorConfig(max_frame_age_s=2.0, stale_timeout_s=3.0)
+    config = EvalConfig(sim=SMALL, executor=executor, latency_s=(1.0,), time_limit_s=3.0)
+    episode = evaluate_episode(constant("forward_0.2_5.0s"), 1000, config)
+    assert episode.discarded == 0
+    with pytest.raises(ValueError, match=r"max_frame_age_s=0.5 s .* latency of 1 s"):
+        EvalConfig(executor=ExecutorConfig(max_frame_age_s=0.5), latency_s=(1.0,))
+
+
+def test_a_latency_from_a_benchmark_file_is_read_per_query(tmp_path: Path) -> None:
+    bench = tmp_path / "bench.json"
+    bench.write_text(json.dumps({"rows": [{"backend": "gguf", "totals_s": [1.0, 1.5]}]}))
+    assert measured_latency_s(bench, "gguf") == (1.0, 1.5)
+    with pytest.raises(ValueError, match="no row for backend 'torch'"):
+        measured_latency_s(bench, "torch")
 
 
 def test_control_period_must_be_whole_physics_steps() -> None:
     with pytest.raises(ValueError, match="whole number"):
-        EvalConfig(control_hz=30.0)
+        EvalConfig(executor=ExecutorConfig(control_rate_hz=30.0))
 
 
 def test_main_eval_sim_writes_report_and_plot(
