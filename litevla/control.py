@@ -18,13 +18,16 @@ Three execution policies (``ExecutorConfig.execution``), for a model that needs 
   runs in full from then on; queries run back to back on the newest frame. The robot keeps
   moving, but every chunk starts (and ends) one latency late: it overshoots by the distance
   covered during the query.
-- ``latency_aware``: a chunk is anchored to its frame's time, as if it had started when its
-  frame was taken: the part already elapsed on arrival is skipped, so a turn computed on an
-  old frame ends when it should have, and a chunk shorter than the latency does nothing. The
-  next query waits for a frame taken after the running chunk took effect, so each decision
-  sees the motion of the one before. (LeRobot's asynchronous client does the same with
-  time-stamped actions: it drops those whose time has passed and asks for a new chunk before
-  the queue runs out; with one action per answer there is nothing to blend.)
+- ``latency_aware``: a chunk counts what the robot has already done of it. When it continues
+  the motion that has been running since its frame was taken (same verb and speed), that part
+  is skipped, as if the chunk had started with its frame: a drive or turn computed on an old
+  frame ends when it should have, not one latency late. A chunk that changes the motion runs
+  in full from its arrival, since the robot has done none of it (skipping would turn a
+  correction shorter than the latency into nothing, for ever). The next query waits for a
+  frame taken after the running chunk took effect, so each decision sees the motion of the one
+  before. (LeRobot's asynchronous client time-stamps every action of a chunk and drops those
+  whose time has passed, and asks for the next chunk before its queue runs out; with one
+  action per answer there is nothing to blend.)
 
 For every policy a prediction whose frame is older than ``max_frame_age_s`` on arrival is
 discarded and counted (:attr:`ChunkExecutor.discarded`): it never moves the robot.
@@ -137,9 +140,11 @@ class ChunkExecutor:
         self.clock = clock
         self._prediction: Prediction | None = None
         self._started = 0.0
-        """When the running chunk counts as started (its frame's time under latency_aware)."""
+        """When the running chunk counts as started; its duration runs from here."""
         self._arrived = -float("inf")
         """When the running chunk took effect."""
+        self._motion_since = 0.0
+        """Since when the running chunk's motion has been executed without a break."""
         self._fault = ""
         self._closed = False
         self.discarded = 0
@@ -163,11 +168,26 @@ class ChunkExecutor:
             if now - frame_time_s > self.config.max_frame_age_s:
                 self.discarded += 1
                 return False
+            done = 0.0
+            if self.config.execution == "latency_aware":
+                done = self._already_done(prediction, frame_time_s, now)
+            self._motion_since = self._motion_since if done > 0 else now
             self._prediction = prediction
             self._arrived = now
-            self._started = frame_time_s if self.config.execution == "latency_aware" else now
+            self._started = now - done
             self._fault = ""
         return True
+
+    def _already_done(self, prediction: Prediction, frame_time_s: float, now: float) -> float:
+        """Seconds of ``prediction``'s motion the robot has executed since its frame was taken."""
+        running = self._prediction
+        if running is None or not (running.parsed and prediction.parsed):
+            return 0.0
+        new, old = prediction.action, running.action
+        if new.verb == "stop" or (new.verb, new.speed) != (old.verb, old.speed):
+            return 0.0
+        end = self._started + old.duration_s
+        return max(0.0, min(now, end) - max(frame_time_s, self._motion_since))
 
     def wants_frame(self, frame_time_s: float) -> bool:
         """Whether a frame taken at ``frame_time_s`` may be sent to the policy now."""

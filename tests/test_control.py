@@ -116,22 +116,49 @@ def executor_for(clock, execution, **fields):
     return ChunkExecutor(ExecutorConfig(execution=execution, **fields), clock)
 
 
-def test_latency_aware_anchors_a_chunk_to_its_frame_and_skips_what_elapsed():
+def test_latency_aware_skips_what_the_robot_already_drove_of_a_continued_motion():
     clock = Clock()
     executor = executor_for(clock, "latency_aware")
-    executor.submit(predict("forward_0.2_1.0s"), frame_time_s=clock.now - 0.6)
+    executor.submit(predict("forward_0.2_1.0s"), frame_time_s=clock.now)
+    clock.now += 0.6
+    executor.submit(predict("forward_0.2_1.0s"), frame_time_s=clock.now - 0.3)
+    clock.now += 0.69  # 0.3 s of it had been driven when it arrived
     assert executor.command() == Command(0.2, 0.0, "executing")
-    clock.now += 0.39
-    assert executor.command().reason == "executing"
     clock.now += 0.02
     assert executor.command() == Command(0.0, 0.0, "chunk_done")
 
 
-def test_latency_aware_turns_a_chunk_shorter_than_its_latency_into_nothing():
+def test_latency_aware_runs_a_new_motion_in_full_from_its_arrival():
     clock = Clock()
     executor = executor_for(clock, "latency_aware")
+    executor.submit(predict("forward_0.2_3.0s"), frame_time_s=clock.now)
+    clock.now += 1.0
     executor.submit(predict("turn_left_0.5_0.5s"), frame_time_s=clock.now - 1.0)
+    clock.now += 0.49  # shorter than its latency, yet none of it has been done
+    assert executor.command() == Command(0.0, 0.5, "executing")
+    clock.now += 0.02
+    assert executor.command().reason == "chunk_done"
+
+
+def test_latency_aware_drops_a_chunk_the_robot_has_already_driven_in_full():
+    clock = Clock()
+    executor = executor_for(clock, "latency_aware", stale_timeout_s=5.0)
+    executor.submit(predict("forward_0.2_2.0s"), frame_time_s=clock.now)
+    clock.now += 1.5
+    executor.submit(predict("forward_0.2_0.5s"), frame_time_s=clock.now - 1.0)
     assert executor.command() == Command(0.0, 0.0, "chunk_done")
+
+
+def test_latency_aware_counts_only_the_time_the_motion_really_ran():
+    clock = Clock()
+    executor = executor_for(clock, "latency_aware", stale_timeout_s=5.0)
+    executor.submit(predict("turn_left_0.5_0.5s"), frame_time_s=clock.now)
+    clock.now += 1.0  # the turn ended 0.5 s ago; the robot has stood still since
+    executor.submit(predict("turn_left_0.5_1.0s"), frame_time_s=clock.now - 0.8)
+    clock.now += 0.69  # 0.3 s of the new turn (100.2 to 100.5) had been done
+    assert executor.command() == Command(0.0, 0.5, "executing")
+    clock.now += 0.02
+    assert executor.command().reason == "chunk_done"
 
 
 def test_replace_on_arrival_runs_a_chunk_in_full_from_its_arrival():

@@ -138,11 +138,19 @@ def test_stop_and_wait_stands_still_while_each_query_runs() -> None:
     assert not turning[:20].any() and turning[22:38].all() and not turning[42:58].any()
 
 
-def test_latency_aware_skips_the_part_of_a_chunk_its_latency_used_up() -> None:
-    executor = ExecutorConfig(execution="latency_aware", stale_timeout_s=2.0)
-    config = EvalConfig(sim=SMALL, executor=executor, latency_s=(0.5,), time_limit_s=0.95)
+@pytest.mark.parametrize(
+    ("execution", "turning_s"),
+    [
+        ("replace_on_arrival", 1.5),  # from the first answer at 0.5 s to the end
+        ("stop_and_wait", 1.0),  # 0.5-1.3 s, then asked at 1.3 s and turning from 1.8 s
+        ("latency_aware", 1.3),  # 0.5-1.3 s, then 1.5-2.0 s: 0.3 s of that chunk was done
+    ],
+)
+def test_each_execution_policy_turns_for_as_long_as_it_should(execution, turning_s) -> None:
+    executor = ExecutorConfig(execution=execution)
+    config = EvalConfig(sim=SMALL, executor=executor, latency_s=(0.5,), time_limit_s=2.0)
     turned = evaluate_episode(constant("turn_left_0.5_0.8s"), 1000, config).trajectory
-    assert turned[-1][2] - turned[0][2] == pytest.approx(0.5 * 0.3, abs=0.05)
+    assert turned[-1][2] - turned[0][2] == pytest.approx(0.5 * turning_s, abs=0.04)
 
 
 def test_latencies_are_drawn_per_query_and_reproducibly() -> None:
