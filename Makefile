@@ -62,6 +62,7 @@ reproduce: reproduce-table1
 	$(PY) experiments/pi4_estimate/run.py
 	$(PY) experiments/dataset/run.py
 	$(PY) experiments/figure3/run.py
+	$(PY) experiments/latency/run.py
 	$(PY) paper/ledger.py
 
 clean:

@@ -31,6 +31,11 @@
   where: Sec. III, Table I
   expected: 11 s per query on a Raspberry Pi 4
   measure: pi4_estimate:torch
+- id: moving-while-reasoning
+  claim: Action chunking keeps the robot moving and reaching its goal while the model reasons at 0.09 Hz (about 11 s per query)
+  where: Sec. I contributions, Sec. III (ROS 2 integration), Sec. VI
+  expected: the task done, the robot moving, at ~11 s per query
+  measure: latency:default
 - id: fp32-vs-baseline
   claim: FP32 LiteVLA (LoRA merged) takes about 18 min per forward pass where the FP32 baseline takes 11 s
   where: Table I, Sec. IV

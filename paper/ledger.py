@@ -22,12 +22,14 @@ TABLE1_RESULTS = ROOT / "runs/experiments/table1/results.json"
 DATA_CARD = ROOT / "data_cards/sim_default.json"
 PAPER_TRAIN_CONFIG = ROOT / "configs/train/smolvlm_256m_paper.yaml"
 PI4_RESULTS = ROOT / "runs/experiments/pi4_estimate/results.json"
+LATENCY_RESULTS = ROOT / "runs/experiments/latency/results.json"
 Measured = tuple[str, str, str]
 """(measured value, verdict, hardware or source)."""
 
 
-def _table1() -> Any:
-    spec = importlib.util.spec_from_file_location("table1_run", ROOT / "experiments/table1/run.py")
+def _experiment(name: str) -> Any:
+    path = ROOT / f"experiments/{name}/run.py"
+    spec = importlib.util.spec_from_file_location(f"{name}_run", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -59,7 +61,7 @@ def table1(key: str) -> Measured:
             "paper's 1080 s / 11 s = 98x cannot both hold for the same network"
         )
         return text, "inconsistent in the paper", _hardware(results)
-    module = _table1()
+    module = _experiment("table1")
     expected = yaml.safe_load((ROOT / "experiments/table1/expected.yaml").read_text())
     claims = {
         c: v for c, v in zip(expected["claims"], module.verdicts(results, expected), strict=True)
@@ -120,6 +122,35 @@ def pi4_estimate(key: str) -> Measured:
     return text, "not testable here (no Raspberry Pi 4)", "experiments/pi4_estimate/config.yaml"
 
 
+def latency(key: str) -> Measured:
+    if not LATENCY_RESULTS.exists():
+        return "not run", "not run yet", "`python experiments/latency/run.py`"
+    results = json.loads(LATENCY_RESULTS.read_text())
+    module = _experiment("latency")
+    horizon = min(results["policies"], key=lambda h: abs(float(h) - module.default_horizon_s()))
+    execution = results["environment"]["default_execution"]
+    cells = {c["latency_s"]: c for c in module._cells(results, float(horizon), execution)}
+    text = ", ".join(
+        f"{latency:g} s: {cell['success_rate']:.0%} success"
+        + ("" if (time_s := cell["mean_time_to_target_s"]) is None else f" in {time_s:.1f} s")
+        for latency, cell in sorted(cells.items())
+    )
+    slowest = max(cells)
+    holds = all(ok for _, ok in module.bars(results, float(horizon), execution))
+    verdict = (
+        (
+            f"reproduced up to {module.CHECKED_LATENCY_S:g} s; "
+            if holds
+            else f"not reproduced at {module.CHECKED_LATENCY_S:g} s; "
+        )
+        + ("reproduced" if cells[slowest]["success_rate"] >= 0.8 else "not reproduced")
+        + f" at {slowest:g} s"
+    )
+    env = results["environment"]
+    origin = f"simulated, arenas {env['arenas']}, `{execution}`, chunk horizon {horizon} s"
+    return f"default policy: {text}", verdict, origin
+
+
 def _verdict(holds: bool) -> str:
     return "reproduced" if holds else "not reproduced"
 
@@ -129,6 +160,7 @@ SOURCES: dict[str, Callable[[str], Measured]] = {
     "data_card": data_card,
     "config": config,
     "pi4_estimate": pi4_estimate,
+    "latency": latency,
 }
 
 

@@ -92,3 +92,49 @@ def test_figure3_lists_every_roadmap_phase(tmp_path, monkeypatch):
 
     for phase in PHASES:
         assert f"| {phase.number} | {phase.name} | `{phase.package}` |" in text
+
+
+def latency_results(cells):
+    operator = {"success_rate": 1.0, "collision_rate": 0.05, "mean_time_to_target_s": 4.0}
+    rows = []
+    for (execution, latency), (success, collision, time_s) in cells.items():
+        rows.append(
+            {
+                "horizon_s": 2.0,
+                "execution": execution,
+                "latency_s": latency,
+                "success_rate": success,
+                "collision_rate": collision,
+                "mean_time_to_target_s": time_s,
+            }
+        )
+    return {"operator": operator, "cells": rows}
+
+
+def test_latency_recommends_the_execution_that_succeeds_most_then_collides_least():
+    latency = load("latency")
+    results = latency_results(
+        {
+            ("stop_and_wait", 0): (1.0, 0.0, 4.0),
+            ("stop_and_wait", 1.0): (1.0, 0.0, 9.0),
+            ("stop_and_wait", 5): (0.0, 0.0, None),  # past 2.5 s: not counted
+            ("latency_aware", 0): (1.0, 0.0, 4.0),
+            ("latency_aware", 1.0): (1.0, 0.1, 5.0),
+            ("latency_aware", 5): (1.0, 0.0, 20.0),
+        }
+    )
+    assert latency.recommended(results, 2.0) == "stop_and_wait"
+
+
+def test_latency_bars_compare_with_no_latency_and_with_the_operator():
+    latency = load("latency")
+    cells = {
+        ("latency_aware", 0): (1.0, 0.05, 4.0),
+        ("latency_aware", 1.0): (0.85, 0.05, 5.9),
+        ("latency_aware", 2.5): (0.5, 0.05, 9.0),
+    }
+    checks = dict(latency.bars(latency_results(cells), 2.0, "latency_aware"))
+    assert all(checks.values())
+    cells[("latency_aware", 1.0)] = (0.85, 0.1, 6.1)
+    checks = dict(latency.bars(latency_results(cells), 2.0, "latency_aware"))
+    assert [holds for holds in checks.values()] == [True, False, False, True]

@@ -1,0 +1,11 @@
+# Moving while reasoning: closed loop in held-out simulated arenas, each answer arriving
+# `latency_s` sim seconds after its frame while the physics runs on (litevla eval sim).
+first_seed: 2000          # held-out arenas (the default dataset is recorded in arenas 0-79)
+episodes: 20
+latencies_s: [0, 0.1, 0.25, 0.5, 1, 2, 2.5, 5, 11]  # 11 s: the paper's Pi 4
+executions: [stop_and_wait, replace_on_arrival, latency_aware]
+# One tiny policy per chunk horizon (PrepareConfig.chunk_horizon_s): the default recipe at its
+# own horizon, the others on the default dataset's episodes relabelled at that horizon.
+chunk_horizons_s: [0.5, 1.0, 2.0]
+eval:                     # EvalConfig fields shared by every cell
+  time_limit_s: 60.0

@@ -1,0 +1,312 @@
+"""Moving while reasoning: closed-loop success against query latency, per execution policy.
+
+``python experiments/latency/run.py`` trains the tiny policy of every chunk horizon in
+``config.yaml`` that ``runs/`` lacks, drives each in the held-out arenas at every latency under
+every execution policy (answers arrive ``latency_s`` sim seconds after their frame, while the
+physics runs on), drives the scripted operator in the same arenas as the baseline, saves
+``runs/experiments/latency/results.json`` and writes ``RESULTS.md`` and ``latency.png`` here.
+``--render-only`` rewrites those two from the saved results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import time
+from dataclasses import asdict, replace
+from datetime import UTC, datetime
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+HERE = Path(__file__).resolve().parent
+RESULTS = Path("runs/experiments/latency/results.json")
+CHECKED_LATENCY_S = 1.0
+"""The latency at which the recommended execution policy must keep the robot moving."""
+SLOW_LATENCY_S = 2.5
+"""The latency at which it must still collide no more often than with none."""
+
+
+def default_horizon_s() -> float:
+    """The chunk horizon of the default recipe's labels."""
+    from litevla.data.prepare import PrepareConfig
+
+    return PrepareConfig().chunk_horizon_s
+
+
+def horizon_policy(horizon_s: float) -> Path:
+    """The default recipe's merged policy at chunk horizon ``horizon_s``, trained when missing.
+
+    The default horizon is the default policy itself; another relabels the default dataset's
+    episodes at that horizon (a copy beside it) and fine-tunes the same pre-trained base.
+    """
+    from litevla.data.prepare import PrepareConfig, prepare_dataset
+    from litevla.sim.record import ensure_default_dataset
+    from litevla.training.config import TrainConfig
+    from litevla.training.train import default_policy, train
+
+    if horizon_s == default_horizon_s():
+        return default_policy() / "merged"
+    default = TrainConfig()
+    suffix = f"_horizon_{horizon_s:g}s"
+    dataset = default.dataset.with_name(default.dataset.name + suffix)
+    out = default.out.with_name(default.out.name + suffix)
+    if not (out / "merged" / "config.json").exists():
+        if not (dataset / "samples.parquet").exists():
+            ensure_default_dataset(default.dataset)
+            shutil.rmtree(dataset, ignore_errors=True)
+            shutil.copytree(default.dataset / "episodes", dataset / "episodes")
+            print(prepare_dataset(dataset, PrepareConfig(chunk_horizon_s=horizon_s)).summary())
+        train(replace(default, dataset=dataset, out=out))
+    return out / "merged"
+
+
+def _cell(report: Any) -> dict[str, Any]:
+    return {
+        "success_rate": report.success_rate,
+        "collision_rate": report.collision_rate,
+        "mean_time_to_target_s": report.mean_time_to_target_s,
+        "mean_queries": report.mean_queries,
+        "discarded": sum(e.discarded for e in report.episodes),
+        "parse_failure_rate": report.parse_failure_rate,
+    }
+
+
+def run(config_path: Path, horizons_s: list[float] | None = None) -> dict[str, Any]:
+    """Every cell of the sweep; cells already in ``runs/`` for the same settings are reused, so
+    processes given different ``horizons_s`` can share the work."""
+    from litevla.config import override
+    from litevla.control import ExecutorConfig
+    from litevla.runtime import PolicyConfig, load_policy
+    from litevla.sim.evaluate import EvalConfig, OraclePolicy
+    from litevla.training.card import cpu_name
+
+    config = yaml.safe_load(config_path.read_text())
+    shared = override(EvalConfig(), [f"{k}={json.dumps(v)}" for k, v in config["eval"].items()])
+    seeds = range(config["first_seed"], config["first_seed"] + config["episodes"])
+    at_once = replace(shared, executor=ExecutorConfig(execution="replace_on_arrival"))
+    key = {"eval": asdict(at_once), "seeds": list(seeds)}
+    operator = _cached("operator", key, partial(_drive, OraclePolicy, seeds, at_once, "operator"))
+    results: dict[str, Any] = {"operator": operator, "policies": {}, "cells": []}
+    for horizon_s in horizons_s or config["chunk_horizons_s"]:
+        checkpoint = horizon_policy(horizon_s)
+        final = json.loads((checkpoint.parent / "metadata.json").read_text())["final"]
+        results["policies"][str(horizon_s)] = {
+            "checkpoint": str(checkpoint),
+            "exact_match": final["accuracy"],
+            "verb_accuracy": final["verb_accuracy"],
+        }
+        policy = load_policy(PolicyConfig(backend="torch", checkpoint=checkpoint, threads=1))
+        for execution in config["executions"]:
+            for latency_s in config["latencies_s"]:
+                executor = ExecutorConfig(execution=execution).covering(latency_s)
+                cell_config = replace(shared, executor=executor, latency_s=(float(latency_s),))
+                key = {"eval": asdict(cell_config), "seeds": list(seeds), "policy": final}
+                name = f"h{horizon_s:g}_{execution}_{latency_s:g}"
+                drive = partial(_drive, lambda sim, p=policy: p, seeds, cell_config, name)
+                cell = _cached(name, key, drive)
+                cell.update(horizon_s=horizon_s, execution=execution, latency_s=latency_s)
+                results["cells"].append(cell)
+    results["environment"] = {
+        "cpu": cpu_name(),
+        "cores": os.cpu_count(),
+        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "arenas": f"{seeds.start}-{seeds.stop - 1}",
+        "default_execution": ExecutorConfig().execution,
+    }
+    if horizons_s is None:
+        RESULTS.write_text(json.dumps(results, indent=2) + "\n")
+    return results
+
+
+def _drive(make_policy: Any, seeds: range, config: Any, name: str) -> dict[str, Any]:
+    from litevla.sim.evaluate import evaluate
+
+    began = time.perf_counter()
+    report = evaluate(make_policy, seeds, config, progress=False)
+    print(f"{name}: {report.summary()}", flush=True)
+    return {**_cell(report), "wall_s": time.perf_counter() - began}
+
+
+def _cached(name: str, key: dict[str, Any], measure: Any) -> dict[str, Any]:
+    """``measure()``, or its saved result when it was measured with the same ``key``."""
+    path = RESULTS.parent / "cells" / f"{name}.json"
+    key = json.loads(json.dumps(key, default=str))
+    if path.exists() and (saved := json.loads(path.read_text()))["key"] == key:
+        return saved["cell"]
+    cell = measure()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"key": key, "cell": cell}, indent=2) + "\n")
+    return cell
+
+
+def _cells(results: dict[str, Any], horizon_s: float, execution: str) -> list[dict[str, Any]]:
+    return [
+        c for c in results["cells"] if c["horizon_s"] == horizon_s and c["execution"] == execution
+    ]
+
+
+def recommended(results: dict[str, Any], horizon_s: float) -> str:
+    """The execution policy with the most successes up to ``SLOW_LATENCY_S``, then the fewest
+    collisions, then the shortest time to target."""
+
+    def score(execution: str) -> tuple[float, float, float]:
+        cells = [
+            c for c in _cells(results, horizon_s, execution) if c["latency_s"] <= SLOW_LATENCY_S
+        ]
+        times = [c["mean_time_to_target_s"] or 60.0 for c in cells]
+        return (
+            -sum(c["success_rate"] for c in cells),
+            sum(c["collision_rate"] for c in cells),
+            sum(times),
+        )
+
+    executions = sorted({c["execution"] for c in results["cells"]})
+    return min(executions, key=score)
+
+
+def bars(results: dict[str, Any], horizon_s: float, execution: str) -> list[tuple[str, bool]]:
+    """The checks of the moving-while-reasoning claim on one policy and execution policy."""
+    by_latency = {c["latency_s"]: c for c in _cells(results, horizon_s, execution)}
+    at_zero, checked = by_latency[0], by_latency[CHECKED_LATENCY_S]
+    operator = results["operator"]
+    zero_time, checked_time = at_zero["mean_time_to_target_s"], checked["mean_time_to_target_s"]
+    slow = by_latency.get(SLOW_LATENCY_S)
+    return [
+        (f"success at {CHECKED_LATENCY_S:g} s >= 80%", checked["success_rate"] >= 0.8),
+        (
+            f"episodes with a collision at {CHECKED_LATENCY_S:g} s <= the operator's",
+            checked["collision_rate"] <= operator["collision_rate"],
+        ),
+        (
+            f"time to target at {CHECKED_LATENCY_S:g} s <= 1.5x at 0 s",
+            None not in (zero_time, checked_time) and checked_time <= 1.5 * zero_time,
+        ),
+        (
+            f"episodes with a collision at {SLOW_LATENCY_S:g} s <= at 0 s",
+            slow is not None and slow["collision_rate"] <= at_zero["collision_rate"],
+        ),
+    ]
+
+
+def plot(results: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    horizons = list(results["policies"])
+    executions = sorted({c["execution"] for c in results["cells"]})
+    figure, axes = plt.subplots(
+        3, len(horizons), figsize=(4 * len(horizons), 9), sharex=True, squeeze=False
+    )
+    rows = (
+        ("success_rate", "success"),
+        ("collision_rate", "episodes with a collision"),
+        ("mean_time_to_target_s", "time to target (s)"),
+    )
+    operator = results["operator"]
+    for column, horizon in enumerate(horizons):
+        for row, (key, label) in enumerate(rows):
+            axis = axes[row][column]
+            for execution in executions:
+                cells = _cells(results, float(horizon), execution)
+                x = [max(c["latency_s"], 0.05) for c in cells]
+                axis.plot(x, [c[key] for c in cells], marker="o", label=execution)
+            if operator[key] is not None:
+                axis.axhline(operator[key], color="grey", linestyle="--", label="operator")
+            axis.set_xscale("log")
+            axis.set_ylabel(label)
+            if row == 0:
+                axis.set_title(f"chunk horizon {float(horizon):g} s")
+            if row == len(rows) - 1:
+                axis.set_xlabel("latency (s; 0 drawn at 0.05)")
+    axes[0][0].legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
+def _fmt(cell: dict[str, Any]) -> str:
+    time_s = cell["mean_time_to_target_s"]
+    time_text = "-" if time_s is None else f"{time_s:.1f} s"
+    return f"{cell['success_rate']:.0%} / {cell['collision_rate']:.0%} / {time_text}"
+
+
+def render(results: dict[str, Any]) -> Path:
+    env = results["environment"]
+    executions = sorted({c["execution"] for c in results["cells"]})
+    operator = results["operator"]
+    lines = [
+        "# Latency: moving while reasoning (results)",
+        "",
+        f"Run on {env['date']}: {env['cpu']}, {env['cores']} cores; arenas {env['arenas']} "
+        "(held out), sim time, deterministic. Each cell: success / episodes with a collision / "
+        "mean time to target over the successful episodes. The scripted operator, answering at "
+        f"once, in the same arenas: {_fmt(operator)}.",
+        "",
+    ]
+    for horizon, policy in results["policies"].items():
+        horizon_s = float(horizon)
+        best = recommended(results, horizon_s)
+        lines += [
+            f"## Chunk horizon {horizon_s:g} s",
+            "",
+            f"`{policy['checkpoint']}`: {policy['exact_match']:.1%} exact-match, "
+            f"{policy['verb_accuracy']:.1%} verb accuracy on its validation frames. "
+            f"Best execution policy (most successes up to {SLOW_LATENCY_S:g} s): `{best}`.",
+            "",
+            "| latency | " + " | ".join(executions) + " |",
+            "| --- | " + " | ".join("---" for _ in executions) + " |",
+        ]
+        latencies = sorted({c["latency_s"] for c in results["cells"]})
+        for latency in latencies:
+            row = {
+                c["execution"]: c
+                for c in results["cells"]
+                if c["horizon_s"] == horizon_s and c["latency_s"] == latency
+            }
+            cells = " | ".join(_fmt(row[e]) if e in row else "-" for e in executions)
+            lines.append(f"| {latency:g} s | {cells} |")
+        checks = bars(results, horizon_s, best)
+        lines += [
+            "",
+            "Checks on `"
+            + best
+            + "`: "
+            + "; ".join(f"{name}: {'yes' if holds else 'NO'}" for name, holds in checks)
+            + ".",
+            "",
+        ]
+    lines += ["![latency](latency.png)", ""]
+    plot(results, HERE / "latency.png")
+    out = HERE / "RESULTS.md"
+    out.write_text("\n".join(lines))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", type=Path, default=HERE / "config.yaml")
+    parser.add_argument("--render-only", action="store_true")
+    parser.add_argument(
+        "--horizons-s",
+        type=float,
+        nargs="+",
+        help="measure these only (to share the sweep "
+        "between processes); a run without it collects every cell and writes the results",
+    )
+    args = parser.parse_args()
+    if args.horizons_s:
+        run(args.config, args.horizons_s)
+        return
+    results = json.loads(RESULTS.read_text()) if args.render_only else run(args.config)
+    print(f"wrote {render(results)}")
+
+
+if __name__ == "__main__":
+    main()
