@@ -301,8 +301,10 @@ def label_from_velocity(
 ) -> Action:
     """The discrete label for a teleop command ``(linear m/s, angular rad/s)`` held ``duration_s``.
 
-    Raises ValueError for non-finite input or a speed beyond ``limits``: such a recording is
-    reported as bad data rather than silently clipped.
+    Raises ValueError for non-finite input or a command beyond ``limits`` in either component:
+    such a recording is reported as bad data rather than silently clipped. The limits apply to
+    the command as recorded, before the speed is rounded to ``speed_step``, so 0.32 m/s with a
+    0.3 m/s limit is rejected rather than labelled ``forward_0.3``.
     """
     for name, value in (
         ("linear", linear),
@@ -311,6 +313,15 @@ def label_from_velocity(
     ):
         if not math.isfinite(value):
             raise ValueError(f"{name} must be finite, got {value!r}")
+    for value, limit, unit in (
+        (linear, limits.max_linear_mps, "m/s"),
+        (angular, limits.max_angular_radps, "rad/s"),
+    ):
+        if abs(value) > limit + 1e-9:
+            raise ValueError(
+                f"command (linear={linear} m/s, angular={angular} rad/s) is beyond the safety "
+                f"limit {limit} {unit}; check the teleop units or raise SafetyLimits"
+            )
     if abs(linear) < thresholds.stop_linear_mps and abs(angular) < thresholds.stop_angular_radps:
         return STOP
     if abs(angular) * thresholds.turn_radius_m > abs(linear):
@@ -320,15 +331,14 @@ def label_from_velocity(
         verb = "forward" if linear > 0 else "backward"
         raw_speed = abs(linear)
     speed = _quantize(raw_speed, thresholds.speed_step, SPEED_DECIMALS)
+    if speed > limits.max_speed(verb) + 1e-9:  # only when a limit is not a multiple of the step
+        raise ValueError(
+            f"command (linear={linear}, angular={angular}) rounds to {verb} at {speed}, beyond "
+            f"the safety limit {limits.max_speed(verb)}; make the limit a multiple of speed_step"
+        )
     duration = _quantize(duration_s, thresholds.duration_step_s, DURATION_DECIMALS)
     duration = min(
         duration,
         math.floor(limits.max_duration_s * 10**DURATION_DECIMALS) / 10**DURATION_DECIMALS,
     )
-    action = Action(verb, speed, duration)
-    if speed > limits.max_speed(verb) + 1e-9:
-        raise ValueError(
-            f"command (linear={linear}, angular={angular}) gives {verb} at {speed}, beyond the "
-            f"safety limit {limits.max_speed(verb)}; check the teleop units or raise SafetyLimits"
-        )
-    return action
+    return Action(verb, speed, duration)

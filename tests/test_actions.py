@@ -282,6 +282,22 @@ def test_label_from_velocity_rejects_out_of_limit_and_non_finite_commands():
     )
 
 
+@pytest.mark.parametrize(
+    ("linear", "angular"),
+    [(0.32, 0.0), (-0.31, 0.0), (0.0, 1.02), (0.0, -1.1), (0.35, 0.9)],
+)
+def test_label_from_velocity_rejects_a_command_beyond_the_limits_before_rounding(linear, angular):
+    # 0.32 m/s would round to forward_0.3, inside the limit; (0.35, 0.9) is a turn whose
+    # linear part is beyond it.
+    with pytest.raises(ValueError, match="beyond the safety limit"):
+        label_from_velocity(linear, angular, 1.0)
+
+
+def test_label_from_velocity_accepts_commands_at_the_limits():
+    assert format_action(label_from_velocity(0.3, 0.0, 1.0)) == "forward_0.3_1.0s"
+    assert format_action(label_from_velocity(0.0, -1.0, 1.0)) == "turn_right_1.0_1.0s"
+
+
 def test_every_label_is_a_parseable_action():
     for linear, angular in itertools.product([-0.3, -0.1, 0.0, 0.03, 0.3], [-1.0, -0.1, 0, 0.7]):
         label = label_from_velocity(linear, angular, 1.3)

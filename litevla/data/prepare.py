@@ -306,6 +306,16 @@ def process_episode(
                 "frames its logs list",
             )
         )
+    skipped = meta.get("skipped_messages") or {}
+    if skipped.get("count"):
+        problems.append(
+            Problem(
+                f"{rel}/meta.json",
+                f"{skipped['count']} bad message(s) skipped by import-bag: "
+                + _examples(list(skipped.get("examples", [])))
+                + (" ..." if skipped["count"] > len(skipped.get("examples", [])) else ""),
+            )
+        )
     frames, commands = read_streams(episode_dir, rel, complete, problems)
     if frames.empty:
         problems.append(Problem(rel, f"empty episode: no frames listed; {SKIP_HINT}"))

@@ -1,13 +1,26 @@
 """Algorithm 1 step 1: record one teleoperation episode to disk, crash-safely and incrementally.
 
-Every frame is encoded to a temporary name and ``os.replace``'d into place before its line is
-appended (and flushed) to ``frames.jsonl``, so a process killed at any instant leaves every
-listed frame whole and at most one unlisted PNG or temp file behind. Lines reach the kernel on
-each flush, which survives a crashed process; ``close`` also fsyncs, for power loss.
+What survives what:
+
+- A crashed or killed process: every frame is encoded to a temporary name and ``os.replace``'d
+  into place before its line is appended (and flushed) to ``frames.jsonl``, so every listed
+  frame is whole and at most one unlisted PNG or temp file is left behind; ``meta.json`` keeps
+  ``complete=false`` and prepare reads the logs.
+- Power loss or a kernel crash *during* recording: not safe. Frames and log lines are in the
+  page cache until the kernel writes them back (seconds), so the last frames may be lost or
+  listed but empty; prepare reports such a frame as truncated and skips it. An fsync per
+  frame would bound this loss but costs a disk flush every frame.
+- Power loss *after* ``close`` returned: safe. ``close`` fsyncs every frame, both logs, both
+  parquet indexes and their directories before it marks ``meta.json`` complete (itself
+  fsynced), so an episode that says ``complete=true`` has all its data on disk.
+- A full disk (or another write error): :class:`RecordingError` names the episode and what
+  could not be written; the episode stays ``complete=false`` and readable with the frames
+  listed before the failure, and the recorder refuses further writes.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -41,8 +54,29 @@ def next_episode_dir(root: Path) -> Path:
     return Path(root) / "episodes" / f"episode_{max(numbers, default=-1) + 1:06d}"
 
 
+class RecordingError(OSError):
+    """A write of an episode failed (a full disk, an I/O error); the message names the episode."""
+
+
+def fsync_dir(path: Path) -> None:
+    """Flush a directory's entries (renames, new files) to disk."""
+    descriptor = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+def fsync_file(path: Path) -> None:
+    with path.open("rb") as file:
+        os.fsync(file.fileno())
+
+
 def write_json_atomic(path: Path, payload: dict[str, Any]) -> None:
-    """Write JSON to a temp file and rename it over ``path``: readers see old or new, never half."""
+    """Write JSON to a temp file and rename it over ``path``: readers see old or new, never half.
+
+    The file and the rename are fsynced, so after a power loss ``path`` is old or new too.
+    """
     tmp = path.with_name(f".{path.name}.tmp")
     with tmp.open("w") as file:
         json.dump(payload, file, indent=2, sort_keys=True)
@@ -50,6 +84,20 @@ def write_json_atomic(path: Path, payload: dict[str, Any]) -> None:
         file.flush()
         os.fsync(file.fileno())
     os.replace(tmp, path)
+    fsync_dir(path.parent)
+
+
+def write_parquet_atomic(table: pd.DataFrame, path: Path) -> None:
+    """``table`` to ``path`` through a temp file, fsynced before and after the rename."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        table.to_parquet(tmp, index=False)
+        fsync_file(tmp)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp, path)
+    fsync_dir(path.parent)
 
 
 def _check_stamp(stamp_ns: int) -> int:
@@ -86,6 +134,7 @@ class EpisodeRecorder:
         self._frames_log: IO[str] = (self.episode_dir / "frames.jsonl").open("a")
         self._commands_log: IO[str] = (self.episode_dir / "commands.jsonl").open("a")
         self.closed = False
+        self.failed = False
 
     def add_frame(self, image: np.ndarray, stamp_ns: int) -> None:
         """Store an HxWx3 uint8 RGB frame taken at ``stamp_ns`` (int nanoseconds)."""
@@ -100,11 +149,15 @@ class EpisodeRecorder:
         file = frame_file(index)
         final = self.episode_dir / file
         tmp = final.with_name(f".{final.name}.tmp")
-        Image.fromarray(image).save(tmp, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
-        os.replace(tmp, final)
         row = {"index": index, "file": file, "stamp_ns": stamp_ns}
-        self._frames_log.write(json.dumps(row) + "\n")
-        self._frames_log.flush()
+        try:
+            Image.fromarray(image).save(tmp, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
+            os.replace(tmp, final)
+            self._append(self._frames_log, row)
+        except OSError as error:
+            tmp.unlink(missing_ok=True)
+            final.unlink(missing_ok=True)  # not listed yet: an unlisted PNG would only confuse
+            raise self._failed(f"frame {index} ({file})", error) from error
         self.frames.append(row)
 
     def add_command(self, linear: float, angular: float, stamp_ns: int) -> None:
@@ -119,22 +172,32 @@ class EpisodeRecorder:
         stamp_ns = _check_stamp(stamp_ns)
         self._check_open()
         row = {"stamp_ns": stamp_ns, "linear": float(linear), "angular": float(angular)}
-        self._commands_log.write(json.dumps(row) + "\n")
-        self._commands_log.flush()
+        try:
+            self._append(self._commands_log, row)
+        except OSError as error:
+            raise self._failed(f"command {len(self.commands)}", error) from error
         self.commands.append(row)
 
     def close(self, **final_meta: Any) -> None:
-        """Write ``index.parquet`` and ``commands.parquet``, then mark ``meta.json`` complete."""
+        """Make frames, logs and indexes durable, then mark ``meta.json`` complete."""
         self._check_open()
-        self._close_logs()
-        frames = pd.DataFrame(self.frames, columns=["index", "file", "stamp_ns"])
-        commands = pd.DataFrame(self.commands, columns=["stamp_ns", "linear", "angular"])
-        frames.astype({"index": "int64", "stamp_ns": "int64"}).to_parquet(
-            self.episode_dir / "index.parquet", index=False
-        )
-        commands.astype(
-            {"stamp_ns": "int64", "linear": "float64", "angular": "float64"}
-        ).to_parquet(self.episode_dir / "commands.parquet", index=False)
+        try:
+            self._close_logs()
+            for row in self.frames:
+                fsync_file(self.episode_dir / row["file"])
+            fsync_dir(self.episode_dir / "frames")
+            frames = pd.DataFrame(self.frames, columns=["index", "file", "stamp_ns"])
+            commands = pd.DataFrame(self.commands, columns=["stamp_ns", "linear", "angular"])
+            write_parquet_atomic(
+                frames.astype({"index": "int64", "stamp_ns": "int64"}),
+                self.episode_dir / "index.parquet",
+            )
+            write_parquet_atomic(
+                commands.astype({"stamp_ns": "int64", "linear": "float64", "angular": "float64"}),
+                self.episode_dir / "commands.parquet",
+            )
+        except OSError as error:
+            raise self._failed("the indexes at close", error) from error
         stamps = [row["stamp_ns"] for row in self.frames]
         self.meta = {
             **self.meta,
@@ -144,16 +207,53 @@ class EpisodeRecorder:
             "num_commands": len(self.commands),
             "duration_s": (max(stamps) - min(stamps)) / 1e9 if stamps else 0.0,
         }
-        write_json_atomic(self.episode_dir / "meta.json", self.meta)
+        try:
+            write_json_atomic(self.episode_dir / "meta.json", self.meta)
+        except OSError as error:
+            raise self._failed("meta.json at close", error) from error
 
-    def _close_logs(self) -> None:
-        for log in (self._frames_log, self._commands_log):
-            log.flush()
-            os.fsync(log.fileno())
-            log.close()
+    @staticmethod
+    def _append(log: IO[str], row: dict[str, Any]) -> None:
+        log.write(json.dumps(row) + "\n")
+        log.flush()
+
+    def _failed(self, what: str, error: OSError) -> RecordingError:
+        """Stop recording after a failed write; the error to raise names episode and cause."""
+        self.failed = True
+        self._close_logs(quietly=True)
+        cause = "the disk is full" if error.errno == errno.ENOSPC else str(error)
+        return RecordingError(
+            error.errno,
+            f"recording {self.episode_dir} failed writing {what}: {cause}. The episode keeps "
+            f"{len(self.frames)} frames and {len(self.commands)} commands, complete=false "
+            "(prepare reads it from its logs); free space and record a new episode",
+        )
+
+    def _close_logs(self, quietly: bool = False) -> None:
+        """Flush, fsync and close both logs; ``quietly`` after a failure ignores further errors
+        (a full disk cannot take the buffered rest, and the first error is the one to report)."""
         self.closed = True
+        for log in (self._frames_log, self._commands_log):
+            if log.closed:
+                continue
+            try:
+                log.flush()
+                os.fsync(log.fileno())
+            except OSError:
+                if not quietly:
+                    raise
+            finally:
+                try:
+                    log.close()
+                except OSError:
+                    if not quietly:
+                        raise
 
     def _check_open(self) -> None:
+        if self.failed:
+            raise RecordingError(
+                errno.EIO, f"recording {self.episode_dir} failed earlier; start a new episode"
+            )
         if self.closed:
             raise RuntimeError(f"recorder for {self.episode_dir} is closed; start a new episode")
 
@@ -171,4 +271,4 @@ class EpisodeRecorder:
         if exc_type is None:
             self.close()
         else:
-            self._close_logs()
+            self._close_logs(quietly=True)  # the exception in flight is the one to report

@@ -6,7 +6,9 @@ regex, which llama.cpp calls ``gpt-2``; it is not in the converter's list. This 
 answers ``gpt-2`` for exactly that case (the tokenizer.json says so) and logs it; every other
 tokenizer (the real SmolVLM maps to ``smollm``) goes through the converter unchanged.
 
-Usage: ``python -m litevla.edge.convert VENDOR_DIR MODEL_DIR --outfile ... [--mmproj]``
+Usage: ``python -m litevla.edge.convert VENDOR_DIR MODEL_DIR --outfile ... [--mmproj]``, with
+VENDOR_DIR from ``litevla.edge.export.llama_cpp_source``: a folder that does not carry the
+pinned sdist hash it was extracted from is refused before any of its code is imported.
 """
 
 from __future__ import annotations
@@ -27,7 +29,15 @@ def is_gpt2_byte_level(model_dir: Path) -> bool:
 
 
 def main() -> None:
+    from litevla.edge.export import SDIST_SHA256, VERIFIED_FILE
+
     vendor = Path(sys.argv[1])
+    marker = vendor / VERIFIED_FILE
+    if not marker.is_file() or marker.read_text().strip() not in SDIST_SHA256.values():
+        raise SystemExit(
+            f"{vendor} lacks {VERIFIED_FILE} with a pinned sdist hash; let "
+            "litevla.edge.export.llama_cpp_source() fetch and check the converter"
+        )
     sys.path[:0] = [str(vendor), str(vendor / "gguf-py")]
     from conversion import base
 

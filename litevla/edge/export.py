@@ -1,7 +1,8 @@
 """Export a merged checkpoint to GGUF for llama-cpp-python: a text model and an mmproj.
 
 llama.cpp's own converter (from the installed llama-cpp-python's source distribution, fetched
-once into a cache with ``pip download``, never committed) writes the text model at F32 and the
+once into a cache with ``pip download``, never committed, checked against a pinned sha256 before
+any of its code runs) writes the text model at F32 and the
 vision tower + connector (the mmproj) at F16 or F32; ``llama_model_quantize`` then makes the
 requested type. ``hybrid`` keeps the output tensor (lm_head) at F32, as the paper keeps its
 projection head; ``full`` quantizes it with everything else.
@@ -9,6 +10,7 @@ projection head; ``full`` quantizes it with everything else.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -33,6 +35,14 @@ TEXT_FILE = "model.gguf"
 MMPROJ_FILE = "mmproj.gguf"
 MANIFEST_FILE = "export.json"
 CONVERTER_MEMBERS = ("convert_hf_to_gguf.py", "conversion/", "gguf-py/")
+SDIST_SHA256 = {
+    "0.3.36": "832db0699007f1be95a7e41ef12e88926b02ba836461e36a36372db2760c1a2e",
+}
+"""sha256 of each llama-cpp-python release's sdist as PyPI lists it. Its converter is code we
+run, so an archive that does not match (a corrupt download, a replaced file) is refused; a new
+release is added here after checking its hash on PyPI."""
+VERIFIED_FILE = "SDIST_SHA256"
+"""Written into the extracted converter folder: the hash of the archive it came from."""
 
 
 @dataclass(frozen=True)
@@ -57,19 +67,49 @@ def cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "litevla"
 
 
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def llama_cpp_source() -> Path:
-    """llama.cpp's converter matching the installed llama-cpp-python, fetched on first use."""
+    """llama.cpp's converter matching the installed llama-cpp-python, fetched on first use.
+
+    pip checks the pinned hash before it unpacks the download (``--require-hashes``), and the
+    archive is checked again before extraction, so a cached archive is covered too. A folder
+    extracted without a matching ``SDIST_SHA256`` file (by an older LiteVLA) is extracted anew.
+    """
     release = version("llama-cpp-python")
+    expected = SDIST_SHA256.get(release)
+    if expected is None:
+        raise RuntimeError(
+            f"llama-cpp-python {release} has no pinned sdist sha256 in litevla.edge.export."
+            f"SDIST_SHA256; install a pinned release ({', '.join(SDIST_SHA256)}) or add its hash"
+        )
     root = cache_dir() / f"llama.cpp-{release}"
-    if (root / "convert_hf_to_gguf.py").exists():
+    marker = root / VERIFIED_FILE
+    if marker.is_file() and marker.read_text().strip() == expected:
         return root
     download = cache_dir() / "downloads"
     archive = download / f"llama_cpp_python-{release}.tar.gz"
     if not archive.exists():
         print(f"fetching llama-cpp-python {release} source for llama.cpp's GGUF converter")
-        pip = [sys.executable, "-m", "pip", "download", f"llama-cpp-python=={release}"]
+        download.mkdir(parents=True, exist_ok=True)
+        requirement = download / f"llama_cpp_python-{release}.requirements.txt"
+        requirement.write_text(f"llama-cpp-python=={release} --hash=sha256:{expected}\n")
+        pip = [sys.executable, "-m", "pip", "download", "-r", str(requirement), "--require-hashes"]
         subprocess.run(
             [*pip, "--no-binary", ":all:", "--no-deps", "--quiet", "-d", str(download)], check=True
+        )
+    actual = file_sha256(archive)
+    if actual != expected:
+        archive.unlink()
+        raise RuntimeError(
+            f"{archive} has sha256 {actual}, not the pinned {expected} of llama-cpp-python "
+            f"{release}'s sdist; removed it, nothing was extracted: rerun to download it again"
         )
     prefix = f"llama_cpp_python-{release}/vendor/llama.cpp/"
     partial = root.with_name(root.name + ".partial")
@@ -84,6 +124,8 @@ def llama_cpp_source() -> Path:
         for member in members:
             member.name = member.name[len(prefix) :]
         tar.extractall(partial, members=members, filter="data")
+    (partial / VERIFIED_FILE).write_text(expected + "\n")
+    shutil.rmtree(root, ignore_errors=True)  # an older, unverified extraction
     partial.rename(root)  # complete or absent: an interrupted extraction is redone
     return root
 

@@ -148,7 +148,7 @@ def fit(
     step, first_epoch = 0, 0
     rng = np.random.default_rng(seed)
     if state_path is not None and state_path.exists():
-        state = torch.load(state_path, weights_only=False)
+        state = torch.load(state_path, weights_only=True)  # tensors, dicts, ints: no code
         trainable = {n: p for n, p in model.named_parameters() if p.requires_grad}
         for name, value in state["weights"].items():
             trainable[name].data.copy_(value)

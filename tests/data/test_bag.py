@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import io
 import json
+from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +13,7 @@ from PIL import Image
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from litevla.data.bag import import_bag
+from litevla.data.bag import STAGING_PREFIX, import_bag
 from litevla.data.prepare import DatasetError, PrepareConfig, prepare_dataset
 
 TYPES = get_typestore(Stores.LATEST)
@@ -63,8 +65,14 @@ def write_bag(
     encoding: str,
     cmd_type: str,
     extra_image_topic: bool = False,
+    bad_tick: int | None = None,
+    corrupt: Callable[[object], object] = lambda msg: msg,
+    bad_payload: Callable[[bytes], bytes] = lambda raw: raw,
 ) -> None:
-    """10 frames and commands at 10 Hz; header stamps lag the bag time by 20 ms."""
+    """10 frames and commands at 10 Hz; header stamps lag the bag time by 20 ms.
+
+    Frame ``bad_tick`` goes through ``corrupt`` (the message) and ``bad_payload`` (its CDR).
+    """
     with Writer(path, version=9, storage_plugin=storage) as writer:
         images = writer.add_connection("/camera/image", image_type, typestore=TYPES)
         commands = writer.add_connection("/cmd_vel", cmd_type, typestore=TYPES)
@@ -76,7 +84,12 @@ def write_bag(
             command = twist_msg(cmd_type.endswith("Stamped"), bag_ns - 20_000_000, linear, angular)
             writer.write(commands, bag_ns, TYPES.serialize_cdr(command, cmd_type))
             frame = image_msg(tick, bag_ns + 10_000_000 - 20_000_000, encoding)
-            writer.write(images, bag_ns + 10_000_000, TYPES.serialize_cdr(frame, image_type))
+            if tick == bad_tick:
+                frame = corrupt(frame)
+            raw = TYPES.serialize_cdr(frame, image_type)
+            if tick == bad_tick:
+                raw = bad_payload(raw)
+            writer.write(images, bag_ns + 10_000_000, raw)
 
 
 @pytest.mark.parametrize(
@@ -94,8 +107,10 @@ def test_import_and_prepare(
     bag = tmp_path / "bag"
     write_bag(bag, storage, image_type, encoding, cmd_type)
     root = tmp_path / "ds"
-    episode = import_bag(bag, root, instruction="follow the hallway")
+    imported = import_bag(bag, root, instruction="follow the hallway")
+    episode = imported.episode_dir
     assert episode == root / "episodes" / "episode_000000"
+    assert (imported.frames, imported.commands, imported.skipped) == (10, 10, ())
 
     meta = json.loads((episode / "meta.json").read_text())
     assert meta["complete"] is True and meta["source"] == "rosbag"
@@ -124,7 +139,9 @@ def test_import_and_prepare(
     samples = pd.read_parquet(root / "samples.parquet")
     assert samples["verb"].tolist() == ["forward"] * 5 + ["turn_right"] * 5
     assert samples["instruction"].unique().tolist() == ["follow the hallway"]
-    assert import_bag(bag, root).name == "episode_000001"
+    again = import_bag(bag, root)
+    assert again.already_imported and again.episode_dir == episode
+    assert sorted(path.name for path in (root / "episodes").iterdir()) == ["episode_000000"]
 
 
 def test_topic_errors_name_the_available_topics(tmp_path: Path) -> None:
@@ -143,5 +160,112 @@ def test_topic_errors_name_the_available_topics(tmp_path: Path) -> None:
         import_bag(bag, tmp_path / "ds", image_topic="/nope")
     with pytest.raises(DatasetError, match="expected one of"):
         import_bag(bag, tmp_path / "ds", image_topic="/cmd_vel")
-    episode = import_bag(bag, tmp_path / "ds", image_topic="/camera/image")
+    episode = import_bag(bag, tmp_path / "ds", image_topic="/camera/image").episode_dir
     assert json.loads((episode / "meta.json").read_text())["num_frames"] == 10
+
+
+BAD_TICK = 4
+BAD_STAMP_NS = START_NS - 10_000_000 + BAD_TICK * PERIOD_NS
+"""The header stamp of frame ``BAD_TICK``, which the report must name."""
+
+
+def truncate_png(msg: object) -> object:
+    return replace(msg, data=msg.data[: len(msg.data) // 2])
+
+
+def write_truncated_frame_bag(path: Path) -> None:
+    write_bag(
+        path,
+        StoragePlugin.MCAP,
+        "sensor_msgs/msg/CompressedImage",
+        "png",
+        "geometry_msgs/msg/Twist",
+        bad_tick=BAD_TICK,
+        corrupt=truncate_png,
+    )
+
+
+def test_a_truncated_frame_is_reported_by_topic_and_stamp_skipped_and_counted(
+    tmp_path: Path,
+) -> None:
+    bag, root = tmp_path / "bag", tmp_path / "ds"
+    write_truncated_frame_bag(bag)
+    imported = import_bag(bag, root)
+    assert imported.frames == 9 and imported.commands == 10
+    [bad] = imported.skipped
+    assert (bad.topic, bad.stamp_ns) == ("/camera/image", BAD_STAMP_NS)
+    assert "truncated" in bad.reason
+    assert f"/camera/image at stamp {BAD_STAMP_NS} ns" in imported.summary()
+    meta = json.loads((imported.episode_dir / "meta.json").read_text())
+    assert meta["complete"] is True and meta["skipped_messages"]["count"] == 1
+    frames = pd.read_parquet(imported.episode_dir / "index.parquet")
+    assert BAD_STAMP_NS not in frames["stamp_ns"].tolist() and len(frames) == 9
+
+    report = prepare_dataset(root, PrepareConfig(image_size=(HEIGHT, WIDTH)))
+    assert report.sync.matched == 9
+    [problem] = report.problems
+    assert "1 bad message(s) skipped by import-bag" in str(problem)
+    assert str(BAD_STAMP_NS) in str(problem)
+
+    again = import_bag(bag, root)
+    assert again.already_imported and again.episode_dir == imported.episode_dir
+    assert [path.name for path in (root / "episodes").iterdir()] == ["episode_000000"]
+
+
+def test_a_strict_import_of_a_bag_with_a_truncated_frame_fails_and_writes_no_episode(
+    tmp_path: Path,
+) -> None:
+    bag, root = tmp_path / "bag", tmp_path / "ds"
+    write_truncated_frame_bag(bag)
+    with pytest.raises(DatasetError, match=rf"/camera/image at stamp {BAD_STAMP_NS} ns.*truncated"):
+        import_bag(bag, root, strict=True)
+    assert list((root / "episodes").iterdir()) == []
+    with pytest.raises(DatasetError, match="no episode_"):
+        prepare_dataset(root)
+    assert import_bag(bag, root).episode_dir.name == "episode_000000"  # not marked imported
+
+
+@pytest.mark.parametrize(
+    ("corrupt", "bad_payload", "reason"),
+    [
+        (lambda msg: replace(msg, step=WIDTH * 3 - 1), lambda raw: raw, "a row needs at least"),
+        (lambda msg: replace(msg, data=msg.data[:-7]), lambda raw: raw, "expected height * step"),
+        (lambda msg: msg, lambda raw: raw[:40], "does not deserialize"),
+    ],
+    ids=["step-below-width", "data-shorter-than-height-times-step", "torn-cdr"],
+)
+def test_a_raw_image_that_does_not_add_up_is_skipped_with_its_reason(
+    tmp_path: Path, corrupt: Callable, bad_payload: Callable, reason: str
+) -> None:
+    bag = tmp_path / "bag"
+    write_bag(
+        bag,
+        StoragePlugin.SQLITE3,
+        "sensor_msgs/msg/Image",
+        "rgb8",
+        "geometry_msgs/msg/Twist",
+        bad_tick=BAD_TICK,
+        corrupt=corrupt,
+        bad_payload=bad_payload,
+    )
+    imported = import_bag(bag, tmp_path / "ds")
+    [bad] = imported.skipped
+    assert bad.topic == "/camera/image" and reason in bad.reason
+    # A payload that does not deserialize has no header: the bag's receive time names it.
+    assert bad.stamp_ns in (BAD_STAMP_NS, BAD_STAMP_NS + 20_000_000)
+    assert imported.frames == 9
+
+
+def test_a_killed_import_leaves_only_a_staging_folder_that_the_next_import_replaces(
+    tmp_path: Path,
+) -> None:
+    bag, root = tmp_path / "bag", tmp_path / "ds"
+    write_bag(
+        bag, StoragePlugin.SQLITE3, "sensor_msgs/msg/Image", "rgb8", "geometry_msgs/msg/Twist"
+    )
+    stale = root / "episodes" / f"{STAGING_PREFIX}episode_000000"
+    (stale / "frames").mkdir(parents=True)
+    (stale / "meta.json").write_text('{"complete": false}')
+    imported = import_bag(bag, root)
+    assert [path.name for path in (root / "episodes").iterdir()] == ["episode_000000"]
+    assert imported.frames == 10

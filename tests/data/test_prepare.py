@@ -171,3 +171,18 @@ def test_no_episodes_is_an_error(tmp_path: Path) -> None:
 def test_config_rejects_nonsense(bad: dict[str, object]) -> None:
     with pytest.raises(ValueError, match="PrepareConfig"):
         PrepareConfig(**bad)  # type: ignore[arg-type]
+
+
+def test_a_teleop_command_just_beyond_the_limit_is_reported_not_rounded_into_it(
+    record_episode,
+) -> None:
+    # 0.32 m/s rounds to 0.3, the limit: the frames it commands stay unlabelled and reported.
+    root = record_episode(0, [(0.2, 0.0)] * 6 + [(0.32, 0.0)] * 4).parents[1]
+    report = prepare_dataset(root, NATIVE)
+    [problem] = problems_by_file(report)["episodes/episode_000000/commands.jsonl"]
+    assert "4 command(s) beyond the safety limits" in problem and "linear=0.32" in problem
+    assert (report.sync.matched, report.sync.invalid) == (6, 4)
+    samples = pd.read_parquet(root / "samples.parquet")
+    assert set(samples["action"]) == {"forward_0.2_0.5s"}
+    with pytest.raises(DatasetError, match="beyond the safety limits"):
+        prepare_dataset(root, NATIVE, strict=True)

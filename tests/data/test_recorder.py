@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import errno
 import json
 import os
 import signal
@@ -14,8 +15,8 @@ import pytest
 from PIL import Image
 
 import litevla
-from litevla.data.prepare import prepare_dataset
-from litevla.data.recorder import EpisodeRecorder, next_episode_dir
+from litevla.data.prepare import PrepareConfig, prepare_dataset
+from litevla.data.recorder import EpisodeRecorder, RecordingError, next_episode_dir
 
 META = {"source": "sim", "instruction": "reach the cube"}
 
@@ -132,3 +133,88 @@ def test_sigkill_mid_episode_loses_at_most_one_frame(tmp_path: Path) -> None:
     )
     samples = pd.read_parquet(root / "samples.parquet")
     assert set(samples["source_image"]) <= {f"episodes/episode_000000/{f}" for f in listed}
+
+
+def disk_full(*args: object, **kwargs: object) -> None:
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def record_three_frames(root: Path) -> EpisodeRecorder:
+    recorder = EpisodeRecorder(
+        root / "episodes" / "episode_000000", {"source": "ros", "instruction": "go"}
+    )
+    for tick in range(3):
+        recorder.add_command(0.2, 0.0, 1_000_000_000 + tick * 100_000_000)
+        recorder.add_frame(
+            np.full((8, 8, 3), tick, dtype=np.uint8), 1_000_000_000 + tick * 100_000_000
+        )
+    return recorder
+
+
+def test_a_full_disk_mid_frame_names_the_episode_and_leaves_it_readable(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    recorder = record_three_frames(tmp_path / "ds")
+    monkeypatch.setattr(Image.Image, "save", disk_full)
+    with (
+        pytest.raises(RecordingError, match=r"episode_000000 failed writing frame 3.*disk is full"),
+        recorder,
+    ):
+        recorder.add_frame(np.zeros((8, 8, 3), dtype=np.uint8), 1_300_000_000)
+    assert recorder.failed
+    with pytest.raises(RecordingError, match="failed earlier"):
+        recorder.add_command(0.2, 0.0, 1_400_000_000)
+    monkeypatch.undo()
+    episode = tmp_path / "ds" / "episodes" / "episode_000000"
+    assert json.loads((episode / "meta.json").read_text())["complete"] is False
+    assert sorted(path.name for path in (episode / "frames").iterdir()) == [
+        "000000.png",
+        "000001.png",
+        "000002.png",
+    ]
+    report = prepare_dataset(tmp_path / "ds", PrepareConfig(image_size=(8, 8)))
+    assert report.sync.matched == 3
+    assert [problem.message.split(":")[0] for problem in report.problems] == ["complete=false"]
+
+
+def test_a_full_disk_at_close_names_the_episode_and_leaves_it_incomplete_but_readable(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    recorder = record_three_frames(tmp_path / "ds")
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", disk_full)
+    with pytest.raises(RecordingError, match=r"episode_000000 failed writing the indexes"):
+        recorder.close()
+    monkeypatch.undo()
+    episode = tmp_path / "ds" / "episodes" / "episode_000000"
+    assert json.loads((episode / "meta.json").read_text())["complete"] is False
+    assert not list(episode.glob(".*.tmp")) and not (episode / "index.parquet").exists()
+    assert prepare_dataset(tmp_path / "ds", PrepareConfig(image_size=(8, 8))).sync.matched == 3
+
+
+def test_close_fsyncs_every_frame_log_and_index_before_marking_the_episode_complete(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    recorder = record_three_frames(tmp_path / "ds")
+    synced: list[str] = []
+    real_fsync = os.fsync
+
+    def fsync(descriptor: int) -> None:
+        target = Path(os.readlink(f"/proc/self/fd/{descriptor}"))
+        complete = json.loads((recorder.episode_dir / "meta.json").read_text())["complete"]
+        synced.append(f"{target.relative_to(recorder.episode_dir.parent)}:{complete}")
+        real_fsync(descriptor)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    recorder.close()
+    name = recorder.episode_dir.name
+    before_complete = {entry.rsplit(":", 1)[0] for entry in synced if entry.endswith(":False")}
+    expected = {f"{name}/frames/00000{i}.png" for i in range(3)} | {
+        f"{name}/frames.jsonl",
+        f"{name}/commands.jsonl",
+        f"{name}/frames",
+        f"{name}/.index.parquet.tmp",
+        f"{name}/.commands.parquet.tmp",
+        f"{name}/.meta.json.tmp",
+    }
+    assert expected <= before_complete
+    assert synced[-1] == f"{name}:True"  # the rename of meta.json, last
