@@ -67,8 +67,23 @@ def _data_card(args: argparse.Namespace) -> None:
 def _data_import_bag(args: argparse.Namespace) -> None:
     from litevla.data.bag import import_bag
 
-    result = import_bag(args.bag, args.out, image_topic=args.image_topic, cmd_topic=args.cmd_topic)
-    print(result)
+    topics = {"image_topic": args.image_topic, "cmd_topic": args.cmd_topic}
+    result = import_bag(
+        args.bag, args.out, **topics, instruction=args.instruction, strict=args.strict
+    )
+    print(result.summary())
+
+
+def _data_export_lerobot(args: argparse.Namespace) -> None:
+    from litevla.data.lerobot import export_lerobot
+
+    print(export_lerobot(args.dataset, args.out, video=args.video).summary())
+
+
+def _data_import_lerobot(args: argparse.Namespace) -> None:
+    from litevla.data.lerobot import import_lerobot
+
+    print(import_lerobot(args.source, args.out, camera=args.camera).summary())
 
 
 def _model_init_tiny(args: argparse.Namespace) -> None:
@@ -204,6 +219,20 @@ def build_parser() -> argparse.ArgumentParser:
     bag.add_argument("--out", type=Path, required=True)
     bag.add_argument("--image-topic", default=None, help="default: the only image topic")
     bag.add_argument("--cmd-topic", default=None, help="default: the only Twist topic")
+    bag.add_argument("--instruction", default="", help="the task the operator followed")
+    bag.add_argument("--strict", action="store_true", help="fail on any bad message")
+    export_lerobot = add(
+        data, "export-lerobot", _data_export_lerobot, "write a prepared dataset as LeRobot v3.0"
+    )
+    export_lerobot.add_argument("dataset", type=Path, help="prepared dataset folder")
+    export_lerobot.add_argument("--out", type=Path, required=True, help="new folder to write")
+    export_lerobot.add_argument("--video", action="store_true", help="camera as AV1 mp4")
+    import_lerobot = add(
+        data, "import-lerobot", _data_import_lerobot, "import a LeRobot v3.0 mobile-base dataset"
+    )
+    import_lerobot.add_argument("source", type=Path, help="LeRobotDataset v3.0 folder")
+    import_lerobot.add_argument("--out", type=Path, required=True, help="dataset to add to")
+    import_lerobot.add_argument("--camera", default=None, help="default: the only camera")
 
     model = commands.add_parser("model", help="SmolVLM checkpoints").add_subparsers(
         dest="model_command", required=True

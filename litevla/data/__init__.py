@@ -2,16 +2,18 @@
 
 Algorithm 1 steps 1-4: ``recorder`` (capture), ``sync`` (match by timestamp, label),
 ``transforms`` (preprocess), ``split`` (85:15 by episode), run together by ``prepare``;
-``card`` describes the result and ``bag`` imports rosbag2 recordings. Sim, live ROS capture
-and imported bags all write one format. Stamps are int nanoseconds; velocities are m/s and
-rad/s (REP 103: +x forward, +z yaw counter-clockwise). Paths inside tables and labels are
-POSIX paths relative to the dataset root, except ``file`` in an episode's own index, which is
-relative to the episode directory::
+``card`` describes the result, ``bag`` imports rosbag2 recordings and ``lerobot`` exports to
+and imports from LeRobotDataset v3.0. Sim, live ROS capture and imports all write one
+format. Stamps are int nanoseconds; velocities are m/s and rad/s (REP 103: +x forward, +z yaw
+counter-clockwise). Paths inside tables and labels are POSIX paths relative to the dataset
+root, except ``file`` in an episode's own index, which is relative to the episode
+directory::
 
     DATASET/
       episodes/episode_000000/
-        meta.json         recorder: the caller's meta (source "sim"|"ros"|"rosbag",
-                          instruction, seed, target, ...) + format_version, complete=false;
+        meta.json         recorder: the caller's meta (source "sim"|"ros"|"rosbag"|"lerobot",
+                          instruction, seed, target, ...; an import may fix the episode's
+                          split "train"|"val") + format_version, complete=false;
                           at close atomically replaced with complete=true, num_frames,
                           num_commands, duration_s (first to last frame) and close()'s fields
         frames/000000.png RGB, zlib level 1; written as frames/.000000.png.tmp, then renamed
@@ -29,7 +31,8 @@ relative to the episode directory::
                           command_stamp_ns, linear, angular, action, verb, speed, duration_s,
                           split ("train"|"val"), instruction
       manifest.json       prepare: format_version, config, split {seed, val_fraction, train,
-                          val}, preprocess {image_size, mean, std, online}, counts, per-episode
+                          val, fixed_by_source (episodes whose meta set the side)},
+                          preprocess {image_size, mean, std, online}, counts, per-episode
                           sync counts, problems [{file, problem}], samples_sha256 (of the file)
       card.md, card.json  card: classes per split, durations, speeds, environment, limits
 

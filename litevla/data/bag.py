@@ -19,8 +19,6 @@ from __future__ import annotations
 import io
 import json
 import math
-import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,14 +29,12 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from litevla.data.prepare import DatasetError
-from litevla.data.recorder import EpisodeRecorder, fsync_dir, next_episode_dir
+from litevla.data.recorder import EpisodeRecorder, staged_episode_dir
 
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 COMMAND_TYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
 CHANNELS = {"rgb8": 3, "bgr8": 3, "mono8": 1}
 """Raw ``sensor_msgs/Image`` encodings the importer understands, with their channel counts."""
-STAGING_PREFIX = ".importing-"
-"""Staging directories under ``episodes/``; prepare only reads ``episode_*``."""
 SHOWN = 5
 """Bad messages listed by name in ``meta.json`` and in errors; the rest are counted."""
 
@@ -228,16 +224,8 @@ def import_bag(
             "image_topic": image_topic,
             "cmd_topic": cmd_topic,
         }
-        final = next_episode_dir(out)
-        staging = final.with_name(STAGING_PREFIX + final.name)
-        shutil.rmtree(staging, ignore_errors=True)  # left by a killed import of this number
-        try:
+        with staged_episode_dir(out) as (staging, final):
             bad = _record(reader, staging, meta, image_topic, cmd_topic, strict)
-        except BaseException:
-            shutil.rmtree(staging, ignore_errors=True)
-            raise
-    os.replace(staging, final)
-    fsync_dir(final.parent)
     written = json.loads((final / "meta.json").read_text())
     return BagImport(final, written["num_frames"], written["num_commands"], tuple(bad))
 

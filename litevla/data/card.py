@@ -20,6 +20,7 @@ COLLECTION_METHODS = {
     "sim": "scripted teleoperator driving the simulated robot (MuJoCo), recorded in-process",
     "ros": "human teleoperation on the robot, captured live from ROS 2 topics",
     "rosbag": "human teleoperation on the robot, imported from a rosbag2 recording",
+    "lerobot": "imported from a LeRobotDataset v3.0 (litevla data import-lerobot)",
 }
 BOOKKEEPING_META = {"complete", "format_version", "num_frames", "num_commands", "duration_s"}
 """Meta fields the recorder writes itself; the others describe the environment."""

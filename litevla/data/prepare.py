@@ -427,7 +427,12 @@ def prepare_dataset(
     if not usable:
         listing = "\n".join(f"  {problem}" for problem in problems)
         raise DatasetError(f"no usable episode in {root}:\n{listing}")
-    split = split_episodes([r.name for r in usable], config.val_fraction, config.split_seed)
+    fixed = {r.name: r.meta["split"] for r in usable if r.meta.get("split") in ("train", "val")}
+    split = split_episodes(
+        [r.name for r in usable if r.name not in fixed], config.val_fraction, config.split_seed
+    )
+    for part in split:
+        split[part] = sorted(split[part] + [name for name, side in fixed.items() if side == part])
     side = {name: part for part, names in split.items() for name in names}
     samples = pd.concat(
         [write_episode(root, r, side[r.name], config.image_size) for r in usable],
@@ -465,7 +470,14 @@ def write_manifest(
     manifest = {
         "format_version": FORMAT_VERSION,
         "config": asdict(config),
-        "split": {"seed": config.split_seed, "val_fraction": config.val_fraction, **split},
+        "split": {
+            "seed": config.split_seed,
+            "val_fraction": config.val_fraction,
+            **split,
+            "fixed_by_source": sorted(
+                r.name for r in usable if r.meta.get("split") in ("train", "val")
+            ),
+        },
         "preprocess": {
             "image_size": list(config.image_size),
             "mean": list(config.mean),

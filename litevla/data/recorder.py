@@ -24,6 +24,9 @@ import errno
 import json
 import math
 import os
+import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Self
@@ -35,8 +38,10 @@ from PIL import Image
 FORMAT_VERSION = 1
 PNG_COMPRESS_LEVEL = 1
 """zlib level 1: PNGs ~1.5x larger than level 6 but several times faster to write."""
-SOURCES = ("sim", "ros", "rosbag")
+SOURCES = ("sim", "ros", "rosbag", "lerobot")
 REQUIRED_META = ("source", "instruction")
+STAGING_PREFIX = ".staging-"
+"""An import records into ``episodes/.staging-episode_NNNNNN``; prepare only reads ``episode_*``."""
 
 
 def frame_file(index: int) -> str:
@@ -70,6 +75,27 @@ def fsync_dir(path: Path) -> None:
 def fsync_file(path: Path) -> None:
     with path.open("rb") as file:
         os.fsync(file.fileno())
+
+
+@contextmanager
+def staged_episode_dir(root: Path) -> Iterator[tuple[Path, Path]]:
+    """``(staging, final)`` for recording the next episode of dataset ``root`` in one piece.
+
+    Record into ``staging``; when the block ends normally it is renamed to ``final``
+    (``episode_NNNNNN``), and when it raises it is removed, so an import that fails or is
+    killed leaves no partial episode for prepare (a killed one leaves the staging folder,
+    which the next import of that number replaces).
+    """
+    final = next_episode_dir(root)
+    staging = final.with_name(STAGING_PREFIX + final.name)
+    shutil.rmtree(staging, ignore_errors=True)
+    try:
+        yield staging, final
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    os.replace(staging, final)
+    fsync_dir(final.parent)
 
 
 def write_json_atomic(path: Path, payload: dict[str, Any]) -> None:

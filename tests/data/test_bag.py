@@ -13,8 +13,10 @@ from PIL import Image
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from litevla.data.bag import STAGING_PREFIX, import_bag
+from litevla.cli import main
+from litevla.data.bag import import_bag
 from litevla.data.prepare import DatasetError, PrepareConfig, prepare_dataset
+from litevla.data.recorder import STAGING_PREFIX
 
 TYPES = get_typestore(Stores.LATEST)
 T = TYPES.types
@@ -269,3 +271,17 @@ def test_a_killed_import_leaves_only_a_staging_folder_that_the_next_import_repla
     imported = import_bag(bag, root)
     assert [path.name for path in (root / "episodes").iterdir()] == ["episode_000000"]
     assert imported.frames == 10
+
+
+def test_the_import_bag_command_reports_skipped_frames_and_fails_under_strict(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag, root = tmp_path / "bag", tmp_path / "ds"
+    write_truncated_frame_bag(bag)
+    with pytest.raises(DatasetError, match="no episode written"):
+        main(["data", "import-bag", str(bag), "--out", str(root), "--strict"])
+    main(["data", "import-bag", str(bag), "--out", str(root), "--instruction", "go to the door"])
+    output = capsys.readouterr().out
+    assert "skipped bad messages: 1" in output and str(BAD_STAMP_NS) in output
+    meta = json.loads((root / "episodes" / "episode_000000" / "meta.json").read_text())
+    assert meta["instruction"] == "go to the door"
