@@ -226,54 +226,62 @@ def export_lerobot(dataset: Path, out: Path, *, video: bool = False) -> LeRobotE
         width, height = image.size
     partial = out.with_name(out.name + ".partial")
     shutil.rmtree(partial, ignore_errors=True)
-    encoder = _VideoWriter(partial, fps, height, width) if video else None
-    rows: dict[str, list[Any]] = {key: [] for key in _hf_features(video)}
+    data_path = partial / DATA_PATH.format(chunk_index=0, file_index=0)
+    data_path.parent.mkdir(parents=True)
+    schema = _data_schema(video)
+    rows: dict[str, list[Any]] = {key: [] for key in schema.names if key != CAMERA}
     episode_rows: list[dict[str, Any]] = []
     histograms = np.zeros((3, 256), dtype=np.int64)
+    encoder = _VideoWriter(partial, fps, height, width) if video else None
     try:
-        for episode_index, name in enumerate(episodes):
-            frames = order[order["episode"] == name]
-            start = len(rows["index"])
-            episode_histograms = np.zeros((3, 256), dtype=np.int64)
-            for frame_index, sample in enumerate(frames.itertuples(index=False)):
-                path = dataset / sample.image
-                data = path.read_bytes()
-                with Image.open(io.BytesIO(data)) as image:
-                    pixels = np.asarray(image.convert("RGB"))
-                if pixels.shape != (height, width, 3):
-                    raise DatasetError(
-                        f"{path} is {pixels.shape[1]}x{pixels.shape[0]}, but {first_image} is "
-                        f"{width}x{height}; a LeRobot camera has one size: prepare with one "
-                        "--set image_size"
-                    )
-                for channel in range(3):
-                    episode_histograms[channel] += np.bincount(
-                        pixels[..., channel].ravel(), minlength=256
-                    )
-                if encoder is not None:
-                    encoder.add(pixels)
-                else:
-                    rows[CAMERA].append(
-                        {"bytes": data, "path": f"frame-{start + frame_index:06d}.png"}
-                    )
-                rows["action"].append([float(sample.linear), math.degrees(float(sample.angular))])
-                rows[STAMP].append(int(sample.stamp_ns))
-                rows[COMMAND_STAMP].append(int(sample.command_stamp_ns))
-                rows["timestamp"].append(frame_index / fps)
-                rows["frame_index"].append(frame_index)
-                rows["episode_index"].append(episode_index)
-                rows["index"].append(start + frame_index)
-                rows["task_index"].append(task_index[sample.instruction])
-            histograms += episode_histograms
-            end = len(rows["index"])
-            episode_rows.append(
-                _episode_row(
-                    episode_index, name, frames, rows, start, end, fps, video, episode_histograms
+        with pq.ParquetWriter(data_path, schema) as writer:
+            for episode_index, name in enumerate(episodes):
+                frames = order[order["episode"] == name]
+                start = len(rows["index"])
+                images: list[dict[str, Any]] = []
+                episode_histograms = np.zeros((3, 256), dtype=np.int64)
+                for frame_index, sample in enumerate(frames.itertuples(index=False)):
+                    path = dataset / sample.image
+                    data = path.read_bytes()
+                    with Image.open(io.BytesIO(data)) as image:
+                        pixels = np.asarray(image.convert("RGB"))
+                    if pixels.shape != (height, width, 3):
+                        raise DatasetError(
+                            f"{path} is {pixels.shape[1]}x{pixels.shape[0]}, but {first_image} "
+                            f"is {width}x{height}; a LeRobot camera has one size: prepare with "
+                            "one --set image_size"
+                        )
+                    for channel in range(3):
+                        episode_histograms[channel] += np.bincount(
+                            pixels[..., channel].ravel(), minlength=256
+                        )
+                    if encoder is not None:
+                        encoder.add(pixels)
+                    else:
+                        images.append(
+                            {"bytes": data, "path": f"frame-{start + frame_index:06d}.png"}
+                        )
+                    rows["action"].append([float(sample.linear), math.degrees(sample.angular)])
+                    rows[STAMP].append(int(sample.stamp_ns))
+                    rows[COMMAND_STAMP].append(int(sample.command_stamp_ns))
+                    rows["timestamp"].append(frame_index / fps)
+                    rows["frame_index"].append(frame_index)
+                    rows["episode_index"].append(episode_index)
+                    rows["index"].append(start + frame_index)
+                    rows["task_index"].append(task_index[sample.instruction])
+                end = len(rows["index"])
+                columns = {key: values[start:end] for key, values in rows.items()}
+                writer.write_table(
+                    pa.table({**({} if video else {CAMERA: images}), **columns}, schema=schema)
                 )
-            )
+                histograms += episode_histograms
+                episode_rows.append(
+                    _episode_row(episode_index, name, frames, columns, start, fps, video)
+                    | _flat_stats(_stats_of(columns, episode_histograms, end - start))
+                )
         if encoder is not None:
             encoder.close()
-        _write_tables(partial, rows, episode_rows, tasks, video)
+        _write_meta_tables(partial, episode_rows, tasks)
         stats = _stats_of(rows, histograms, len(rows["index"]))
         train = int((order.drop_duplicates("episode")["split"] == "train").sum())
         splits = {
@@ -300,13 +308,13 @@ def _episode_row(
     episode_index: int,
     name: str,
     frames: pd.DataFrame,
-    rows: dict[str, list[Any]],
+    columns: dict[str, list[Any]],
     start: int,
-    end: int,
     fps: int,
     video: bool,
-    histograms: np.ndarray,
 ) -> dict[str, Any]:
+    """One row of ``meta/episodes``; ``litevla/episode`` names the source episode."""
+    end = start + len(columns["index"])
     row: dict[str, Any] = {
         "episode_index": episode_index,
         "tasks": [str(frames["instruction"].iloc[0])],
@@ -323,13 +331,20 @@ def _episode_row(
             f"videos/{CAMERA}/from_timestamp": start / fps,
             f"videos/{CAMERA}/to_timestamp": end / fps,
         }
-    row |= {"meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0}
-    episode_stats = _stats_of({k: v[start:end] for k, v in rows.items()}, histograms, end - start)
-    for feature, values in episode_stats.items():
-        for stat, value in values.items():
-            row[f"stats/{feature}/{stat}"] = value
-    row["litevla/episode"] = name
-    return row
+    return row | {
+        "meta/episodes/chunk_index": 0,
+        "meta/episodes/file_index": 0,
+        "litevla/episode": name,
+    }
+
+
+def _flat_stats(stats: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """``stats/<feature>/<stat>`` columns, as ``meta/episodes`` holds an episode's stats."""
+    return {
+        f"stats/{feature}/{stat}": value
+        for feature, values in stats.items()
+        for stat, value in values.items()
+    }
 
 
 def _stats_of(rows: dict[str, list[Any]], histograms: np.ndarray, frames: int) -> dict[str, Any]:
@@ -348,13 +363,8 @@ def _stats_of(rows: dict[str, list[Any]], histograms: np.ndarray, frames: int) -
     return stats
 
 
-def _write_tables(
-    root: Path,
-    rows: dict[str, list[Any]],
-    episode_rows: list[dict[str, Any]],
-    tasks: list[str],
-    video: bool,
-) -> None:
+def _data_schema(video: bool) -> pa.Schema:
+    """The frames table: its arrow types and, as ``datasets`` stores them, its features."""
     types = {
         CAMERA: pa.struct([("bytes", pa.binary()), ("path", pa.string())]),
         "action": pa.list_(pa.float32(), 2),
@@ -365,11 +375,12 @@ def _write_tables(
         "index": pa.int64(),
         "task_index": pa.int64(),
     }
-    data = pa.table({key: pa.array(values, type=types[key]) for key, values in rows.items()})
-    metadata = {"huggingface": json.dumps({"info": {"features": _hf_features(video)}})}
-    _write_parquet(
-        data.replace_schema_metadata(metadata), root / DATA_PATH.format(chunk_index=0, file_index=0)
-    )
+    features = _hf_features(video)
+    metadata = {"huggingface": json.dumps({"info": {"features": features}})}
+    return pa.schema([(key, types[key]) for key in features], metadata=metadata)
+
+
+def _write_meta_tables(root: Path, episode_rows: list[dict[str, Any]], tasks: list[str]) -> None:
     _write_parquet(pa.Table.from_pylist(episode_rows), root / EPISODES_PATH)
     # The task string is the pandas index, as lerobot's load_tasks reads it.
     table = pa.Table.from_pandas(pd.DataFrame({"task_index": range(len(tasks))}, index=tasks))
