@@ -89,7 +89,9 @@ def read(root: Path) -> None:
         assert len(times) == len(dataset), (len(times), len(dataset))
         frame = dataset.hf_dataset[len(dataset) - 1]
         assert frame["frame_index"] == lengths[-1] - 1, frame
-        print(f"  video: {probed['video.codec']} {width}x{height} at {fps} fps, {len(times)} frames")
+        print(
+            f"  video: {probed['video.codec']} {width}x{height} at {fps} fps, {len(times)} frames"
+        )
     print(
         f"lerobot read {root}: {dataset.num_episodes} episodes, {len(dataset)} frames at {fps} fps,"
         f" splits {meta.info['splits']}, tasks {list(meta.tasks.index)}"
@@ -108,7 +110,11 @@ def write(out: Path, video: bool) -> None:
         "action": {"dtype": "float32", "shape": (3,), "names": ["x.vel", "y.vel", "theta.vel"]},
     }
     dataset = LeRobotDataset.create(
-        "local/lekiwi-style", fps=10, root=out, features=features, robot_type="lekiwi",
+        "local/lekiwi-style",
+        fps=10,
+        root=out,
+        features=features,
+        robot_type="lekiwi",
         use_videos=video,
     )
     rng = np.random.default_rng(0)

@@ -91,6 +91,14 @@ def staged_episode_dir(root: Path) -> Iterator[tuple[Path, Path]]:
     shutil.rmtree(staging, ignore_errors=True)
     try:
         yield staging, final
+    except OSError as error:  # a full disk: say so, and that nothing is left half-written
+        shutil.rmtree(staging, ignore_errors=True)
+        cause = "the disk is full" if error.errno == errno.ENOSPC else str(error)
+        raise RecordingError(
+            error.errno,
+            f"importing {final} failed: {cause}; the partial episode was removed, so nothing "
+            "was written: free space and import again",
+        ) from error
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

@@ -1,7 +1,9 @@
 from __future__ import annotations
 
+import errno
 import io
 import json
+import os
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -16,7 +18,7 @@ from rosbags.typesys import Stores, get_typestore
 from litevla.cli import main
 from litevla.data.bag import import_bag
 from litevla.data.prepare import DatasetError, PrepareConfig, prepare_dataset
-from litevla.data.recorder import STAGING_PREFIX
+from litevla.data.recorder import STAGING_PREFIX, RecordingError
 
 TYPES = get_typestore(Stores.LATEST)
 T = TYPES.types
@@ -285,3 +287,22 @@ def test_the_import_bag_command_reports_skipped_frames_and_fails_under_strict(
     assert "skipped bad messages: 1" in output and str(BAD_STAMP_NS) in output
     meta = json.loads((root / "episodes" / "episode_000000" / "meta.json").read_text())
     assert meta["instruction"] == "go to the door"
+
+
+def test_a_full_disk_during_an_import_names_the_episode_and_leaves_no_partial_one(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    bag, root = tmp_path / "bag", tmp_path / "ds"
+    write_bag(
+        bag, StoragePlugin.SQLITE3, "sensor_msgs/msg/Image", "rgb8", "geometry_msgs/msg/Twist"
+    )
+
+    def disk_full(*args: object, **kwargs: object) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(Image.Image, "save", disk_full)
+    with pytest.raises(
+        RecordingError, match=r"importing .*episode_000000 failed: the disk is full"
+    ):
+        import_bag(bag, root)
+    assert list((root / "episodes").iterdir()) == []
