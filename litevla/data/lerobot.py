@@ -224,6 +224,11 @@ def export_lerobot(dataset: Path, out: Path, *, video: bool = False) -> LeRobotE
     first_image = dataset / order.loc[0, "image"]
     with Image.open(first_image) as image:
         width, height = image.size
+    if video and (height % 2 or width % 2):
+        raise DatasetError(
+            f"{first_image} is {width}x{height}; yuv420p video needs an even width and height: "
+            "prepare with an even --set image_size, or export without --video"
+        )
     partial = out.with_name(out.name + ".partial")
     shutil.rmtree(partial, ignore_errors=True)
     data_path = partial / DATA_PATH.format(chunk_index=0, file_index=0)

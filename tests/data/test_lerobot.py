@@ -269,3 +269,18 @@ def test_the_data_commands_export_and_import_lerobot(
     main(["data", "import-lerobot", str(out), "--out", str(back), "--camera", CAMERA])
     assert f"imported {EPISODES} episodes, {recorded} frames" in capsys.readouterr().out
     assert len(list((back / "episodes").glob("episode_*"))) == EPISODES
+
+
+def test_a_video_export_refuses_an_odd_image_size_before_writing(tmp_path: Path) -> None:
+    pytest.importorskip("av")
+    root = tmp_path / "odd"
+    for number in range(2):
+        meta = {"source": "sim", "instruction": "go"}
+        with EpisodeRecorder(root / "episodes" / f"episode_{number:06d}", meta) as recorder:
+            for tick in range(3):
+                recorder.add_command(0.1, 0.0, tick * 100_000_000)
+                recorder.add_frame(np.zeros((45, 61, 3), dtype=np.uint8), tick * 100_000_000)
+    prepare_dataset(root, PrepareConfig(image_size=(45, 61)))
+    with pytest.raises(DatasetError, match="even width and height"):
+        export_lerobot(root, tmp_path / "out", video=True)
+    assert not (tmp_path / "out").exists() and not (tmp_path / "out.partial").exists()
