@@ -509,9 +509,10 @@ def _pick_camera(features: dict[str, Any], camera: str | None, root: Path) -> st
 def _action_columns(features: dict[str, Any], root: Path) -> tuple[int, int, int | None]:
     """Indices of x.vel, theta.vel and (if present) y.vel in the action vector."""
     action = features.get("action")
-    names = list((action or {}).get("names") or [])
-    if any(isinstance(name, list) for name in names):  # a few datasets nest the names
-        names = [name for group in names for name in group]
+    names: Any = (action or {}).get("names") or []
+    if isinstance(names, dict):  # older datasets group the names: {"motors": [...]}
+        names = [name for group in names.values() for name in group]
+    names = list(names)
     missing = [name for name in ACTION_NAMES if name not in names]
     if action is None or missing:
         raise DatasetError(
