@@ -229,7 +229,9 @@ def test_import_refuses_what_is_not_a_single_camera_differential_drive_v3_datase
     edit_info(out, lambda info: info["features"]["action"].update(names=["shoulder", "elbow"]))
     with pytest.raises(DatasetError, match="lacks"):
         import_lerobot(out, tmp_path / "b")
-    edit_info(out, lambda info: info["features"]["action"].update(names=["x.vel", "theta.vel"]))
+    grouped = {"names": {"motors": ["x.vel", "theta.vel"]}}  # as older datasets write them
+    edit_info(out, lambda info: info["features"]["action"].update(grouped))
+    assert len(import_lerobot(out, tmp_path / "grouped").episode_dirs) == EPISODES
     edit_info(
         out,
         lambda info: info["features"].update(
