@@ -79,8 +79,11 @@ class ExecutorConfig:
     """Longest wait for a fresh prediction before stopping; must exceed the policy's worst
     query latency (see :meth:`check_latency`)."""
     limits: SafetyLimits = field(default_factory=SafetyLimits)
-    execution: ExecutionPolicy = "latency_aware"
-    """How a chunk computed on an old frame is executed (module docstring)."""
+    execution: ExecutionPolicy = "replace_on_arrival"
+    """How a chunk computed on an old frame is executed (module docstring). The default is the
+    one with which the default policy reached the target most often at 0-2.5 s of latency in
+    ``experiments/latency``, and soonest; with longer chunks and slower answers
+    ``stop_and_wait`` did better there."""
     max_frame_age_s: float = 1.5
     """A prediction whose frame is older than this on arrival is discarded; must exceed the
     policy's worst query latency."""
