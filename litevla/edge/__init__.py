@@ -1,5 +1,7 @@
-"""Edge deployment: GGUF export (run where torch is) and the llama-cpp-python runtime.
+"""Edge export: a merged checkpoint to GGUF for llama-cpp-python (run where torch is).
 
-The runtime (:mod:`litevla.edge.gguf_policy`) needs only the ``edge`` extra: llama-cpp-python,
-numpy and pillow. It never imports torch, so it installs on a Raspberry Pi.
+``export`` writes the text model, the mmproj and ``export.json``; ``convert`` runs llama.cpp's
+converter in its own process. The runtime that loads the export is
+:mod:`litevla.runtime.gguf_backend`, beside the torch backends; it reads the file names defined
+in ``export`` and imports nothing else from here.
 """

@@ -17,7 +17,7 @@ __all__ = ["BACKENDS", "PolicyConfig", "load_policy"]
 def load_policy(config: PolicyConfig) -> Policy:
     """Build the policy ``config.backend`` names."""
     if config.backend == "gguf":
-        from litevla.edge.gguf_policy import GgufPolicy
+        from litevla.runtime.gguf_backend import GgufPolicy
 
         return GgufPolicy(config)
     from litevla.runtime.torch_backend import TorchPolicy

@@ -310,7 +310,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
 def _prompt_tokens(checkpoint: Path, side: int) -> int:
     from transformers import AutoTokenizer
 
-    from litevla.edge.gguf_policy import split_prompt
+    from litevla.runtime.gguf_backend import split_prompt
 
     tokenizer = AutoTokenizer.from_pretrained(checkpoint)
     config = json.loads((checkpoint / "config.json").read_text())

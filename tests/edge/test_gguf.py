@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from litevla.edge.export import MMPROJ_FILE, TEXT_FILE, ExportConfig, export_gguf
-from litevla.edge.gguf_policy import split_prompt
 from litevla.model.prompt import action_question, generation_prompt
 from litevla.runtime import PolicyConfig, load_policy
+from litevla.runtime.gguf_backend import split_prompt
 
 from ..overfit import INSTRUCTION, SCENES, scene
 

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from litevla.actions import action_grammar_gbnf
+from litevla.edge.export import MANIFEST_FILE, MMPROJ_FILE, TEXT_FILE
 from litevla.model.prompt import (
     ANSWER_SEPARATOR,
     action_question,
@@ -53,8 +54,6 @@ class GgufPolicy:
         from llama_cpp import Llama, mtmd_cpp
         from llama_cpp import llama_cpp as llama_c
         from llama_cpp._logger import llama_log_callback
-
-        from litevla.edge.export import MANIFEST_FILE, MMPROJ_FILE, TEXT_FILE
 
         folder = Path(config.checkpoint)
         if not (folder / MANIFEST_FILE).exists():
