@@ -28,6 +28,7 @@ zero velocity instead; a model output that does not parse never moves the robot.
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import unicodedata
@@ -332,3 +333,19 @@ def label_from_velocity(
             f"safety limit {limits.max_speed(verb)}; check the teleop units or raise SafetyLimits"
         )
     return action
+
+
+def label_strings() -> list[str]:
+    """Every action a dataset label can be with the default thresholds and limits: speeds in
+    ``speed_step`` (0.05) steps, durations in ``duration_step_s`` (0.5 s) steps, and ``stop``."""
+    actions = {"stop"}
+    for verb, speed, duration in itertools.product(
+        (*LINEAR_VERBS, *ANGULAR_VERBS),
+        [k / 20 for k in range(1, 21)],
+        [k / 2 for k in range(1, 11)],
+    ):
+        try:
+            actions.add(format_action(parse_action(f"{verb}_{speed:g}_{duration:.1f}s")))
+        except ActionParseError:
+            continue
+    return sorted(actions)

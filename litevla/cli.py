@@ -72,7 +72,7 @@ def _data_import_bag(args: argparse.Namespace) -> None:
 
 
 def _model_init_tiny(args: argparse.Namespace) -> None:
-    from litevla.model.build import init_tiny
+    from litevla.training.tiny_base import init_tiny
 
     print(
         f"wrote the tiny SmolVLM-architecture checkpoint (random weights) to {init_tiny(args.out)}"
@@ -88,11 +88,11 @@ def _model_init_arch(args: argparse.Namespace) -> None:
 
 def _train(args: argparse.Namespace) -> None:
     from litevla.config import load_config
+    from litevla.recipe import train_policy
     from litevla.training.config import TrainConfig
-    from litevla.training.train import train
 
     config = load_config(TrainConfig(), args.config, args.set)
-    final = train(config)["final"]
+    final = train_policy(config)["final"]
     print(
         f"exact-match accuracy {final['accuracy']:.1%}, verb accuracy "
         f"{final['verb_accuracy']:.1%}, parse failures {final['parse_failure_rate']:.1%} "

@@ -111,12 +111,11 @@ def run_demo(out: Path) -> Path:
     from litevla.data.card import write_card
     from litevla.data.prepare import prepare_dataset
     from litevla.edge.export import ExportConfig, export_gguf, gguf_bytes
+    from litevla.recipe import DEFAULT_DATASET, default_policy, ensure_default_dataset
     from litevla.ros.bench import run_loop, summarize
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import compare_with_operator, evaluate
-    from litevla.sim.record import DEFAULT_DATASET, ensure_default_dataset
     from litevla.training.card import EVAL_DIR, write_model_card
-    from litevla.training.train import default_policy
 
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()

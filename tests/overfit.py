@@ -30,8 +30,8 @@ def train_tiny_policy(root: Path, samples: list[Sample], optim: OptimConfig, des
     """Train a fresh tiny SmolVLM on ``samples`` (no flips); return its merged folder."""
     import torch
 
-    from litevla.model.build import init_tiny
     from litevla.model.loading import load_model
+    from litevla.training.tiny_base import init_tiny
     from litevla.training.train import fit
 
     torch.manual_seed(0)

@@ -1,15 +1,16 @@
-"""Build SmolVLM-architecture checkpoints offline: a tiny trainable one and the full 256M shape.
+"""Build SmolVLM-architecture checkpoints offline, loadable with plain ``from_pretrained``.
 
 No model hub is reachable where LiteVLA is built and tested, so the project makes its own
-``Idefics3ForConditionalGeneration`` checkpoints with a real processor and tokenizer, saved
-with ``save_pretrained`` and loadable with plain ``from_pretrained``:
+``Idefics3ForConditionalGeneration`` checkpoints with a real processor and a byte-level BPE
+tokenizer trained on the text the model reads and writes. This module holds what any such
+checkpoint needs (the architecture's shape, its transformers config, tokenizer and processor)
+and the full-size one:
 
-- ``tiny``: a small SigLIP-style vision tower, the pixel-shuffle connector and a Llama-style
-  text model, with a byte-level BPE tokenizer trained on the prompts, captions and action
-  strings the project uses. Its weights start random; ``litevla train`` pre-trains it on a
-  simulator captioning task before the LoRA stage (see ``litevla.training.pretrain``).
 - ``smolvlm-256m``: the exact SmolVLM-256M architecture with **random weights**, for latency
   and memory measurements only (latency does not depend on weight values).
+
+The tiny trainable stand-in for SmolVLM, built here and pre-trained on simulator captions, is
+:mod:`litevla.training.tiny_base`.
 """
 
 from __future__ import annotations
@@ -17,7 +18,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from litevla.model.prompt import SMOLVLM_CHAT_TEMPLATE, action_question, answer_text
+from litevla.actions import label_strings
+from litevla.model.prompt import (
+    DEFAULT_INSTRUCTION,
+    SMOLVLM_CHAT_TEMPLATE,
+    action_question,
+    answer_text,
+)
 
 IMAGE_TOKEN = "<image>"
 SPECIAL_TOKENS = (
@@ -69,24 +76,6 @@ class ArchSpec:
         return (side // self.scale_factor) ** 2
 
 
-TINY = ArchSpec(
-    image_size=224,
-    patch_size=16,
-    vision_hidden=96,
-    vision_intermediate=192,
-    vision_layers=3,
-    vision_heads=4,
-    scale_factor=2,
-    text_hidden=192,
-    text_intermediate=512,
-    text_layers=4,
-    text_heads=6,
-    text_kv_heads=2,
-    rope_theta=100_000.0,
-    max_positions=512,
-)
-"""224-px frames, 14x14 patches shuffled by 2 into 49 image tokens; about 2 M parameters."""
-
 SMOLVLM_256M = ArchSpec(
     image_size=512,
     patch_size=16,
@@ -107,16 +96,14 @@ SMOLVLM_256M = ArchSpec(
 SMOLVLM_256M_VOCAB = 49_280
 
 
-def _tokenizer_corpus() -> list[str]:
-    """Prompts, every action string at label resolution, and the pre-training captions."""
-    from litevla.training.pretrain import action_strings, caption_corpus
-
-    template_words = ["User:", "\nAssistant:", action_question("drive to the red cylinder")]
-    answers = [answer_text(text) for text in action_strings() + caption_corpus()]
-    return template_words + answers + caption_corpus()
+def prompt_corpus() -> list[str]:
+    """The chat template's words, the default question and every action label as an answer."""
+    template_words = ["User:", "\nAssistant:", action_question(DEFAULT_INSTRUCTION)]
+    return template_words + [answer_text(text) for text in label_strings()]
 
 
-def _train_tokenizer(vocab_size: int) -> object:
+def train_tokenizer(corpus: list[str], vocab_size: int) -> object:
+    """A byte-level BPE tokenizer with SmolVLM's special tokens, trained on ``corpus``."""
     from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
     from transformers import PreTrainedTokenizerFast
 
@@ -129,7 +116,7 @@ def _train_tokenizer(vocab_size: int) -> object:
         initial_alphabet=pre_tokenizers.ByteLevel.alphabet(),
         show_progress=False,
     )
-    tokenizer.train_from_iterator(_tokenizer_corpus() * 4, trainer)
+    tokenizer.train_from_iterator(corpus * 4, trainer)
     return PreTrainedTokenizerFast(
         tokenizer_object=tokenizer,
         bos_token="<|im_start|>",
@@ -200,7 +187,10 @@ def idefics3_config(spec: ArchSpec, vocab_size: int, image_token_id: int, pad_to
     )
 
 
-def _save(spec: ArchSpec, tokenizer: object, vocab_size: int, out: Path, seed: int) -> Path:
+def save_random_checkpoint(
+    spec: ArchSpec, tokenizer: object, vocab_size: int, out: Path, seed: int
+) -> Path:
+    """Save a randomly initialised model of ``spec`` and its processor into ``out``."""
     import torch
     from transformers import Idefics3ForConditionalGeneration
 
@@ -214,17 +204,12 @@ def _save(spec: ArchSpec, tokenizer: object, vocab_size: int, out: Path, seed: i
     return out
 
 
-def init_tiny(out: Path, vocab_size: int = 512, seed: int = 0) -> Path:
-    """Write the tiny SmolVLM-architecture checkpoint (random weights) into ``out``."""
-    tokenizer = _train_tokenizer(vocab_size)
-    padded = -(-len(tokenizer) // VOCAB_MULTIPLE) * VOCAB_MULTIPLE
-    return _save(TINY, tokenizer, padded, out, seed)
-
-
 def init_smolvlm_256m(out: Path, seed: int = 0) -> Path:
     """Write the SmolVLM-256M architecture with random weights (~256.5 M parameters).
 
-    Its tokenizer is the tiny BPE one (the real 49k vocabulary cannot be downloaded here);
-    the embedding and lm_head still have SmolVLM's 49 280 rows, so compute and memory match.
+    Its tokenizer is a 512-token BPE trained on :func:`prompt_corpus` (the real 49k vocabulary
+    cannot be downloaded here); the embedding and lm_head still have SmolVLM's 49 280 rows, so
+    compute and memory match.
     """
-    return _save(SMOLVLM_256M, _train_tokenizer(512), SMOLVLM_256M_VOCAB, out, seed)
+    tokenizer = train_tokenizer(prompt_corpus(), 512)
+    return save_random_checkpoint(SMOLVLM_256M, tokenizer, SMOLVLM_256M_VOCAB, out, seed)

@@ -13,6 +13,9 @@ from __future__ import annotations
 
 from typing import Any
 
+DEFAULT_INSTRUCTION = "drive to the red cylinder"
+"""The default task: the simulator's arenas seek the red cylinder, as the paper's robot has one
+task (``litevla-infer``'s ``instruction`` parameter changes it on a robot)."""
 END_OF_UTTERANCE = "<end_of_utterance>"
 ANSWER_SEPARATOR = " "
 """What SmolVLM's template puts between ``Assistant:`` and the answer."""

@@ -6,11 +6,9 @@ pipeline meets the same synchronisation problem as with a ROS 2 bag. All randomn
 from generators seeded by the episode seed: a seed records the same episode every time.
 """
 
-import json
-import shutil
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -197,57 +195,3 @@ def record_dataset(
         frames_per_second=frames / seconds if seconds > 0 else 0.0,
         successes=successes,
     )
-
-
-DEFAULT_DATASET = Path("runs/data/sim_default")
-DEFAULT_EPISODES = 80
-DEFAULT_SEED = 0
-"""The embedded default dataset: 80 scripted-teleop episodes in arenas 0-79."""
-
-
-def default_dataset_recipe() -> dict[str, Any]:
-    """Everything the default dataset's frames and labels follow from, as JSON values."""
-    from litevla.data.prepare import PrepareConfig
-
-    recipe = {
-        "episodes": DEFAULT_EPISODES,
-        "seed": DEFAULT_SEED,
-        "record": asdict(RecordConfig()),
-        "prepare": asdict(PrepareConfig()),
-    }
-    return json.loads(json.dumps(recipe, default=str))
-
-
-def ensure_default_dataset(root: Path) -> None:
-    """Record and prepare the default simulated dataset at ``root`` unless it is prepared.
-
-    Only the default location is built on demand, and rebuilt when it was made with other
-    settings than today's defaults (its ``recipe.json``); any other dataset must be prepared
-    by the user, so a typo in a path is an error rather than a silent recording.
-    """
-    from litevla.data.prepare import prepare_dataset
-
-    root = Path(root)
-    recipe_file = root / "recipe.json"
-    if (root / "samples.parquet").exists():
-        if root != DEFAULT_DATASET:
-            return
-        if recipe_file.exists() and json.loads(recipe_file.read_text()) == default_dataset_recipe():
-            return
-        print(f"{root} was recorded with other settings than the defaults; recording it again")
-        shutil.rmtree(root)
-    if root != DEFAULT_DATASET:
-        raise FileNotFoundError(
-            f"{root} is not a prepared dataset (no samples.parquet); record one with "
-            f"`litevla sim record --out {root}` and run `litevla data prepare {root}`"
-        )
-    partial = root.with_name(root.name + ".partial")
-    shutil.rmtree(partial, ignore_errors=True)
-    summary = record_dataset(partial, DEFAULT_EPISODES, DEFAULT_SEED)
-    print(
-        f"recorded {summary.frames} frames in {summary.episodes} episodes "
-        f"({summary.frames_per_second:.0f} frames/s)"
-    )
-    (partial / "recipe.json").write_text(json.dumps(default_dataset_recipe(), indent=2) + "\n")
-    partial.rename(root)
-    print(prepare_dataset(root).summary())

@@ -19,9 +19,10 @@ import numpy as np
 import torch
 
 from litevla.actions import format_action, label_from_velocity
-from litevla.model.build import SMOLVLM_256M, SMOLVLM_256M_VOCAB, idefics3_config, init_tiny
+from litevla.model.build import SMOLVLM_256M, SMOLVLM_256M_VOCAB, idefics3_config
 from litevla.model.prompt import action_question, answer_text, generation_prompt
 from litevla.training.config import LoraConfig
+from litevla.training.tiny_base import init_tiny
 from litevla.training.train import add_lora
 
 

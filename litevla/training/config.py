@@ -5,11 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from litevla.training.pretrain import PretrainConfig
-
 TINY_BASE = "tiny"
 """``TrainConfig.base`` value that builds and pre-trains the offline tiny SmolVLM here."""
-
 
 VISION_TOWER_MODES = ("lora", "full", "frozen")
 
@@ -56,6 +53,33 @@ class OptimConfig:
     weight_decay: float = 0.0
     warmup_steps: int = 20
     grad_clip: float = 1.0
+
+
+@dataclass(frozen=True)
+class PretrainConfig:
+    """The tiny base's caption task: how many simulator views, and the thresholds behind
+    the captions (:mod:`litevla.training.tiny_base`)."""
+
+    arenas: int = 150
+    views_per_arena: int = 24
+    first_seed: int = 500_000
+    """Arena seeds used here start at this value, far from teleop (0...) and eval (1000...)."""
+    ahead_within_rad: float = 0.1
+    """|bearing| below this is 'ahead'."""
+    slightly_within_rad: float = 0.3
+    """|bearing| below this (and above ``ahead_within_rad``) is 'slightly left/right'."""
+    near_within_m: float = 0.6
+    """Distance from the robot centre to the cylinder surface below which it is 'near'."""
+    blocked_within_m: float = 0.25
+    """Free distance ahead of the bumper below which the way is 'blocked'."""
+    look_at_prob: float = 0.8
+    """Share of views aimed at a cylinder (the rest are random), so most captions see one."""
+    look_distance_m: tuple[float, float] = (0.1, 1.5)
+    """Range of the robot-centre-to-surface distance of aimed views, close-ups included."""
+    look_jitter_rad: float = 0.45
+    """Standard deviation of the aim, so aimed cylinders land left, ahead and right."""
+    repeat_samples: int = 4000
+    """Text-only "repeat after me" samples over random action strings (image ignored)."""
 
 
 @dataclass(frozen=True)

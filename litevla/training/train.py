@@ -1,8 +1,9 @@
-"""Pre-train the tiny base (offline stand-in for SmolVLM) and LoRA-fine-tune it on actions.
+"""LoRA fine-tuning on actions, and the one plain PyTorch loop both training stages use.
 
-One plain PyTorch loop serves both stages. Validation after every epoch scores exact-match
-action accuracy by teacher forcing (greedy decoding reproduces the label exactly when every
-answer token is the argmax), then decodes only the misses to fill the confusion matrix.
+``fit`` trains whatever requires grad: the adapters here, the tiny base's caption stage in
+:mod:`litevla.training.tiny_base`. Validation after every epoch scores exact-match action
+accuracy by teacher forcing (greedy decoding reproduces the label exactly when every answer
+token is the argmax), then decodes only the misses to fill the confusion matrix.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import torch
 from tqdm import tqdm
 
 from litevla.actions import VERBS, ActionParseError, parse_action
-from litevla.model.torch_policy import generate_answers
+from litevla.model.prompt import END_OF_UTTERANCE, generation_prompt, strip_answer
 from litevla.training.card import write_model_card
 from litevla.training.config import TINY_BASE, LoraConfig, OptimConfig, TrainConfig
 from litevla.training.data import (
@@ -35,6 +36,8 @@ from litevla.training.data import (
 
 INVALID = "invalid"
 """Confusion-matrix column for outputs that do not parse as an action."""
+MAX_NEW_TOKENS = 24
+"""Enough for the longest action string plus ``<end_of_utterance>`` in any tokenizer here."""
 
 
 def _git_revision() -> str:
@@ -65,6 +68,34 @@ def answer_token_hits(model: Any, batch: dict[str, torch.Tensor]) -> torch.Tenso
     target = labels[:, 1:]
     scored = target != IGNORE_INDEX
     return ((predicted == target) | ~scored).all(dim=1)
+
+
+@torch.no_grad()
+def generate_answers(
+    model: Any, processor: Any, images: list[np.ndarray], questions: list[str]
+) -> list[str]:
+    """Greedy answers (separator and end-of-utterance stripped) for a batch of frames.
+
+    Unconstrained, to see what the model itself writes; deployment goes through
+    :mod:`litevla.runtime`, which decodes one frame at a time under the action grammar.
+    """
+    processor.tokenizer.padding_side = "left"
+    texts = [generation_prompt(processor, question) for question in questions]
+    inputs = processor(
+        text=texts, images=[[image] for image in images], return_tensors="pt", padding=True
+    ).to(model.device)
+    output = model.generate(
+        **inputs,
+        max_new_tokens=MAX_NEW_TOKENS,
+        do_sample=False,
+        eos_token_id=processor.tokenizer.convert_tokens_to_ids(END_OF_UTTERANCE),
+        pad_token_id=processor.tokenizer.pad_token_id,
+    )
+    generated = output[:, inputs["input_ids"].shape[1] :]
+    return [
+        strip_answer(text)
+        for text in processor.tokenizer.batch_decode(generated, skip_special_tokens=False)
+    ]
 
 
 def score(
@@ -211,73 +242,6 @@ def _headline(metrics: dict[str, Any]) -> dict[str, Any]:
     return {k: round(metrics[k], 4) for k in keys if k in metrics}
 
 
-def pretrained_tiny_base(config: TrainConfig, accelerator: Any) -> Path:
-    """Build the tiny base and pre-train it on simulator captions, unless already done.
-
-    Pre-training runs in one process: a multi-process run needs the base to exist.
-    """
-    from litevla.model.build import init_tiny
-    from litevla.model.loading import load_model
-    from litevla.sim.world import SimConfig
-    from litevla.training.data import caption_samples
-    from litevla.training.pretrain import render_captions, train_vision_tower
-
-    stage = config.pretrain
-    fingerprint = json.loads(json.dumps(asdict(stage), default=str))
-    stamp = stage.out / "pretrain_config.json"
-    if stamp.exists() and json.loads(stamp.read_text()) == fingerprint:
-        print(f"reusing the pre-trained tiny base in {stage.out}")
-        return stage.out
-    if accelerator.num_processes > 1:
-        raise RuntimeError(
-            f"the tiny base in {stage.out} is not pre-trained for this config; run "
-            "`litevla train` once in a single process (it pre-trains the base first)"
-        )
-    random_base = init_tiny(stage.out.with_name(stage.out.name + "-random"))
-    captions_dir = stage.out.with_name(stage.out.name + "-captions")
-    print(f"rendering {stage.captions.arenas * stage.captions.views_per_arena} caption views")
-    table = render_captions(captions_dir, stage.captions, SimConfig())
-    images = sorted(table["image"].unique())
-    held_out = table["image"].isin(images[-len(images) // 10 :])
-    is_caption = ~table["question"].str.startswith("Repeat")
-    train = caption_samples(table[~(held_out & is_caption)], captions_dir)
-    val = caption_samples(table[held_out & is_caption], captions_dir)[:512]
-    model, processor = load_model(random_base)
-    probe: dict[str, float] = {}
-    if stage.vision_steps:
-        vision = model.model.vision_model
-        probe = train_vision_tower(
-            vision,
-            processor,
-            captions_dir,
-            table,
-            set(images[-len(images) // 10 :]),
-            stage.vision_steps,
-            stage.vision_lr,
-            stage.vision_batch_size,
-            config.seed,
-        )
-        print(f"vision tower probe on held-out views: {json.dumps(probe)}")
-        vision.requires_grad_(False)  # the language model learns to read the features it has
-    history = fit(
-        model,
-        processor,
-        train,
-        stage.optim,
-        seed=config.seed,
-        flip_prob=0.0,
-        desc="pre-train tiny base",
-        evaluate=lambda epoch: score(model, processor, val, config.eval_batch_size, False),
-        accelerator=accelerator,
-    )
-    model.save_pretrained(stage.out)
-    processor.save_pretrained(stage.out)
-    metrics = {"vision_probe": probe, "captions": history}
-    (stage.out / "pretrain_metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    stamp.write_text(json.dumps(fingerprint, indent=2) + "\n")
-    return stage.out
-
-
 def add_lora(model: Any, lora: LoraConfig) -> Any:
     """Wrap ``model`` with PEFT LoRA adapters (and a trainable vision tower if asked)."""
     from peft import LoraConfig as PeftLoraConfig
@@ -296,25 +260,29 @@ def add_lora(model: Any, lora: LoraConfig) -> Any:
     return get_peft_model(model, peft_config)
 
 
-def train(config: TrainConfig) -> dict[str, Any]:
-    """Run Algorithm 1 steps 5-6 and write adapter, merged model and metadata to ``config.out``.
+def train(config: TrainConfig, base: str | None = None, accelerator: Any = None) -> dict[str, Any]:
+    """Algorithm 1 steps 5-6: LoRA-fine-tune ``base`` on the prepared ``config.dataset``.
 
-    Returns the metadata; in a multi-process run only the main process writes and
-    returns it (the others return an empty dict).
+    ``base`` is a hub id or a checkpoint folder (by default ``config.base``); the ``tiny``
+    base and the default dataset are made by the recipe (:func:`litevla.recipe.train_policy`,
+    which ``litevla train`` runs). Writes adapter, merged model and metadata to ``config.out``
+    and returns the metadata; in a multi-process run only the main process writes and returns
+    it (the others return an empty dict).
     """
     from accelerate import Accelerator
 
     from litevla.model.loading import load_model, set_image_size
-    from litevla.sim.record import ensure_default_dataset
 
-    accelerator = Accelerator(cpu=config.cpu)
+    base = base or config.base
+    if base == TINY_BASE:
+        raise ValueError(
+            "the tiny base is built and pre-trained by the recipe: run `litevla train` "
+            "(litevla.recipe.train_policy), or pass the folder of a pre-trained base"
+        )
+    accelerator = accelerator or Accelerator(cpu=config.cpu)
     torch.manual_seed(config.seed)
     if config.threads:
         torch.set_num_threads(config.threads)
-    with accelerator.main_process_first():
-        ensure_default_dataset(config.dataset)
-    tiny = config.base == TINY_BASE
-    base = str(pretrained_tiny_base(config, accelerator)) if tiny else config.base
     model, processor = load_model(base)
     if config.image_longest_edge:
         set_image_size(model, processor, config.image_longest_edge)
@@ -371,22 +339,3 @@ def train(config: TrainConfig) -> dict[str, Any]:
     (config.out / "metadata.json").write_text(json.dumps(metadata, indent=2) + "\n")
     print(f"wrote {write_model_card(config.out)}")
     return metadata
-
-
-def default_policy() -> Path:
-    """The embedded default run (``make train``): its folder, trained first unless a run with
-    today's default config on today's default dataset exists there."""
-    from litevla.sim.record import ensure_default_dataset
-
-    config = TrainConfig()
-    ensure_default_dataset(config.dataset)
-    dataset_sha = json.loads((config.dataset / "manifest.json").read_text())["samples_sha256"]
-    wanted = json.loads(json.dumps(asdict(config), default=str))
-    metadata_file = config.out / "metadata.json"
-    if metadata_file.exists():
-        metadata = json.loads(metadata_file.read_text())
-        if metadata["dataset_samples_sha256"] == dataset_sha and metadata["config"] == wanted:
-            print(f"reusing the fine-tuned policy in {config.out}")
-            return config.out
-    train(config)
-    return config.out

@@ -5,9 +5,9 @@ import pytest
 import torch
 
 from litevla.model.prompt import action_question
-from litevla.model.torch_policy import generate_answers
 from litevla.runtime import PolicyConfig, load_policy
 from litevla.runtime.quantize import quantize, saved_mode, weight_bytes
+from litevla.training.train import generate_answers
 
 from ..overfit import INSTRUCTION, SCENES, scene
 

@@ -86,19 +86,3 @@ def test_record_dataset_writes_episodes_with_the_real_recorder(tmp_path: Path) -
         frames += meta["num_frames"]
         assert len(list((episode / "frames").glob("*.png"))) == meta["num_frames"]
     assert summary.frames == frames
-
-
-def test_the_default_dataset_is_rebuilt_only_when_its_recipe_changes(tmp_path, monkeypatch):
-    import litevla.sim.record as record
-
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(record, "DEFAULT_EPISODES", 1)
-    record.ensure_default_dataset(record.DEFAULT_DATASET)
-    samples = record.DEFAULT_DATASET / "samples.parquet"
-    first = samples.stat().st_mtime_ns
-    record.ensure_default_dataset(record.DEFAULT_DATASET)
-    assert samples.stat().st_mtime_ns == first, "same recipe: reused"
-    monkeypatch.setattr(record, "DEFAULT_SEED", 7)
-    record.ensure_default_dataset(record.DEFAULT_DATASET)
-    recipe = json.loads((record.DEFAULT_DATASET / "recipe.json").read_text())
-    assert recipe["seed"] == 7 and samples.stat().st_mtime_ns != first

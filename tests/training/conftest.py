@@ -3,8 +3,8 @@
 import pytest
 
 from litevla.data.prepare import prepare_dataset
-from litevla.model.build import init_tiny
 from litevla.sim.record import RecordConfig, record_dataset
+from litevla.training.tiny_base import init_tiny
 
 
 @pytest.fixture(scope="session")

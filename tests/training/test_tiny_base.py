@@ -2,12 +2,11 @@
 
 import pytest
 
-from litevla.actions import format_action, parse_action
+from litevla.actions import format_action, label_strings, parse_action
 from litevla.sim.world import SimConfig
-from litevla.training.pretrain import (
+from litevla.training.config import PretrainConfig
+from litevla.training.tiny_base import (
     NOT_IN_VIEW,
-    PretrainConfig,
-    action_strings,
     caption_corpus,
     describe_cylinder,
     render_captions,
@@ -48,7 +47,7 @@ def test_rendered_views_caption_visible_cylinders_one_hidden_and_the_clearance(t
 
 
 def test_repeat_task_covers_valid_actions_only():
-    actions = action_strings()
+    actions = label_strings()
     assert "stop" in actions and "turn_left_0.25_0.5s" in actions and "forward_0.2_5.0s" in actions
     assert all(format_action(parse_action(text)) == text for text in actions)
     assert not any(text.startswith("forward_0.35") for text in actions), "beyond 0.3 m/s"
@@ -58,8 +57,7 @@ def test_vision_tower_supervision_updates_the_tower_and_reports_held_out_accurac
     import torch
     from transformers import AutoProcessor, Idefics3ForConditionalGeneration
 
-    from litevla.model.build import init_tiny
-    from litevla.training.pretrain import train_vision_tower
+    from litevla.training.tiny_base import init_tiny, train_vision_tower
 
     base = init_tiny(tmp_path / "base")
     model = Idefics3ForConditionalGeneration.from_pretrained(base)

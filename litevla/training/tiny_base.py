@@ -1,29 +1,61 @@
-"""A generic vision-language pre-training task drawn from the simulator.
+"""The tiny stand-in base: a SmolVLM-architecture model built and pre-trained offline.
 
 The paper fine-tunes a *pretrained* SmolVLM. No pretrained weights can be downloaded where
-LiteVLA is built, so the tiny base first learns to describe scenes: where each coloured
-cylinder is (left, slightly left, ahead, ... near or far, or not in view) and whether the way
-ahead is clear. These are views of random poses in arenas whose seeds never occur in the teleop
-data or the evaluation. A text-only "repeat after me" task teaches it to write the action
-language's words and numbers (SmolVLM can write any text; a random lm_head cannot), without
-tying any action to any image. LoRA then adapts this base to actions, as it would SmolVLM.
+LiteVLA is built, so :func:`init_tiny` builds a small Idefics3 model (SigLIP-style vision tower,
+pixel-shuffle connector, Llama-style text model) whose BPE tokenizer is trained on the prompts,
+captions and action strings used here, and :func:`pretrain_tiny_base` teaches it to describe
+scenes: where each coloured cylinder is (left, slightly left, ahead, ... near or far, or not in
+view) and whether the way ahead is clear. These are views of random poses in arenas whose seeds
+never occur in the teleop data or the evaluation. A text-only "repeat after me" task teaches it
+to write the action language's words and numbers (SmolVLM can write any text; a random lm_head
+cannot), without tying any action to any image. LoRA then adapts this base to actions, as it
+would SmolVLM. The recipe (:mod:`litevla.recipe`) builds it once and reuses it.
 """
 
 from __future__ import annotations
 
-import itertools
+import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+import torch
 from tqdm import tqdm
 
-from litevla.actions import ActionParseError, format_action, parse_action
+from litevla.actions import label_strings
+from litevla.model.build import (
+    VOCAB_MULTIPLE,
+    ArchSpec,
+    prompt_corpus,
+    save_random_checkpoint,
+    train_tokenizer,
+)
+from litevla.model.loading import load_model
+from litevla.model.prompt import answer_text
 from litevla.sim.world import TARGET_COLOURS, SimConfig, obstacle_distance, wrap_angle
+from litevla.training.config import PretrainConfig, TrainConfig
+from litevla.training.data import caption_samples
+from litevla.training.train import fit, score
 
+TINY = ArchSpec(
+    image_size=224,
+    patch_size=16,
+    vision_hidden=96,
+    vision_intermediate=192,
+    vision_layers=3,
+    vision_heads=4,
+    scale_factor=2,
+    text_hidden=192,
+    text_intermediate=512,
+    text_layers=4,
+    text_heads=6,
+    text_kv_heads=2,
+    rope_theta=100_000.0,
+    max_positions=512,
+)
+"""224-px frames, 14x14 patches shuffled by 2 into 49 image tokens; about 2 M parameters."""
 SIDES = ("left", "slightly left", "ahead", "slightly right", "right")
 NOT_IN_VIEW = "not in view"
 WHERE_QUESTION = "Where is the {colour} cylinder?"
@@ -31,51 +63,23 @@ CLEAR_QUESTION = "Is the way ahead clear?"
 REPEAT_QUESTION = "Repeat after me: {text}"
 
 
-@dataclass(frozen=True)
-class PretrainConfig:
-    """How many simulator views to caption, and the thresholds behind the captions."""
-
-    arenas: int = 150
-    views_per_arena: int = 24
-    first_seed: int = 500_000
-    """Arena seeds used here start at this value, far from teleop (0...) and eval (1000...)."""
-    ahead_within_rad: float = 0.1
-    """|bearing| below this is 'ahead'."""
-    slightly_within_rad: float = 0.3
-    """|bearing| below this (and above ``ahead_within_rad``) is 'slightly left/right'."""
-    near_within_m: float = 0.6
-    """Distance from the robot centre to the cylinder surface below which it is 'near'."""
-    blocked_within_m: float = 0.25
-    """Free distance ahead of the bumper below which the way is 'blocked'."""
-    look_at_prob: float = 0.8
-    """Share of views aimed at a cylinder (the rest are random), so most captions see one."""
-    look_distance_m: tuple[float, float] = (0.1, 1.5)
-    """Range of the robot-centre-to-surface distance of aimed views, close-ups included."""
-    look_jitter_rad: float = 0.45
-    """Standard deviation of the aim, so aimed cylinders land left, ahead and right."""
-    repeat_samples: int = 4000
-    """Text-only "repeat after me" samples over random action strings (image ignored)."""
+def tokenizer_corpus() -> list[str]:
+    """Prompts, every action string at label resolution, and the pre-training captions."""
+    captions = caption_corpus()
+    return prompt_corpus() + [answer_text(text) for text in captions] + captions
 
 
-def action_strings() -> list[str]:
-    """Every action at dataset-label resolution (speeds in 0.05 steps, durations in 0.5 s)."""
-    actions = {"stop"}
-    for verb, speed, duration in itertools.product(
-        ("forward", "backward", "turn_left", "turn_right"),
-        [k / 20 for k in range(1, 21)],
-        [k / 2 for k in range(1, 11)],
-    ):
-        try:
-            actions.add(format_action(parse_action(f"{verb}_{speed:g}_{duration:.1f}s")))
-        except ActionParseError:
-            continue
-    return sorted(actions)
+def init_tiny(out: Path, vocab_size: int = 512, seed: int = 0) -> Path:
+    """Write the tiny SmolVLM-architecture checkpoint (random weights) into ``out``."""
+    tokenizer = train_tokenizer(tokenizer_corpus(), vocab_size)
+    padded = -(-len(tokenizer) // VOCAB_MULTIPLE) * VOCAB_MULTIPLE
+    return save_random_checkpoint(TINY, tokenizer, padded, out, seed)
 
 
 def repeat_table(images: list[str], count: int, seed: int) -> pd.DataFrame:
     """``count`` "repeat after me" rows, each on a random one of ``images``."""
     rng = np.random.default_rng(seed)
-    actions = action_strings()
+    actions = label_strings()
     rows = []
     for _ in range(count):
         text = actions[rng.integers(len(actions))]
@@ -88,7 +92,7 @@ def caption_corpus() -> list[str]:
     """Every question and answer the captions can contain (for the tokenizer)."""
     answers = [f"{side}, {distance}" for side in SIDES for distance in ("near", "far")]
     questions = [WHERE_QUESTION.format(colour=colour) for colour in TARGET_COLOURS]
-    repeats = [REPEAT_QUESTION.format(text=text) for text in action_strings()]
+    repeats = [REPEAT_QUESTION.format(text=text) for text in label_strings()]
     return [*questions, CLEAR_QUESTION, *answers, NOT_IN_VIEW, "clear", "blocked", *repeats]
 
 
@@ -204,7 +208,6 @@ def train_vision_tower(
     for a random tower to learn grounding in minutes, while a linear read-out of the patch
     features learns it quickly. The probe is discarded afterwards. Returns held-out accuracy.
     """
-    import torch
     from PIL import Image
 
     where = table[table["question"].str.startswith("Where")]
@@ -246,3 +249,56 @@ def train_vision_tower(
         "probe_accuracy": float((predicted == target).float().mean()),
         "probe_accuracy_visible": float((predicted[seen] == target[seen]).float().mean()),
     }
+
+
+def pretrain_tiny_base(config: TrainConfig, accelerator: Any = None) -> dict[str, Any]:
+    """Build the tiny base and pre-train it on simulator captions into ``config.pretrain.out``.
+
+    Renders the captions beside it (``-captions``) and keeps the random start (``-random``);
+    returns the vision probe's and the caption stage's metrics, also saved there.
+    """
+    stage = config.pretrain
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    random_base = init_tiny(stage.out.with_name(stage.out.name + "-random"))
+    captions_dir = stage.out.with_name(stage.out.name + "-captions")
+    print(f"rendering {stage.captions.arenas * stage.captions.views_per_arena} caption views")
+    table = render_captions(captions_dir, stage.captions, SimConfig())
+    images = sorted(table["image"].unique())
+    held_out = table["image"].isin(images[-len(images) // 10 :])
+    is_caption = ~table["question"].str.startswith("Repeat")
+    train = caption_samples(table[~(held_out & is_caption)], captions_dir)
+    val = caption_samples(table[held_out & is_caption], captions_dir)[:512]
+    model, processor = load_model(random_base)
+    probe: dict[str, float] = {}
+    if stage.vision_steps:
+        vision = model.model.vision_model
+        probe = train_vision_tower(
+            vision,
+            processor,
+            captions_dir,
+            table,
+            set(images[-len(images) // 10 :]),
+            stage.vision_steps,
+            stage.vision_lr,
+            stage.vision_batch_size,
+            config.seed,
+        )
+        print(f"vision tower probe on held-out views: {json.dumps(probe)}")
+        vision.requires_grad_(False)  # the language model learns to read the features it has
+    history = fit(
+        model,
+        processor,
+        train,
+        stage.optim,
+        seed=config.seed,
+        flip_prob=0.0,
+        desc="pre-train tiny base",
+        evaluate=lambda epoch: score(model, processor, val, config.eval_batch_size, False),
+        accelerator=accelerator,
+    )
+    model.save_pretrained(stage.out)
+    processor.save_pretrained(stage.out)
+    metrics = {"vision_probe": probe, "captions": history}
+    (stage.out / "pretrain_metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    return metrics

@@ -1,0 +1,128 @@
+"""The default recipe: record the default dataset, build the tiny base, fine-tune the policy.
+
+``litevla train`` (and so ``make train``) runs :func:`train_policy`, ``make demo`` runs
+:func:`default_policy`. Each step makes what is missing and reuses what an earlier run made
+with the same settings: the dataset is recorded again when its recipe changed, the tiny base
+pre-trained again when its stage config changed, the policy trained again when its config or
+dataset changed. The library functions they call do one job on what they are given:
+:func:`~litevla.sim.record.record_dataset`, :func:`~litevla.data.prepare.prepare_dataset`,
+:func:`~litevla.training.tiny_base.pretrain_tiny_base` and :func:`~litevla.training.train.train`.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from litevla.training.config import TINY_BASE, TrainConfig
+
+DEFAULT_DATASET = Path("runs/data/sim_default")
+DEFAULT_EPISODES = 80
+DEFAULT_SEED = 0
+"""The embedded default dataset: 80 scripted-teleop episodes in arenas 0-79."""
+
+
+def default_dataset_recipe() -> dict[str, Any]:
+    """Everything the default dataset's frames and labels follow from, as JSON values."""
+    from litevla.data.prepare import PrepareConfig
+    from litevla.sim.record import RecordConfig
+
+    recipe = {
+        "episodes": DEFAULT_EPISODES,
+        "seed": DEFAULT_SEED,
+        "record": asdict(RecordConfig()),
+        "prepare": asdict(PrepareConfig()),
+    }
+    return json.loads(json.dumps(recipe, default=str))
+
+
+def ensure_default_dataset(root: Path) -> None:
+    """Record and prepare the default simulated dataset at ``root`` unless it is prepared.
+
+    Only the default location is built on demand, and rebuilt when it was made with other
+    settings than today's defaults (its ``recipe.json``); any other dataset must be prepared
+    by the user, so a typo in a path is an error rather than a silent recording.
+    """
+    from litevla.data.prepare import prepare_dataset
+    from litevla.sim.record import record_dataset
+
+    root = Path(root)
+    recipe_file = root / "recipe.json"
+    if (root / "samples.parquet").exists():
+        if root != DEFAULT_DATASET:
+            return
+        if recipe_file.exists() and json.loads(recipe_file.read_text()) == default_dataset_recipe():
+            return
+        print(f"{root} was recorded with other settings than the defaults; recording it again")
+        shutil.rmtree(root)
+    if root != DEFAULT_DATASET:
+        raise FileNotFoundError(
+            f"{root} is not a prepared dataset (no samples.parquet); record one with "
+            f"`litevla sim record --out {root}` and run `litevla data prepare {root}`"
+        )
+    partial = root.with_name(root.name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    summary = record_dataset(partial, DEFAULT_EPISODES, DEFAULT_SEED)
+    print(
+        f"recorded {summary.frames} frames in {summary.episodes} episodes "
+        f"({summary.frames_per_second:.0f} frames/s)"
+    )
+    (partial / "recipe.json").write_text(json.dumps(default_dataset_recipe(), indent=2) + "\n")
+    partial.rename(root)
+    print(prepare_dataset(root).summary())
+
+
+def ensure_tiny_base(config: TrainConfig, accelerator: Any) -> Path:
+    """The pre-trained tiny base in ``config.pretrain.out``, built first unless it was built
+    with today's ``config.pretrain``. Pre-training runs in one process: a multi-process run
+    needs the base to exist."""
+    from litevla.training.tiny_base import pretrain_tiny_base
+
+    stage = config.pretrain
+    fingerprint = json.loads(json.dumps(asdict(stage), default=str))
+    stamp = stage.out / "pretrain_config.json"
+    if stamp.exists() and json.loads(stamp.read_text()) == fingerprint:
+        print(f"reusing the pre-trained tiny base in {stage.out}")
+        return stage.out
+    if accelerator.num_processes > 1:
+        raise RuntimeError(
+            f"the tiny base in {stage.out} is not pre-trained for this config; run "
+            "`litevla train` once in a single process (it pre-trains the base first)"
+        )
+    pretrain_tiny_base(config, accelerator)
+    stamp.write_text(json.dumps(fingerprint, indent=2) + "\n")
+    return stage.out
+
+
+def train_policy(config: TrainConfig) -> dict[str, Any]:
+    """``litevla train``: the dataset and base ``config`` names, made when they are the
+    defaults and missing, then :func:`~litevla.training.train.train`. Returns its metadata."""
+    from accelerate import Accelerator
+
+    from litevla.training.train import train
+
+    accelerator = Accelerator(cpu=config.cpu)
+    with accelerator.main_process_first():
+        ensure_default_dataset(config.dataset)
+    base = str(ensure_tiny_base(config, accelerator)) if config.base == TINY_BASE else None
+    return train(config, base, accelerator)
+
+
+def default_policy() -> Path:
+    """The embedded default run (``make train``): its folder, trained first unless a run with
+    today's default config on today's default dataset exists there."""
+    config = TrainConfig()
+    ensure_default_dataset(config.dataset)
+    dataset_sha = json.loads((config.dataset / "manifest.json").read_text())["samples_sha256"]
+    wanted = json.loads(json.dumps(asdict(config), default=str))
+    metadata_file = config.out / "metadata.json"
+    if metadata_file.exists():
+        metadata = json.loads(metadata_file.read_text())
+        if metadata["dataset_samples_sha256"] == dataset_sha and metadata["config"] == wanted:
+            print(f"reusing the fine-tuned policy in {config.out}")
+            return config.out
+    train_policy(config)
+    return config.out
