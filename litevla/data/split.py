@@ -1,4 +1,4 @@
-"""Algorithm 1 step 4: the seeded train/val split, by episode.
+"""Algorithm 1 step 4: the seeded train/val split, by episode, and reading its val frames.
 
 Neighbouring frames of one episode are near-duplicates, so splitting by frame would leak the
 validation set into training; whole episodes go to one side.
@@ -7,6 +7,7 @@ validation set into training; whole episodes go to one side.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 
@@ -32,3 +33,20 @@ def split_episodes(
         "train": [name for name in names if name not in val],
         "val": [name for name in names if name in val],
     }
+
+
+def validation_frames(dataset: Path, count: int) -> list[tuple[np.ndarray, str]]:
+    """``count`` validation frames of a prepared dataset with their instructions (seeded)."""
+    import pandas as pd
+    from PIL import Image
+
+    table = pd.read_parquet(dataset / "samples.parquet")
+    rows = table[table["split"] == "val"]
+    picks = np.random.default_rng(0).permutation(len(rows))[:count]
+    return [
+        (
+            np.asarray(Image.open(dataset / rows["image"].iloc[i]).convert("RGB")),
+            rows["instruction"].iloc[i],
+        )
+        for i in picks
+    ]

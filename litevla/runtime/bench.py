@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from litevla.data.split import validation_frames
 from litevla.model.prompt import answer_text
 from litevla.runtime.config import BACKENDS, PolicyConfig
 
@@ -44,23 +45,6 @@ def _memory_mb(field: str) -> float:
         if line.startswith(field + ":"):
             return int(line.split()[1]) / 1024
     raise RuntimeError(f"{field} not in /proc/self/status")
-
-
-def validation_frames(dataset: Path, count: int) -> list[tuple[np.ndarray, str]]:
-    """``count`` validation frames of a prepared dataset with their instructions (seeded)."""
-    import pandas as pd
-    from PIL import Image
-
-    table = pd.read_parquet(dataset / "samples.parquet")
-    rows = table[table["split"] == "val"]
-    picks = np.random.default_rng(0).permutation(len(rows))[:count]
-    return [
-        (
-            np.asarray(Image.open(dataset / rows["image"].iloc[i]).convert("RGB")),
-            rows["instruction"].iloc[i],
-        )
-        for i in picks
-    ]
 
 
 def _inputs(dataset: Path | None, count: int, side: int) -> list[tuple[np.ndarray, str]]:
