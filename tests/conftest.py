@@ -3,11 +3,11 @@
 import pytest
 from PIL import Image
 
-from litevla.model.prompt import action_question
+from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question
 from litevla.training.config import OptimConfig
 from litevla.training.data import Sample
 
-from .overfit import INSTRUCTION, SCENES, scene, train_tiny_policy
+from .overfit import SCENES, scene, train_tiny_policy
 
 
 @pytest.fixture(scope="session")
@@ -19,6 +19,6 @@ def tiny_policy(tmp_path_factory):
         for seed in range(4):
             path = root / f"{name}_{seed}.png"
             Image.fromarray(scene(name, seed)).save(path)
-            samples.append(Sample(path, action_question(INSTRUCTION), action, False))
+            samples.append(Sample(path, action_question(DEFAULT_INSTRUCTION), action, False))
     optim = OptimConfig(epochs=60, batch_size=12, lr=1e-3, warmup_steps=5)
     return train_tiny_policy(root, samples, optim, "overfit tiny policy")

@@ -12,7 +12,6 @@ if TYPE_CHECKING:  # the tests import torch-side modules only where they train
     from litevla.training.config import OptimConfig
     from litevla.training.data import Sample
 
-INSTRUCTION = "drive to the red cylinder"
 SCENES = {
     "red": ((200, 40, 40), "turn_left_0.5_1.0s"),
     "green": ((40, 200, 40), "forward_0.2_3.0s"),

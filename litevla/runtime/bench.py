@@ -29,10 +29,9 @@ from typing import Any
 import numpy as np
 
 from litevla.data.split import validation_frames
-from litevla.model.prompt import answer_text
+from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
 from litevla.runtime.config import BACKENDS, PolicyConfig
 
-INSTRUCTION = "drive to the red cylinder"
 PHASES = ("preprocess", "vision", "prefill", "decode")
 NEW_TOKENS = 10
 """Answer length assumed for the FLOP count (an action is about 8-12 tokens)."""
@@ -52,7 +51,7 @@ def _inputs(dataset: Path | None, count: int, side: int) -> list[tuple[np.ndarra
     if dataset is not None:
         return validation_frames(dataset, count)
     frame = np.random.default_rng(0).integers(0, 256, (side, side, 3), dtype=np.uint8)
-    return [(frame, INSTRUCTION)]
+    return [(frame, DEFAULT_INSTRUCTION)]
 
 
 def child(job: dict[str, Any]) -> dict[str, Any]:
@@ -299,7 +298,7 @@ def _prompt_tokens(checkpoint: Path, side: int) -> int:
     tokenizer = AutoTokenizer.from_pretrained(checkpoint)
     config = json.loads((checkpoint / "config.json").read_text())
     image_tokens = (side // config["vision_config"]["patch_size"] // config["scale_factor"]) ** 2
-    text = "".join(split_prompt(INSTRUCTION))
+    text = "".join(split_prompt(DEFAULT_INSTRUCTION))
     return len(tokenizer(text, add_special_tokens=False)["input_ids"]) + image_tokens
 
 

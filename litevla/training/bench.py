@@ -20,7 +20,12 @@ import torch
 
 from litevla.actions import format_action, label_from_velocity
 from litevla.model.build import SMOLVLM_256M, SMOLVLM_256M_VOCAB, idefics3_config
-from litevla.model.prompt import action_question, answer_text, generation_prompt
+from litevla.model.prompt import (
+    DEFAULT_INSTRUCTION,
+    action_question,
+    answer_text,
+    generation_prompt,
+)
 from litevla.training.config import LoraConfig
 from litevla.training.tiny_base import init_tiny
 from litevla.training.train import add_lora
@@ -30,7 +35,7 @@ def _batch(processor: object, size: int) -> dict[str, torch.Tensor]:
     rng = np.random.default_rng(0)
     frames = [[rng.integers(0, 256, (224, 224, 3), dtype=np.uint8)] for _ in range(size)]
     answer = answer_text(format_action(label_from_velocity(0.2, 0.0, 1.5)))
-    text = generation_prompt(processor, action_question("drive to the red cylinder")) + answer
+    text = generation_prompt(processor, action_question(DEFAULT_INSTRUCTION)) + answer
     batch = processor(text=[text] * size, images=frames, return_tensors="pt", padding=True)
     batch["labels"] = batch["input_ids"].clone()
     return dict(batch)

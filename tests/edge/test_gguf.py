@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from litevla.edge.export import MMPROJ_FILE, TEXT_FILE, ExportConfig, export_gguf
-from litevla.model.prompt import action_question, generation_prompt
+from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question, generation_prompt
 from litevla.runtime import PolicyConfig, load_policy
 from litevla.runtime.gguf_backend import split_prompt
 
-from ..overfit import INSTRUCTION, SCENES, scene
+from ..overfit import SCENES, scene
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +40,9 @@ def tensor_types(path):
 def test_prompt_tokens_are_the_transformers_processor_tokens(tiny_policy, exports):
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F16")))
     hf = load_policy(PolicyConfig(checkpoint=tiny_policy))
-    prompt = generation_prompt(hf.processor, action_question(INSTRUCTION))
+    prompt = generation_prompt(hf.processor, action_question(DEFAULT_INSTRUCTION))
     expected = hf.processor(text=[prompt], images=[[scene("red")]])["input_ids"][0]
-    before, after = (policy._tokens(text) for text in split_prompt(INSTRUCTION))
+    before, after = (policy._tokens(text) for text in split_prompt(DEFAULT_INSTRUCTION))
     image_token = hf.model.config.image_token_id
     assert list(expected) == before + [image_token] * policy.manifest["image_seq_len"] + after
 
@@ -50,12 +50,12 @@ def test_prompt_tokens_are_the_transformers_processor_tokens(tiny_policy, export
 def test_f32_export_gives_the_transformers_logits(tiny_policy, exports):
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F32")))
     hf = load_policy(PolicyConfig(checkpoint=tiny_policy))
-    prompt = generation_prompt(hf.processor, action_question(INSTRUCTION))
+    prompt = generation_prompt(hf.processor, action_question(DEFAULT_INSTRUCTION))
     for name in SCENES:
         image = scene(name, seed=5)
         inputs = hf.processor(text=[prompt], images=[[image]], return_tensors="pt")
         expected = hf.model(**inputs).logits[0, -1].detach().numpy()
-        policy.prefill(image, INSTRUCTION)
+        policy.prefill(image, DEFAULT_INSTRUCTION)
         got = policy.logits()[: len(expected)]
         np.testing.assert_allclose(got, expected, atol=2e-3 * np.abs(expected).max())
 
@@ -69,8 +69,8 @@ def test_f16_greedy_answers_match_transformers(tiny_policy, exports, constrained
     for name in SCENES:
         for seed in (11, 12):
             image = scene(name, seed)
-            answer = policy.predict(image, INSTRUCTION)
-            assert answer.text == hf.predict(image, INSTRUCTION).text == SCENES[name][1]
+            answer = policy.predict(image, DEFAULT_INSTRUCTION)
+            assert answer.text == hf.predict(image, DEFAULT_INSTRUCTION).text == SCENES[name][1]
     assert set(answer.latency_s) == {"preprocess", "vision", "prefill", "decode", "total"}
 
 
@@ -82,14 +82,14 @@ def test_hybrid_keeps_the_output_tensor_and_full_quantizes_it(exports):
     assert set(tensor_types(hybrid / MMPROJ_FILE).values()) <= {"F16", "F32"}
     for folder in (hybrid, full):
         policy = load_policy(PolicyConfig(backend="gguf", checkpoint=folder))
-        assert policy.predict(scene("green", 3), INSTRUCTION).parsed
+        assert policy.predict(scene("green", 3), DEFAULT_INSTRUCTION).parsed
 
 
 @pytest.mark.parametrize("quant", ["Q8_0", "IQ4_NL", "Q4_K_M"])
 def test_other_quant_types_load_and_answer(exports, quant):
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports(quant)))
     for name in SCENES:
-        prediction = policy.predict(scene(name, 4), INSTRUCTION)
+        prediction = policy.predict(scene(name, 4), DEFAULT_INSTRUCTION)
         assert prediction.parsed, prediction
 
 
@@ -110,7 +110,7 @@ def test_the_edge_runtime_runs_without_torch(exports):
 
         policy = load_policy(PolicyConfig(backend="gguf", checkpoint={str(exports("F16"))!r}))
         frame = np.zeros((224, 224, 3), dtype=np.uint8)
-        print(policy.predict(frame, "drive to the red cylinder").parsed)
+        print(policy.predict(frame, {DEFAULT_INSTRUCTION!r}).parsed)
         """
     )
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
@@ -123,6 +123,6 @@ def test_bad_inputs_are_named(exports, tmp_path):
         load_policy(PolicyConfig(backend="gguf", checkpoint=tmp_path))
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F16")))
     with pytest.raises(ValueError, match="HxWx3 uint8"):
-        policy.predict(np.zeros((224, 224), dtype=np.uint8), INSTRUCTION)
+        policy.predict(np.zeros((224, 224), dtype=np.uint8), DEFAULT_INSTRUCTION)
     with pytest.raises(ValueError, match="unknown quant"):
         ExportConfig(quant="Q3_K")

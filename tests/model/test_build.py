@@ -7,6 +7,7 @@ from transformers import AutoProcessor, Idefics3Config, Idefics3ForConditionalGe
 
 from litevla.model.build import SMOLVLM_256M, SMOLVLM_256M_VOCAB, ArchSpec, idefics3_config
 from litevla.model.prompt import (
+    DEFAULT_INSTRUCTION,
     action_question,
     answer_text,
     generation_prompt,
@@ -32,7 +33,7 @@ def test_tiny_checkpoint_loads_offline_and_generates(tiny_dir):
     assert config.text_config.vocab_size % 64 == 0
     assert config.text_config.vocab_size >= len(processor.tokenizer)
     frame = np.zeros((224, 224, 3), dtype=np.uint8)
-    prompt = generation_prompt(processor, action_question("drive to the red cylinder"))
+    prompt = generation_prompt(processor, action_question(DEFAULT_INSTRUCTION))
     inputs = processor(text=[prompt], images=[[frame]], return_tensors="pt")
     image_tokens = int((inputs["input_ids"] == config.image_token_id).sum())
     assert image_tokens == TINY.image_seq_len == processor.image_seq_len == 49
@@ -100,7 +101,7 @@ def test_set_image_size_changes_tokens_per_frame_and_refuses_bad_sides(tiny_dir)
     model, processor = load_model(tiny_dir)
     set_image_size(model, processor, 160)
     frame = np.zeros((224, 224, 3), dtype=np.uint8)
-    prompt = generation_prompt(processor, action_question("drive to the red cylinder"))
+    prompt = generation_prompt(processor, action_question(DEFAULT_INSTRUCTION))
     inputs = processor(text=[prompt], images=[[frame]], return_tensors="pt")
     assert inputs["pixel_values"].shape[-2:] == (160, 160)
     assert int((inputs["input_ids"] == model.config.image_token_id).sum()) == 25

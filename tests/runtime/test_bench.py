@@ -2,10 +2,10 @@
 
 import torch
 
-from litevla.model.prompt import action_question, generation_prompt
+from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question, generation_prompt
 from litevla.runtime.bench import query_flops
 
-from ..overfit import INSTRUCTION, scene
+from ..overfit import scene
 
 
 def test_query_flops_counts_every_linear_of_a_forward_pass(tiny_policy):
@@ -21,7 +21,7 @@ def test_query_flops_counts_every_linear_of_a_forward_pass(tiny_policy):
     for module in model.modules():
         if isinstance(module, torch.nn.Linear):
             module.register_forward_hook(lambda m, i, o: count(m, i, o.reshape(-1, o.shape[-1])))
-    prompt = generation_prompt(processor, action_question(INSTRUCTION))
+    prompt = generation_prompt(processor, action_question(DEFAULT_INSTRUCTION))
     inputs = processor(text=[prompt], images=[[scene("red")]], return_tensors="pt")
     with torch.no_grad():
         model(**inputs)

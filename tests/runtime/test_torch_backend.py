@@ -4,12 +4,12 @@ import bitsandbytes as bnb
 import pytest
 import torch
 
-from litevla.model.prompt import action_question
+from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question
 from litevla.runtime import PolicyConfig, load_policy
 from litevla.runtime.quantize import quantize, saved_mode, weight_bytes
 from litevla.training.train import generate_answers
 
-from ..overfit import INSTRUCTION, SCENES, scene
+from ..overfit import SCENES, scene
 
 TORCH_BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4")
 
@@ -18,7 +18,7 @@ TORCH_BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4")
 def test_every_backend_gives_the_learned_action_with_a_latency_split(tiny_policy, backend):
     policy = load_policy(PolicyConfig(backend=backend, checkpoint=tiny_policy, threads=2))
     for name, (_, action) in SCENES.items():
-        prediction = policy.predict(scene(name, seed=99), INSTRUCTION)
+        prediction = policy.predict(scene(name, seed=99), DEFAULT_INSTRUCTION)
         assert prediction.parsed and prediction.text == action, (name, prediction)
     assert set(prediction.latency_s) == {"preprocess", "vision", "prefill", "decode", "total"}
     assert all(value > 0 for value in prediction.latency_s.values())
@@ -30,19 +30,21 @@ def test_constrained_and_plain_greedy_agree_when_the_model_is_valid(tiny_policy)
     for name in SCENES:
         image = scene(name, seed=7)
         (reference,) = generate_answers(
-            plain.model, plain.processor, [image], [action_question(INSTRUCTION)]
+            plain.model, plain.processor, [image], [action_question(DEFAULT_INSTRUCTION)]
         )
-        assert plain.predict(image, INSTRUCTION).text == reference
-        assert constrained.predict(image, INSTRUCTION).text == reference
+        assert plain.predict(image, DEFAULT_INSTRUCTION).text == reference
+        assert constrained.predict(image, DEFAULT_INSTRUCTION).text == reference
 
 
 def test_an_untrained_model_fails_to_parse_unless_constrained(tiny_policy):
     base = tiny_policy.parent / "base"
     raw = load_policy(PolicyConfig(checkpoint=base, constrained=False)).predict(
-        scene("red"), INSTRUCTION
+        scene("red"), DEFAULT_INSTRUCTION
     )
     assert not raw.parsed and raw.action.verb == "stop" and raw.error
-    constrained = load_policy(PolicyConfig(checkpoint=base)).predict(scene("red"), INSTRUCTION)
+    constrained = load_policy(PolicyConfig(checkpoint=base)).predict(
+        scene("red"), DEFAULT_INSTRUCTION
+    )
     assert constrained.parsed
 
 
@@ -67,7 +69,10 @@ def test_quantize_saves_a_folder_that_loads_to_the_same_answers(tiny_policy, tmp
     saved = load_policy(PolicyConfig(backend=f"bnb-{mode}", checkpoint=out))
     for name in SCENES:
         image = scene(name, seed=3)
-        assert saved.predict(image, INSTRUCTION).text == on_load.predict(image, INSTRUCTION).text
+        assert (
+            saved.predict(image, DEFAULT_INSTRUCTION).text
+            == on_load.predict(image, DEFAULT_INSTRUCTION).text
+        )
     other = "nf4" if mode == "hybrid" else "hybrid"
     with pytest.raises(ValueError, match=f"holds a '{mode}' model"):
         load_policy(PolicyConfig(backend=f"bnb-{other}", checkpoint=out))

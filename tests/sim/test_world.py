@@ -5,6 +5,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
+from litevla.model.prompt import DEFAULT_INSTRUCTION
 from litevla.sim.world import SimConfig, make_arena, obstacle_distance, wrap_angle
 
 SEEDS = range(200)
@@ -21,7 +22,7 @@ def _bearing_and_distance(seed: int, config: SimConfig) -> tuple[float, float]:
 
 def test_the_default_task_always_seeks_the_red_cylinder() -> None:
     arenas = [make_arena(seed, SimConfig()) for seed in SEEDS]
-    assert {arena.instruction for arena in arenas} == {"drive to the red cylinder"}
+    assert {arena.instruction for arena in arenas} == {DEFAULT_INSTRUCTION}
     assert all(len(arena.cylinders) == 4 for arena in arenas)  # three distractors remain
 
 
