@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from litevla.config import override
+from litevla.runs import DEMO_OUT, EVAL_OUT
 from litevla.runtime.config import BACKENDS
 
 SET_OPTION: dict[str, Any] = {
@@ -107,7 +108,7 @@ def _eval_sim(args: argparse.Namespace) -> None:
 
     run = args.policy.parent
     is_run = (run / "metadata.json").exists()
-    out = args.out or (run / EVAL_DIR if is_run else Path("runs/eval"))
+    out = args.out or (run / EVAL_DIR if is_run else EVAL_OUT)
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     policy = load_policy(PolicyConfig(backend=args.backend, checkpoint=args.policy))
     compare_with_operator(policy, seeds, out, override(EvalConfig(), args.set))
@@ -255,7 +256,7 @@ def build_parser() -> argparse.ArgumentParser:
     add(bench, "train", _bench_train, "print training throughput on this machine", True)
 
     demo = add(commands, "demo", _demo, "run the paper in miniature on the simulated robot")
-    demo.add_argument("--out", type=Path, default=Path("runs/demo"))
+    demo.add_argument("--out", type=Path, default=DEMO_OUT)
     return parser
 
 

@@ -17,11 +17,10 @@ import numpy as np
 import pandas as pd
 
 from litevla.actions import VERBS
+from litevla.runs import DEFAULT_DATASET, EDGE_EXPORT
 
 EVAL_SEEDS = range(1000, 1020)
 """Held-out arenas: teleop data uses seeds 0-79, pre-training 500 000 and up."""
-EDGE_DIR = Path("runs/edge/tiny_sim")
-"""Where the demo exports the GGUF policy (the default checkpoint of ``litevla-infer``)."""
 AGREEMENT_FRAMES = 200
 ROS_SECONDS = 30.0
 
@@ -111,7 +110,7 @@ def run_demo(out: Path) -> Path:
     from litevla.data.card import write_card
     from litevla.data.prepare import prepare_dataset
     from litevla.edge.export import ExportConfig, export_gguf, gguf_bytes
-    from litevla.recipe import DEFAULT_DATASET, default_policy, ensure_default_dataset
+    from litevla.recipe import default_policy, ensure_default_dataset
     from litevla.ros.bench import run_loop, summarize
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import compare_with_operator, evaluate
@@ -148,14 +147,14 @@ def run_demo(out: Path) -> Path:
     write_model_card(run)
 
     _stage("5/6 export to GGUF (Q4_0 text model, FP32 output, F16 mmproj) and run it")
-    export_gguf(run / "merged", EDGE_DIR, ExportConfig())
-    edge = load_policy(PolicyConfig(backend="gguf", checkpoint=EDGE_DIR))
+    export_gguf(run / "merged", EDGE_EXPORT, ExportConfig())
+    edge = load_policy(PolicyConfig(backend="gguf", checkpoint=EDGE_EXPORT))
     agreement = _agreement(policy, edge, DEFAULT_DATASET)
     edge_eval = evaluate(lambda sim: edge, EVAL_SEEDS)
     print(f"GGUF vs torch fp32 on {AGREEMENT_FRAMES} validation frames: {agreement:.1%} agree")
 
     _stage(f"6/6 the GGUF policy driving the simulated robot through ROS 2 ({ROS_SECONDS:.0f} s)")
-    loop = run_loop("gguf", EDGE_DIR, ROS_SECONDS, seed=EVAL_SEEDS[0], domain_id=62)
+    loop = run_loop("gguf", EDGE_EXPORT, ROS_SECONDS, seed=EVAL_SEEDS[0], domain_id=62)
     ros = summarize(loop)
     status = loop["final_status"]
     print(json.dumps(ros | {"reached_target": status.get("reached_target")}, indent=1))
@@ -185,7 +184,7 @@ def run_demo(out: Path) -> Path:
         f"(operator: {operator.collision_rate:.0%}) |",
         f"| policy latency per query, torch fp32 | {1 / learned.queries_per_policy_second:.3f} s |",
         f"| merged weights on disk (fp32 safetensors) | {_size_mb(run / 'merged'):.1f} MB |",
-        f"| GGUF Q4_0 hybrid + F16 mmproj on disk | {gguf_bytes(EDGE_DIR) / 1e6:.1f} MB |",
+        f"| GGUF Q4_0 hybrid + F16 mmproj on disk | {gguf_bytes(EDGE_EXPORT) / 1e6:.1f} MB |",
         f"| GGUF answers equal to torch fp32 ({AGREEMENT_FRAMES} validation frames) | "
         f"{agreement:.1%} |",
         f"| closed-loop success with the GGUF policy | {edge_eval.success_rate:.0%}, "
@@ -210,7 +209,7 @@ def run_demo(out: Path) -> Path:
         f"| data card | done: `{card}` |",
         f"| train | done: `{run}` ({metadata['train_seconds']} s LoRA stage) |",
         f"| closed-loop evaluation | done: `{eval_dir}` |",
-        f"| GGUF export + edge backend | done: `{EDGE_DIR.resolve()}` |",
+        f"| GGUF export + edge backend | done: `{EDGE_EXPORT.resolve()}` |",
         "| ROS 2 loop | done (numbers above) |",
         "",
         "## Dataset",

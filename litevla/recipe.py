@@ -17,9 +17,9 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from litevla.runs import DEFAULT_DATASET
 from litevla.training.config import TINY_BASE, TrainConfig
 
-DEFAULT_DATASET = Path("runs/data/sim_default")
 DEFAULT_EPISODES = 80
 DEFAULT_SEED = 0
 """The embedded default dataset: 80 scripted-teleop episodes in arenas 0-79."""

@@ -20,8 +20,10 @@ from typing import Any
 
 import yaml
 
+from litevla.runs import EXPERIMENTS
+
 HERE = Path(__file__).resolve().parent
-RESULTS = Path("runs/experiments/pi4_estimate/results.json")
+RESULTS = EXPERIMENTS / "pi4_estimate" / "results.json"
 
 
 def parameter_counts(folder: Path) -> Counter:

@@ -19,8 +19,10 @@ from typing import Any
 
 import yaml
 
+from litevla.runs import EXPERIMENTS
+
 HERE = Path(__file__).resolve().parent
-RESULTS = Path("runs/experiments/table1/results.json")
+RESULTS = EXPERIMENTS / "table1" / "results.json"
 PATHS = ("checkpoint", "dataset", "work")
 PACKAGES = ("torch", "transformers", "bitsandbytes", "llama-cpp-python")
 

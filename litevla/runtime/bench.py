@@ -30,6 +30,7 @@ import numpy as np
 
 from litevla.data.split import validation_frames
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
+from litevla.runs import LATENCY_WORK
 from litevla.runtime.config import BACKENDS, PolicyConfig
 
 PHASES = ("preprocess", "vision", "prefill", "decode")
@@ -213,7 +214,7 @@ class BenchConfig:
     """Score agreement and raw parse failures on this prepared dataset's val frames."""
     frames: int = 200
     raw: bool = True
-    work: Path = Path("runs/bench/latency")
+    work: Path = LATENCY_WORK
 
     def __post_init__(self) -> None:
         if bool(self.arch) == (self.checkpoint is not None):
@@ -355,7 +356,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--dataset", type=Path, help="score agreement on its val frames")
     parser.add_argument("--frames", type=int, default=200, help="val frames for agreement")
     parser.add_argument("--no-raw", action="store_true", help="skip the unconstrained pass")
-    parser.add_argument("--work", type=Path, default=Path("runs/bench/latency"))
+    parser.add_argument("--work", type=Path, default=LATENCY_WORK)
     parser.add_argument("--json", type=Path, help="also write the rows here")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)

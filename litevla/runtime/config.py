@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from litevla.actions import SafetyLimits
+from litevla.runs import DEFAULT_CHECKPOINT
 
 BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4", "gguf")
 """``torch``/``torch-bf16``: transformers at fp32/bf16. ``torch-int8``: dynamic int8 linears.
@@ -18,7 +19,7 @@ class PolicyConfig:
     """Which backend runs which checkpoint, and how it decodes."""
 
     backend: str = "torch"
-    checkpoint: Path = Path("runs/train/tiny_sim/merged")
+    checkpoint: Path = DEFAULT_CHECKPOINT
     """A merged checkpoint folder (transformers backends; a bnb folder written by
     ``litevla quantize`` also works), or a folder from ``litevla export-gguf`` (gguf)."""
     constrained: bool = True

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from litevla.runs import DEFAULT_DATASET, DEFAULT_RUN, TINY_BASE_DIR
+
 TINY_BASE = "tiny"
 """``TrainConfig.base`` value that builds and pre-trains the offline tiny SmolVLM here."""
 
@@ -97,7 +99,7 @@ class PretrainStageConfig:
     vision_lr: float = 1e-3
     vision_batch_size: int = 32
     optim: OptimConfig = field(default_factory=lambda: OptimConfig(epochs=1.0, lr=3e-3))
-    out: Path = Path("runs/models/tiny-sim-pretrained")
+    out: Path = TINY_BASE_DIR
     """Where the pre-trained base is saved; reused when it exists."""
 
 
@@ -108,9 +110,9 @@ class TrainConfig:
     base: str = TINY_BASE
     """``tiny`` (built and pre-trained offline), a hub id such as
     ``HuggingFaceTB/SmolVLM-256M-Instruct``, or a local folder."""
-    dataset: Path = Path("runs/data/sim_default")
+    dataset: Path = DEFAULT_DATASET
     """A prepared dataset; the default simulated one is recorded when missing."""
-    out: Path = Path("runs/train/tiny_sim")
+    out: Path = DEFAULT_RUN
     lora: LoraConfig = field(default_factory=LoraConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     pretrain: PretrainStageConfig = field(default_factory=PretrainStageConfig)

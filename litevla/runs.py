@@ -1,0 +1,31 @@
+"""Where the default runs live: every default folder under ``runs/``, named once.
+
+Paths are relative to the working directory, the checkout where ``make`` and ``litevla`` run.
+Configs and command-line options take any other folder.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+RUNS = Path("runs")
+DEFAULT_DATASET = RUNS / "data" / "sim_default"
+"""The default simulated teleop dataset, recorded when missing (:mod:`litevla.recipe`)."""
+ROBOT_DATASET = RUNS / "data" / "robot"
+"""Where ``litevla-capture`` records teleop episodes on a robot."""
+TINY_BASE_DIR = RUNS / "models" / "tiny-sim-pretrained"
+"""The pre-trained tiny base (:mod:`litevla.training.tiny_base`), reused once built."""
+DEFAULT_RUN = RUNS / "train" / "tiny_sim"
+"""The default policy's training run (``make train``): adapter, ``merged/``, model card."""
+DEFAULT_CHECKPOINT = DEFAULT_RUN / "merged"
+"""The default policy's merged FP32 checkpoint, the default of every torch backend."""
+EDGE_EXPORT = RUNS / "edge" / "tiny_sim"
+"""The default policy's GGUF export: ``make demo`` writes it, ``litevla-infer`` loads it."""
+EVAL_OUT = RUNS / "eval"
+"""``litevla eval sim`` results for a checkpoint outside a training run."""
+DEMO_OUT = RUNS / "demo"
+"""``make demo``'s report and figures."""
+LATENCY_WORK = RUNS / "bench" / "latency"
+"""What ``litevla bench latency`` prepares once: NF4 folders, GGUF exports, random weights."""
+EXPERIMENTS = RUNS / "experiments"
+"""Each experiment's saved measurements, ``<name>/results.json``."""
