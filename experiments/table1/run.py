@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 from datetime import UTC, datetime
 from importlib.metadata import version
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import Any
 
 import yaml
 
+from litevla.hardware import cpu_name
 from litevla.runs import EXPERIMENTS
 
 HERE = Path(__file__).resolve().parent
@@ -37,13 +37,6 @@ def bench_config(section: dict[str, Any]) -> Any:
     fields = {k: Path(v) if k in PATHS else v for k, v in section.items()}
     fields["backends"] = tuple(fields.get("backends", ()))
     return BenchConfig(**fields)
-
-
-def cpu_name() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor()
 
 
 def run(config_path: Path) -> dict[str, Any]:

@@ -3,26 +3,15 @@
 from __future__ import annotations
 
 import json
-import platform
 from pathlib import Path
 from typing import Any
 
 from litevla.actions import VERBS
+from litevla.hardware import cpu_name
 from litevla.training.config import TINY_BASE
 
 EVAL_DIR = "eval_sim"
 """Sub-folder of a run where ``litevla eval sim`` writes the closed-loop results."""
-
-
-def cpu_name() -> str:
-    """The CPU model as the kernel reports it, for stating where a number was measured."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _confusion(confusion: dict[str, dict[str, int]]) -> list[str]:
