@@ -1,4 +1,4 @@
-"""Command-line overrides for the frozen config dataclasses (one per component).
+"""Command-line overrides and JSON for the frozen config dataclasses (one per component).
 
 ``--set key=value`` is the one way to change a config field from the command line; nested
 configs use dots (``--set operator.forward_speed_mps=0.15``). Values are read as YAML scalars
@@ -8,6 +8,7 @@ and checked against the type of the field's current value, so a typo fails loudl
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -70,6 +71,19 @@ def override(config: ConfigT, assignments: Sequence[str]) -> ConfigT:
             raise ValueError(f"--set expects key=value, got {assignment!r}")
         config = _apply(config, key.split("."), raw, key)
     return config
+
+
+def to_json(value: Any) -> Any:
+    """``value`` as plain JSON values, configs nested anywhere in it included: dataclasses
+    become mappings, paths strings and tuples lists. Two configs are the same when their
+    ``to_json`` are equal, which is how runs decide whether an earlier result can be reused."""
+
+    def encode(item: Any) -> Any:
+        if dataclasses.is_dataclass(item) and not isinstance(item, type):
+            return dataclasses.asdict(item)
+        return str(item)
+
+    return json.loads(json.dumps(value, default=encode))
 
 
 def _flatten(mapping: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:

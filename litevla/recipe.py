@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import json
 import shutil
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from litevla.config import to_json
 from litevla.runs import DEFAULT_DATASET
 from litevla.training.config import TINY_BASE, TrainConfig
 
@@ -33,10 +33,10 @@ def default_dataset_recipe() -> dict[str, Any]:
     recipe = {
         "episodes": DEFAULT_EPISODES,
         "seed": DEFAULT_SEED,
-        "record": asdict(RecordConfig()),
-        "prepare": asdict(PrepareConfig()),
+        "record": RecordConfig(),
+        "prepare": PrepareConfig(),
     }
-    return json.loads(json.dumps(recipe, default=str))
+    return to_json(recipe)
 
 
 def ensure_default_dataset(root: Path) -> None:
@@ -82,7 +82,7 @@ def ensure_tiny_base(config: TrainConfig, accelerator: Any) -> Path:
     from litevla.training.tiny_base import pretrain_tiny_base
 
     stage = config.pretrain
-    fingerprint = json.loads(json.dumps(asdict(stage), default=str))
+    fingerprint = to_json(stage)
     stamp = stage.out / "pretrain_config.json"
     if stamp.exists() and json.loads(stamp.read_text()) == fingerprint:
         print(f"reusing the pre-trained tiny base in {stage.out}")
@@ -117,7 +117,7 @@ def default_policy() -> Path:
     config = TrainConfig()
     ensure_default_dataset(config.dataset)
     dataset_sha = json.loads((config.dataset / "manifest.json").read_text())["samples_sha256"]
-    wanted = json.loads(json.dumps(asdict(config), default=str))
+    wanted = to_json(config)
     metadata_file = config.out / "metadata.json"
     if metadata_file.exists():
         metadata = json.loads(metadata_file.read_text())

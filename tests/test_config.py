@@ -51,3 +51,15 @@ def test_bad_overrides_name_the_problem(assignment, message):
 
 def test_float_fields_take_exponent_notation_that_yaml_reads_as_text():
     assert override(Outer(), ["inner.rate_hz=1e-3"]).inner.rate_hz == pytest.approx(1e-3)
+
+
+def test_to_json_turns_nested_configs_paths_and_tuples_into_json_values():
+    from litevla.config import to_json
+    from litevla.training.config import TrainConfig
+
+    value = to_json({"train": TrainConfig(), "seed": 3})
+    assert value["seed"] == 3
+    assert value["train"]["dataset"] == "runs/data/sim_default"
+    assert value["train"]["lora"]["target_modules"][0] == "q_proj"
+    assert value == to_json({"seed": 3, "train": TrainConfig()})
+    assert to_json(TrainConfig(seed=1)) != to_json(TrainConfig())

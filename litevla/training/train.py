@@ -13,7 +13,6 @@ import math
 import subprocess
 import time
 from collections import Counter
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +21,7 @@ import torch
 from tqdm import tqdm
 
 from litevla.actions import VERBS, ActionParseError, parse_action
+from litevla.config import to_json
 from litevla.model.prompt import END_OF_UTTERANCE, generation_prompt, strip_answer
 from litevla.training.card import write_model_card
 from litevla.training.config import TINY_BASE, LoraConfig, OptimConfig, TrainConfig
@@ -323,7 +323,7 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
     manifest = json.loads((config.dataset / "manifest.json").read_text())
     metadata = {
         "base": base,
-        "config": json.loads(json.dumps(asdict(config), default=str)),
+        "config": to_json(config),
         "dataset": str(config.dataset),
         "dataset_samples_sha256": manifest.get("samples_sha256"),
         "git_revision": _git_revision(),
