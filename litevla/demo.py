@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from litevla.actions import VERBS
+from litevla.figures import saved_figure
 from litevla.runs import DEFAULT_DATASET, EDGE_EXPORT
 
 EVAL_SEEDS = range(1000, 1020)
@@ -30,67 +31,46 @@ def _stage(name: str) -> None:
 
 
 def plot_class_balance(samples: pd.DataFrame, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     counts = samples.groupby(["verb", "split"]).size().unstack(fill_value=0).reindex(VERBS)
-    axis = counts.fillna(0).plot.bar(figsize=(6, 3.5), rot=0)
-    axis.set_ylabel("frames")
-    axis.set_title("Action classes per split (labels from teleop commands)")
-    plt.tight_layout()
-    plt.savefig(path, dpi=120)
-    plt.close("all")
+    with saved_figure(path, figsize=(6, 3.5)) as (_, axis):
+        counts.fillna(0).plot.bar(ax=axis, rot=0)
+        axis.set_ylabel("frames")
+        axis.set_title("Action classes per split (labels from teleop commands)")
 
 
 def plot_examples(dataset: Path, samples: pd.DataFrame, path: Path, per_class: int = 3) -> None:
     """A grid of training frames, a row per action class, titled with their labels."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from PIL import Image
 
     verbs = [verb for verb in VERBS if (samples["verb"] == verb).any()]
-    _, axes = plt.subplots(
-        len(verbs), per_class, figsize=(2.2 * per_class, 2.3 * len(verbs)), squeeze=False
-    )
-    for row, verb in zip(axes, verbs, strict=True):
-        chosen = samples[samples["verb"] == verb].sample(
-            min(per_class, (samples["verb"] == verb).sum()), random_state=0
-        )
-        for axis, (_, sample) in zip(row, chosen.iterrows(), strict=False):
-            axis.imshow(np.asarray(Image.open(dataset / sample["image"])))
-            axis.set_title(sample["action"], fontsize=8)
-        for axis in row:
-            axis.axis("off")
-    plt.tight_layout()
-    plt.savefig(path, dpi=110)
-    plt.close("all")
+    size = (2.2 * per_class, 2.3 * len(verbs))
+    with saved_figure(
+        path, dpi=110, nrows=len(verbs), ncols=per_class, figsize=size, squeeze=False
+    ) as (_, axes):
+        for row, verb in zip(axes, verbs, strict=True):
+            chosen = samples[samples["verb"] == verb].sample(
+                min(per_class, (samples["verb"] == verb).sum()), random_state=0
+            )
+            for axis, (_, sample) in zip(row, chosen.iterrows(), strict=False):
+                axis.imshow(np.asarray(Image.open(dataset / sample["image"])))
+                axis.set_title(sample["action"], fontsize=8)
+            for axis in row:
+                axis.axis("off")
 
 
 def plot_confusion(confusion: dict[str, dict[str, int]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     rows = [verb for verb in confusion if sum(confusion[verb].values())]
     columns = list(next(iter(confusion.values())))
     counts = np.array([[confusion[r][c] for c in columns] for r in rows])
-    _, axis = plt.subplots(figsize=(6, 4))
-    axis.imshow(counts / counts.sum(axis=1, keepdims=True), cmap="Blues", vmin=0, vmax=1)
-    for (i, j), value in np.ndenumerate(counts):
-        axis.text(j, i, str(value), ha="center", va="center", fontsize=8)
-    axis.set_xticks(range(len(columns)), columns, rotation=30)
-    axis.set_yticks(range(len(rows)), rows)
-    axis.set_xlabel("predicted verb")
-    axis.set_ylabel("labelled verb")
-    axis.set_title("Validation confusion (held-out episodes)")
-    plt.tight_layout()
-    plt.savefig(path, dpi=120)
-    plt.close("all")
+    with saved_figure(path, figsize=(6, 4)) as (_, axis):
+        axis.imshow(counts / counts.sum(axis=1, keepdims=True), cmap="Blues", vmin=0, vmax=1)
+        for (i, j), value in np.ndenumerate(counts):
+            axis.text(j, i, str(value), ha="center", va="center", fontsize=8)
+        axis.set_xticks(range(len(columns)), columns, rotation=30)
+        axis.set_yticks(range(len(rows)), rows)
+        axis.set_xlabel("predicted verb")
+        axis.set_ylabel("labelled verb")
+        axis.set_title("Validation confusion (held-out episodes)")
 
 
 def _size_mb(folder: Path) -> float:

@@ -13,6 +13,8 @@ from typing import Any
 
 import yaml
 
+from litevla.figures import saved_figure
+
 HERE = Path(__file__).resolve().parent
 TABLE1_RESULTS = Path("runs/experiments/table1/results.json")
 VARIANTS = {
@@ -36,28 +38,20 @@ def savings(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, float]]:
 
 
 def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     labels = [VARIANTS[b] for b in VARIANTS]
     x = range(len(labels))
-    _, axis = plt.subplots(figsize=(8, 3.8))
     weights = [rows[b]["weight_mb"] for b in VARIANTS]
     peaks = [rows[b]["peak_rss_mb"] for b in VARIANTS]
-    axis.bar([i - 0.2 for i in x], weights, 0.4, label="weights (serialized)")
-    axis.bar([i + 0.2 for i in x], peaks, 0.4, label="peak RSS during inference")
-    for i, (w, p) in enumerate(zip(weights, peaks, strict=True)):
-        axis.text(i - 0.2, w, f"{w:.0f}", ha="center", va="bottom", fontsize=8)
-        axis.text(i + 0.2, p, f"{p:.0f}", ha="center", va="bottom", fontsize=8)
-    axis.set_xticks(list(x), labels)
-    axis.set_ylabel("MB")
-    axis.set_title("SmolVLM-256M architecture (random weights): FP32 vs 4-bit memory")
-    axis.legend()
-    plt.tight_layout()
-    plt.savefig(path, dpi=120)
-    plt.close("all")
+    with saved_figure(path, figsize=(8, 3.8)) as (_, axis):
+        axis.bar([i - 0.2 for i in x], weights, 0.4, label="weights (serialized)")
+        axis.bar([i + 0.2 for i in x], peaks, 0.4, label="peak RSS during inference")
+        for i, (w, p) in enumerate(zip(weights, peaks, strict=True)):
+            axis.text(i - 0.2, w, f"{w:.0f}", ha="center", va="bottom", fontsize=8)
+            axis.text(i + 0.2, p, f"{p:.0f}", ha="center", va="bottom", fontsize=8)
+        axis.set_xticks(list(x), labels)
+        axis.set_ylabel("MB")
+        axis.set_title("SmolVLM-256M architecture (random weights): FP32 vs 4-bit memory")
+        axis.legend()
 
 
 def render(results: dict[str, Any]) -> Path:

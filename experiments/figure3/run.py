@@ -14,6 +14,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))  # the repository root, where `roadmap` lives
 
+from litevla.figures import saved_figure  # noqa: E402
 from roadmap import PHASES, Phase  # noqa: E402
 
 
@@ -22,40 +23,38 @@ def status(phase: Phase) -> str:
 
 
 def plot(path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.patches import FancyBboxPatch
 
-    _, axis = plt.subplots(figsize=(15, 4.6))
-    width, gap = 2.3, 0.35
-    for i, phase in enumerate(PHASES):
-        x = i * (width + gap)
-        colour = "#cfe8cf" if phase.number == 1 else "#dde6f3"
-        axis.add_patch(
-            FancyBboxPatch((x, 0), width, 4, boxstyle="round,pad=0.05", fc=colour, ec="black")
-        )
-        title = textwrap.fill(f"Phase {phase.number}: {phase.name}", 22)
-        axis.text(x + width / 2, 3.75, title, ha="center", va="top", fontsize=9, weight="bold")
-        subphases = "\n".join(
-            textwrap.fill(f"{phase.number}.{k + 1} {s}", 28)
-            for k, s in enumerate(phase.paper_subphases)
-        )
-        axis.text(x + 0.08, 2.85, subphases, ha="left", va="top", fontsize=7.5)
-        axis.text(x + width / 2, 0.45, phase.package, ha="center", fontsize=8, family="monospace")
-        axis.text(x + width / 2, 0.15, status(phase), ha="center", fontsize=7.5, style="italic")
-        if i:
-            axis.annotate(
-                "", (x - 0.02, 2), (x - gap + 0.08, 2), arrowprops={"arrowstyle": "->", "lw": 1.5}
+    with saved_figure(path, figsize=(15, 4.6)) as (_, axis):
+        width, gap = 2.3, 0.35
+        for i, phase in enumerate(PHASES):
+            x = i * (width + gap)
+            colour = "#cfe8cf" if phase.number == 1 else "#dde6f3"
+            axis.add_patch(
+                FancyBboxPatch((x, 0), width, 4, boxstyle="round,pad=0.05", fc=colour, ec="black")
             )
-    axis.set_xlim(-0.2, len(PHASES) * (width + gap))
-    axis.set_ylim(-0.2, 4.2)
-    axis.axis("off")
-    axis.set_title("EDGE-VLA-ROADMAP as implemented in this repository (from roadmap.PHASES)")
-    plt.tight_layout()
-    plt.savefig(path, dpi=120)
-    plt.close("all")
+            title = textwrap.fill(f"Phase {phase.number}: {phase.name}", 22)
+            axis.text(x + width / 2, 3.75, title, ha="center", va="top", fontsize=9, weight="bold")
+            subphases = "\n".join(
+                textwrap.fill(f"{phase.number}.{k + 1} {s}", 28)
+                for k, s in enumerate(phase.paper_subphases)
+            )
+            axis.text(x + 0.08, 2.85, subphases, ha="left", va="top", fontsize=7.5)
+            axis.text(
+                x + width / 2, 0.45, phase.package, ha="center", fontsize=8, family="monospace"
+            )
+            axis.text(x + width / 2, 0.15, status(phase), ha="center", fontsize=7.5, style="italic")
+            if i:
+                axis.annotate(
+                    "",
+                    (x - 0.02, 2),
+                    (x - gap + 0.08, 2),
+                    arrowprops={"arrowstyle": "->", "lw": 1.5},
+                )
+        axis.set_xlim(-0.2, len(PHASES) * (width + gap))
+        axis.set_ylim(-0.2, 4.2)
+        axis.axis("off")
+        axis.set_title("EDGE-VLA-ROADMAP as implemented in this repository (from roadmap.PHASES)")
 
 
 def render() -> Path:

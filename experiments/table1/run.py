@@ -18,6 +18,7 @@ from typing import Any
 
 import yaml
 
+from litevla.figures import saved_figure
 from litevla.hardware import cpu_name
 from litevla.runs import EXPERIMENTS
 
@@ -109,25 +110,19 @@ def verdicts(results: dict[str, Any], expected: dict[str, Any]) -> list[tuple[st
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     rows = results["latency"]["rows"]
     names = [row["backend"] for row in rows]
-    _, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
-    left.bar(names, [row["median_s"] for row in rows], color="tab:blue")
-    left.set_ylabel("seconds per query (median)")
-    left.set_title(f"SmolVLM-256M arch., random weights, {results['latency']['meta']['side']} px")
-    right.bar(names, [row["weight_mb"] for row in rows], color="tab:orange")
-    right.set_ylabel("weights (MB)")
-    right.set_title("Serialized weights")
-    for axis in (left, right):
-        axis.tick_params(axis="x", rotation=30)
-    plt.tight_layout()
-    plt.savefig(path, dpi=120)
-    plt.close("all")
+    with saved_figure(path, ncols=2, figsize=(10, 3.6)) as (_, (left, right)):
+        left.bar(names, [row["median_s"] for row in rows], color="tab:blue")
+        left.set_ylabel("seconds per query (median)")
+        left.set_title(
+            f"SmolVLM-256M arch., random weights, {results['latency']['meta']['side']} px"
+        )
+        right.bar(names, [row["weight_mb"] for row in rows], color="tab:orange")
+        right.set_ylabel("weights (MB)")
+        right.set_title("Serialized weights")
+        for axis in (left, right):
+            axis.tick_params(axis="x", rotation=30)
 
 
 def render(results: dict[str, Any]) -> Path:

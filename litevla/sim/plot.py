@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from litevla.figures import saved_figure
 from litevla.sim.world import Arena
 
 if TYPE_CHECKING:
@@ -53,22 +54,18 @@ def plot_trajectories(
     episodes: Sequence[tuple[Arena, Sequence[Sequence[float]], str]], path: Path, columns: int = 4
 ) -> None:
     """One panel per episode: its arena, the path driven (x, y, ...) and a title."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     rows = max(1, math.ceil(len(episodes) / columns))
-    _, axes = plt.subplots(rows, columns, figsize=(3 * columns, 3 * rows), squeeze=False)
-    for axis in axes.flat[len(episodes) :]:
-        axis.axis("off")
-    for axis, (arena, poses, title) in zip(axes.flat, episodes, strict=False):
-        draw_arena(axis, arena)
-        if poses:
-            xs, ys = [pose[0] for pose in poses], [pose[1] for pose in poses]
-            axis.plot(xs, ys, color="black", lw=1.2)
-            axis.plot(xs[0], ys[0], marker="o", color="black", ms=4)
-        axis.set_title(title, fontsize=8)
-    plt.tight_layout()
-    plt.savefig(path, dpi=110)
-    plt.close("all")
+    size = (3 * columns, 3 * rows)
+    with saved_figure(path, dpi=110, nrows=rows, ncols=columns, figsize=size, squeeze=False) as (
+        _,
+        axes,
+    ):
+        for axis in axes.flat[len(episodes) :]:
+            axis.axis("off")
+        for axis, (arena, poses, title) in zip(axes.flat, episodes, strict=False):
+            draw_arena(axis, arena)
+            if poses:
+                xs, ys = [pose[0] for pose in poses], [pose[1] for pose in poses]
+                axis.plot(xs, ys, color="black", lw=1.2)
+                axis.plot(xs[0], ys[0], marker="o", color="black", ms=4)
+            axis.set_title(title, fontsize=8)
