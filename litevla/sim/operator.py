@@ -24,8 +24,8 @@ from litevla.sim.world import obstacle_distance, wrap_angle
 class OperatorConfig:
     """Speeds, thresholds and noise of the scripted teleoperator."""
 
-    control_hz: float = 20.0
-    """Teleop command rate in Hz; `Operator.command` is called once per 1/control_hz s."""
+    control_rate_hz: float = 20.0
+    """Teleop command rate in Hz; `Operator.command` is called once per 1/control_rate_hz s."""
     forward_mps: float = 0.2
     """Cruise speed in m/s."""
     approach_mps: float = 0.1
@@ -222,7 +222,7 @@ class Operator:
         if self.backing:
             return self._noisy(-cfg.backward_mps, 0.0)
         linear, angular = self._follow_path()
-        if linear > 0 and self.rng.random() < cfg.hesitations_per_s / cfg.control_hz:
+        if linear > 0 and self.rng.random() < cfg.hesitations_per_s / cfg.control_rate_hz:
             self.pause_until_s = now + self.rng.uniform(*cfg.hesitation_s)
             return 0.0, 0.0
         return self._noisy(linear, angular)

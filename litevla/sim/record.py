@@ -31,7 +31,7 @@ class RecordConfig:
     sim: SimConfig = field(default_factory=SimConfig)
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     camera_hz: float = 10.0
-    """Camera frame rate in Hz; the teleop rate (operator.control_hz) must be a multiple."""
+    """Camera frame rate in Hz; the teleop rate (operator.control_rate_hz) must be a multiple."""
     stamp_jitter_ms: float = 3.0
     """Standard deviation (ms) of the Gaussian noise on every frame and command stamp."""
     frame_drop_prob: float = 0.02
@@ -42,11 +42,12 @@ class RecordConfig:
     """Whether to show a tqdm progress bar (frames/s) on stderr."""
 
     def __post_init__(self) -> None:
-        ratio = self.operator.control_hz / self.camera_hz
+        ratio = self.operator.control_rate_hz / self.camera_hz
         if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
             raise ValueError(
-                f"operator.control_hz={self.operator.control_hz} must be a whole multiple of "
-                f"camera_hz={self.camera_hz}; pick e.g. camera_hz=10 with control_hz=20"
+                f"operator.control_rate_hz={self.operator.control_rate_hz} must be a whole "
+                f"multiple of camera_hz={self.camera_hz}; pick e.g. camera_hz=10 with "
+                "control_rate_hz=20"
             )
 
 
@@ -108,7 +109,7 @@ def episode_meta(sim: TurtleBotSim, seed: int, config: RecordConfig) -> dict[str
         "target": {"colour": target.colour, "x": target.x, "y": target.y, "radius": target.radius},
         "start_pose": list(sim.arena.start_pose),
         "camera_hz": config.camera_hz,
-        "control_hz": config.operator.control_hz,
+        "control_rate_hz": config.operator.control_rate_hz,
         "image_size": [config.sim.image_height, config.sim.image_width],
     }
 
@@ -129,8 +130,8 @@ def drive_episode(
     operator = Operator(sim, config.operator, np.random.default_rng([seed, OPERATOR_STREAM]))
     stamps = np.random.default_rng([seed, STAMP_STREAM])
     jitter_ns = config.stamp_jitter_ms * 1e6
-    period_s = 1.0 / config.operator.control_hz
-    frame_every = round(config.operator.control_hz / config.camera_hz)
+    period_s = 1.0 / config.operator.control_rate_hz
+    frame_every = round(config.operator.control_rate_hz / config.camera_hz)
 
     def stamp() -> int:
         return max(0, sim.time_ns + round(stamps.normal(0.0, jitter_ns)))

@@ -32,8 +32,8 @@ def _drive(seed: int) -> Drive:
     collision_ticks = 0
     while not operator.done and sim.time_s < TIME_LIMIT_S:
         linear, angular = operator.command()
-        labels[label_from_velocity(linear, angular, 1 / config.control_hz).verb] += 1
-        sim.step(linear, angular, 1 / config.control_hz)
+        labels[label_from_velocity(linear, angular, 1 / config.control_rate_hz).verb] += 1
+        sim.step(linear, angular, 1 / config.control_rate_hz)
         collision_ticks += sim.in_collision()
     return Drive(sim.reached_target(), operator.done, collision_ticks, labels)
 
@@ -93,5 +93,5 @@ def test_the_path_ends_at_the_target_centre_not_its_grid_cell() -> None:
 
 
 def test_operator_holds_the_stop_at_the_end(drives: list[Drive]) -> None:
-    hold_ticks = OperatorConfig().stop_hold_s * OperatorConfig().control_hz
+    hold_ticks = OperatorConfig().stop_hold_s * OperatorConfig().control_rate_hz
     assert all(d.labels["stop"] >= hold_ticks for d in drives if d.done)
