@@ -54,15 +54,15 @@ train: setup
 # trained tiny policy (trained first when missing). Writes experiments/table1/RESULTS.md.
 reproduce-table1: setup
 	test -f runs/train/tiny_sim/merged/config.json || $(MAKE) train
-	$(PY) experiments/table1/run.py
+	$(PY) -m experiments.table1.run
 
 # Every experiment, then the claims ledger paper/CLAIMS.md from their results.
 reproduce: reproduce-table1
-	$(PY) experiments/figure2/run.py
-	$(PY) experiments/pi4_estimate/run.py
-	$(PY) experiments/dataset/run.py
-	$(PY) experiments/figure3/run.py
-	$(PY) paper/ledger.py
+	$(PY) -m experiments.figure2.run
+	$(PY) -m experiments.pi4_estimate.run
+	$(PY) -m experiments.dataset.run
+	$(PY) -m experiments.figure3.run
+	$(PY) -m paper.ledger
 
 clean:
 	rm -rf runs build dist *.egg-info .pytest_cache .ruff_cache

@@ -1,5 +1,5 @@
 # The paper's claims, each with where it is made, the expected value and how this repository
-# measures it. Only `claim`, `where` and `expected` are written by hand; `python paper/ledger.py`
+# measures it. Only `claim`, `where` and `expected` are written by hand; `python -m paper.ledger`
 # (`make reproduce`) fills in measured values and verdicts from the runs into CLAIMS.md.
 - id: hybrid-speedup
   claim: NF4 backbone with an FP32 projection head runs about 9x faster than FP32 LiteVLA

@@ -1,6 +1,6 @@
 """The figure, estimate and dataset experiments compute what their READMEs say."""
 
-import importlib.util
+import importlib
 from collections import Counter
 from pathlib import Path
 
@@ -11,10 +11,7 @@ EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 
 
 def load(name):
-    spec = importlib.util.spec_from_file_location(f"{name}_run", EXPERIMENTS / name / "run.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module(f"experiments.{name}.run")
 
 
 def table1_results():

@@ -1,12 +1,6 @@
 """The claims ledger reads measured values from runs and says when a run is missing."""
 
-import importlib.util
-from pathlib import Path
-
-LEDGER = Path(__file__).resolve().parents[1] / "paper" / "ledger.py"
-spec = importlib.util.spec_from_file_location("ledger", LEDGER)
-ledger = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(ledger)
+from paper import ledger
 
 
 def _rows(tmp_path):
@@ -21,7 +15,7 @@ def test_every_claim_gets_a_row_and_missing_runs_are_named(tmp_path, monkeypatch
     assert "not run yet" in rows["hybrid-speedup"]
     assert "not run yet" in rows["baseline-rate"]
     assert "| reproduced |" in rows["lora"] and "| reproduced |" in rows["split"]
-    claims = ledger.yaml.safe_load((LEDGER.parent / "claims.yaml").read_text())
+    claims = ledger.yaml.safe_load((ledger.HERE / "claims.yaml").read_text())
     assert set(rows) == {claim["id"] for claim in claims}
 
 

@@ -1,14 +1,12 @@
 """Table 1's verdicts follow the tolerances in expected.yaml."""
 
-import importlib.util
 from pathlib import Path
 
 import yaml
 
+from experiments.table1 import run as table1
+
 TABLE1 = Path(__file__).resolve().parents[1] / "experiments" / "table1"
-spec = importlib.util.spec_from_file_location("table1_run", TABLE1 / "run.py")
-table1 = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(table1)
 
 
 def results(hybrid_s, nf4_s, hybrid_size, agreements):

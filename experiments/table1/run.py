@@ -1,6 +1,6 @@
 """Table 1 re-measured: latency, memory and stability of every LiteVLA variant on this machine.
 
-``python experiments/table1/run.py`` (``make reproduce-table1``) runs the latency benchmark on
+``python -m experiments.table1.run`` (``make reproduce-table1``) runs the latency benchmark on
 the SmolVLM-256M architecture (random weights) and the stability pass on the trained tiny policy,
 saves ``runs/experiments/table1/results.json`` and writes ``RESULTS.md`` and ``table1.png`` here.
 ``--render-only`` rewrites those two from the saved results.
