@@ -1,7 +1,9 @@
 """The ``litevla`` command: thin subcommands over the library functions.
 
-Each subcommand imports its backend only when it runs, so ``litevla --help`` works on a robot
-that has neither MuJoCo nor torch.
+A subcommand that runs a component's config takes ``--config FILE`` and ``--set key=value``
+for its fields (:mod:`litevla.config`); its own flags are only what is not a config field
+(inputs, outputs, seeds). Each subcommand imports its backend only when it runs, so
+``litevla --help`` works on a robot that has neither MuJoCo nor torch.
 """
 
 from __future__ import annotations
@@ -9,24 +11,16 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
-from litevla.config import override
+from litevla.config import ConfigError, add_config_arguments, load_config
 from litevla.runs import DEMO_OUT, EVAL_OUT
 from litevla.runtime.config import BACKENDS
-
-SET_OPTION: dict[str, Any] = {
-    "action": "append",
-    "default": [],
-    "metavar": "KEY=VALUE",
-    "help": "override a config field (repeatable; dots for nested fields)",
-}
 
 
 def _sim_record(args: argparse.Namespace) -> None:
     from litevla.sim.record import RecordConfig, record_dataset
 
-    config = override(RecordConfig(), args.set)
+    config = load_config(RecordConfig(), args.config, args.set)
     summary = record_dataset(args.out, episodes=args.episodes, seed=args.seed, config=config)
     print(
         f"recorded {summary.episodes} episodes, {summary.frames} frames, "
@@ -55,7 +49,7 @@ def _sim_bench(args: argparse.Namespace) -> None:
 def _data_prepare(args: argparse.Namespace) -> None:
     from litevla.data.prepare import PrepareConfig, prepare_dataset
 
-    config = override(PrepareConfig(), args.set)
+    config = load_config(PrepareConfig(), args.config, args.set)
     print(prepare_dataset(args.dataset, config, strict=args.strict).summary())
 
 
@@ -88,7 +82,6 @@ def _model_init_arch(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from litevla.config import load_config
     from litevla.recipe import train_policy
     from litevla.training.config import TrainConfig
 
@@ -111,7 +104,7 @@ def _eval_sim(args: argparse.Namespace) -> None:
     out = args.out or (run / EVAL_DIR if is_run else EVAL_OUT)
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     policy = load_policy(PolicyConfig(backend=args.backend, checkpoint=args.policy))
-    compare_with_operator(policy, seeds, out, override(EvalConfig(), args.set))
+    compare_with_operator(policy, seeds, out, load_config(EvalConfig(), args.config, args.set))
     if is_run:
         print(f"updated {write_model_card(run)}")
 
@@ -126,7 +119,7 @@ def _quantize(args: argparse.Namespace) -> None:
 def _export_gguf(args: argparse.Namespace) -> None:
     from litevla.edge.export import ExportConfig, export_gguf
 
-    config = ExportConfig(quant=args.quant, hybrid=not args.full, mmproj_type=args.mmproj_type)
+    config = load_config(ExportConfig(), args.config, args.set)
     print(f"wrote model.gguf and mmproj.gguf to {export_gguf(args.checkpoint, args.out, config)}")
 
 
@@ -180,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     record.add_argument("--episodes", type=int, default=40)
     record.add_argument("--seed", type=int, default=0, help="arena seed of the first episode")
     record.add_argument("--out", type=Path, required=True, help="dataset folder to write")
-    record.add_argument("--set", **SET_OPTION)
+    add_config_arguments(record)
     ceiling = add(
         sim,
         "label-ceiling",
@@ -197,7 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     prepare = add(data, "prepare", _data_prepare, "synchronise, preprocess and split a dataset")
     prepare.add_argument("dataset", type=Path)
     prepare.add_argument("--strict", action="store_true", help="fail on any bad input")
-    prepare.add_argument("--set", **SET_OPTION)
+    add_config_arguments(prepare)
     card = add(data, "card", _data_card, "write the data card (card.md, card.json)")
     card.add_argument("dataset", type=Path)
     bag = add(data, "import-bag", _data_import_bag, "import a rosbag2 (MCAP or sqlite3)")
@@ -216,10 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
     arch.add_argument("--out", type=Path, required=True)
 
     train = add(commands, "train", _train, "pre-train (tiny base) and LoRA-fine-tune a policy")
-    train.add_argument("--config", type=Path, default=None, help="YAML, e.g. configs/train/*")
-    train.add_argument("--set", **SET_OPTION)
+    add_config_arguments(train, "configs/train/tiny_sim.yaml")
 
-    from litevla.edge.export import QUANT_TYPES
     from litevla.runtime.quantize import QUANT_MODES
 
     quantize = add(commands, "quantize", _quantize, "save a bitsandbytes NF4 variant")
@@ -228,10 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     quantize.add_argument("--out", type=Path, required=True)
     export = add(commands, "export-gguf", _export_gguf, "export to GGUF for llama-cpp-python")
     export.add_argument("checkpoint", type=Path, help="merged FP32 checkpoint folder")
-    export.add_argument("--quant", choices=list(QUANT_TYPES), default="Q4_0")
-    export.add_argument("--full", action="store_true", help="quantize the output tensor too")
-    export.add_argument("--mmproj-type", choices=["f16", "f32"], default="f16")
     export.add_argument("--out", type=Path, required=True)
+    add_config_arguments(export, "--set quant=Q8_0 --set hybrid=false")
 
     evaluate = commands.add_parser("eval", help="evaluate policies").add_subparsers(
         dest="eval_command", required=True
@@ -246,7 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim_eval.add_argument(
         "--out", type=Path, default=None, help="default: <run>/eval_sim beside the checkpoint"
     )
-    sim_eval.add_argument("--set", **SET_OPTION)
+    add_config_arguments(sim_eval)
 
     bench = commands.add_parser("bench", help="benchmarks that print").add_subparsers(
         dest="bench_command", required=True
@@ -267,7 +256,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     if rest and not args.passes_options:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     args.bench_args = rest
-    args.handler(args)
+    try:
+        args.handler(args)
+    except ConfigError as error:
+        parser.error(str(error))
 
 
 if __name__ == "__main__":

@@ -1,5 +1,7 @@
 """The ``litevla`` command: benchmarks take their own options, everything else is strict."""
 
+from pathlib import Path
+
 import pytest
 
 from litevla.cli import build_parser, main
@@ -8,8 +10,8 @@ from litevla.cli import build_parser, main
 def test_benchmarks_receive_their_own_options(monkeypatch):
     received = {}
     monkeypatch.setattr("litevla.runtime.bench.main", lambda argv: received.setdefault("a", argv))
-    main(["bench", "latency", "--arch", "smolvlm-256m", "--repeats", "3"])
-    assert received["a"] == ["--arch", "smolvlm-256m", "--repeats", "3"]
+    main(["bench", "latency", "--set", "repeats=3", "--json", "rows.json"])
+    assert received["a"] == ["--set", "repeats=3", "--json", "rows.json"]
 
 
 def test_other_commands_refuse_unknown_options(capsys):
@@ -21,3 +23,23 @@ def test_other_commands_refuse_unknown_options(capsys):
 def test_eval_takes_every_backend():
     args = build_parser().parse_args(["eval", "sim", "--policy", "x", "--backend", "gguf"])
     assert args.backend == "gguf"
+
+
+def test_a_bad_set_is_a_usage_error_that_names_the_field(capsys):
+    with pytest.raises(SystemExit):
+        main(["export-gguf", "ckpt", "--out", "gguf", "--set", "quant=Q3_K"])
+    assert "ExportConfig.quant must be one of Q4_0" in capsys.readouterr().err
+
+
+def test_bench_latency_reads_every_field_from_config_and_set(tmp_path, monkeypatch):
+    import litevla.runtime.bench as bench
+
+    measured = {}
+    monkeypatch.setattr(bench, "measure", lambda config: measured.setdefault("c", config))
+    monkeypatch.setattr(bench, "print_table", lambda rows: None)
+    config_file = tmp_path / "latency.yaml"
+    config_file.write_text("threads: 4\nbackends: [torch, gguf]\n")
+    bench.main(["--config", str(config_file), "--set", "checkpoint=runs/x", "--set", "threads=1"])
+    config = measured["c"]
+    assert config.threads == 1 and config.backends == ("torch", "gguf")
+    assert config.checkpoint == Path("runs/x")

@@ -2,10 +2,11 @@
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import pytest
 
-from litevla.config import override
+from litevla.config import ConfigError, check_choices, from_mapping, override
 
 
 @dataclass(frozen=True)
@@ -63,3 +64,21 @@ def test_to_json_turns_nested_configs_paths_and_tuples_into_json_values():
     assert value["train"]["lora"]["target_modules"][0] == "q_proj"
     assert value == to_json({"seed": 3, "train": TrainConfig()})
     assert to_json(TrainConfig(seed=1)) != to_json(TrainConfig())
+
+
+@dataclass(frozen=True)
+class Choosy:
+    mode: Literal["fast", "exact"] = "fast"
+    folder: Path | None = None
+
+    def __post_init__(self):
+        check_choices(self)
+
+
+def test_literal_fields_refuse_other_values_and_optional_paths_become_paths():
+    assert override(Choosy(), ["folder=runs/x"]).folder == Path("runs/x")
+    assert from_mapping(Choosy(), {"mode": "exact"}).mode == "exact"
+    with pytest.raises(ConfigError, match=r"Choosy\.mode must be one of fast, exact, not 'slow'"):
+        override(Choosy(), ["mode=slow"])
+    with pytest.raises(ValueError, match=r"Choosy\.mode"):
+        Choosy(mode="slow")

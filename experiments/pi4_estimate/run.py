@@ -126,8 +126,8 @@ def render(results: dict[str, Any]) -> Path:
         "",
         "```",
         "CMAKE_ARGS=-DGGML_NATIVE=ON pip install '.[edge]' torch==2.13.0 transformers==5.23.0",
-        "litevla bench latency --arch smolvlm-256m --backends torch,gguf --threads 4 \\",
-        "  --warmup 2 --repeats 10 --json pi4.json",
+        "litevla bench latency --set 'backends=[torch, gguf]' --set threads=4 \\",
+        "  --set warmup=2 --set repeats=10 --json pi4.json",
         "```",
         "",
         "bitsandbytes publishes no aarch64 CPU wheels with NF4 kernels, so the bnb rows may not "

@@ -24,7 +24,6 @@ from litevla.runs import EXPERIMENTS
 
 HERE = Path(__file__).resolve().parent
 RESULTS = EXPERIMENTS / "table1" / "results.json"
-PATHS = ("checkpoint", "dataset", "work")
 PACKAGES = ("torch", "transformers", "bitsandbytes", "llama-cpp-python")
 
 
@@ -33,11 +32,11 @@ def verdict(holds: bool) -> str:
 
 
 def bench_config(section: dict[str, Any]) -> Any:
+    """One section of ``config.yaml`` as a :class:`~litevla.runtime.bench.BenchConfig`."""
+    from litevla.config import from_mapping
     from litevla.runtime.bench import BenchConfig
 
-    fields = {k: Path(v) if k in PATHS else v for k, v in section.items()}
-    fields["backends"] = tuple(fields.get("backends", ()))
-    return BenchConfig(**fields)
+    return from_mapping(BenchConfig(), section)
 
 
 def run(config_path: Path) -> dict[str, Any]:

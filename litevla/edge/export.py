@@ -18,8 +18,12 @@ import tarfile
 from dataclasses import asdict, dataclass
 from importlib.metadata import version
 from pathlib import Path
+from typing import Literal
 
-QUANT_TYPES = {
+from litevla.config import check_choices
+
+QuantType = Literal["Q4_0", "IQ4_NL", "Q4_K_M", "Q8_0", "F16", "F32"]
+QUANT_TYPES: dict[QuantType, tuple[int, int]] = {
     "Q4_0": (2, 2),
     "IQ4_NL": (25, 20),
     "Q4_K_M": (15, 12),
@@ -39,18 +43,15 @@ CONVERTER_MEMBERS = ("convert_hf_to_gguf.py", "conversion/", "gguf-py/")
 class ExportConfig:
     """What ``litevla export-gguf`` writes."""
 
-    quant: str = "Q4_0"
+    quant: QuantType = "Q4_0"
     hybrid: bool = True
     """Keep the output tensor (lm_head) at F32; False quantizes it too ("full")."""
-    mmproj_type: str = "f16"
+    mmproj_type: Literal["f16", "f32"] = "f16"
     """Vision tower + connector precision: ``f16`` or ``f32``."""
     threads: int = 0
 
     def __post_init__(self) -> None:
-        if self.quant not in QUANT_TYPES:
-            raise ValueError(f"unknown quant {self.quant!r}; choose from {', '.join(QUANT_TYPES)}")
-        if self.mmproj_type not in ("f16", "f32"):
-            raise ValueError(f"mmproj_type must be f16 or f32, not {self.mmproj_type!r}")
+        check_choices(self)
 
 
 def cache_dir() -> Path:

@@ -1,10 +1,11 @@
 """Print inference latency, weight size, memory and agreement of every backend, side by side.
 
-``litevla bench latency --arch smolvlm-256m`` times the SmolVLM-256M architecture with RANDOM
-weights (latency and memory do not depend on weight values; answers do, so no agreement is
-printed for it). ``--checkpoint DIR`` times a trained merged checkpoint and, with
-``--dataset``, scores each backend's action agreement with ``torch`` (fp32) on validation
-frames and the raw model's parse failures without the grammar.
+``litevla bench latency`` times the SmolVLM-256M architecture with RANDOM weights (latency and
+memory do not depend on weight values; answers do, so no agreement is printed for it).
+``--set checkpoint=DIR`` times a trained merged checkpoint instead and, with ``--set
+dataset=DIR``, scores each backend's action agreement with ``torch`` (fp32) on validation
+frames and the raw model's parse failures without the grammar. Every field of
+:class:`BenchConfig` is a ``--set`` (or a key of a ``--config`` YAML file).
 
 Each backend runs in its own child process on the same frames, so peak RSS is its own. The
 parent first prepares what the backends load (NF4 folders, GGUF exports) and measures this
@@ -24,14 +25,16 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
+from litevla.config import ConfigError, add_config_arguments, check_choices, load_config
 from litevla.data.split import validation_frames
+from litevla.edge.export import ExportConfig, QuantType, export_gguf, gguf_bytes
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
 from litevla.runs import LATENCY_WORK
-from litevla.runtime.config import BACKENDS, PolicyConfig
+from litevla.runtime.config import BACKENDS, Backend, PolicyConfig
 
 PHASES = ("preprocess", "vision", "prefill", "decode")
 NEW_TOKENS = 10
@@ -80,8 +83,6 @@ def child(job: dict[str, Any]) -> dict[str, Any]:
         raw = [unconstrained.predict(*frame).parsed for frame in inputs]
     gc.collect()
     if config.backend == "gguf":
-        from litevla.edge.export import gguf_bytes
-
         weights = gguf_bytes(config.checkpoint)
     else:
         from litevla.runtime.quantize import weight_bytes
@@ -160,8 +161,6 @@ def _prepare(checkpoint: Path, backends: list[str], work: Path, export: Any) -> 
                 quantize(checkpoint, mode, target)
             folders[backend] = target
         if backend == "gguf":
-            from litevla.edge.export import export_gguf
-
             target = work / f"gguf-{export.quant}-mmproj-{export.mmproj_type}"
             if _older_than(target / "export.json", checkpoint):
                 print(f"exporting {checkpoint} -> GGUF {export.quant}", flush=True)
@@ -198,17 +197,18 @@ def _summary(name: str, result: dict[str, Any], reference: dict[str, Any] | None
 class BenchConfig:
     """What ``litevla bench latency`` measures (also read from YAML by the experiments)."""
 
-    arch: str = ""
-    """``smolvlm-256m``: the architecture with RANDOM weights (built once under ``work``)."""
+    arch: Literal["smolvlm-256m"] = "smolvlm-256m"
+    """The architecture timed with RANDOM weights (built once under ``work``), unless a
+    ``checkpoint`` is given."""
     checkpoint: Path | None = None
-    """A merged checkpoint instead of ``arch``."""
-    backends: tuple[str, ...] = BACKENDS
+    """A merged checkpoint to time instead of ``arch``."""
+    backends: tuple[Backend, ...] = BACKENDS
     image_size: int = 0
     threads: int = 2
     warmup: int = 2
     repeats: int = 10
-    gguf_quant: str = "Q4_0"
-    mmproj_type: str = "f16"
+    gguf_quant: QuantType = "Q4_0"
+    mmproj_type: Literal["f16", "f32"] = "f16"
     bnb_bf16_repack: bool = False
     dataset: Path | None = None
     """Score agreement and raw parse failures on this prepared dataset's val frames."""
@@ -217,8 +217,7 @@ class BenchConfig:
     work: Path = LATENCY_WORK
 
     def __post_init__(self) -> None:
-        if bool(self.arch) == (self.checkpoint is not None):
-            raise ValueError("give exactly one of arch (smolvlm-256m) or checkpoint")
+        check_choices(self)
         unknown = set(self.backends) - set(BACKENDS)
         if unknown:
             raise ValueError(f"unknown backends {sorted(unknown)}; choose from {BACKENDS}")
@@ -229,16 +228,16 @@ def measure(config: BenchConfig) -> dict[str, Any]:
     backends = list(config.backends)
     if "torch" not in backends:
         backends.insert(0, "torch")  # the reference every ratio is measured against
-    work = config.work / (config.arch or "_".join(config.checkpoint.resolve().parts[-3:]))
+    random_weights = config.checkpoint is None
+    source = config.arch if random_weights else "_".join(config.checkpoint.resolve().parts[-3:])
+    work = config.work / source
     checkpoint = config.checkpoint
-    if config.arch:
+    if random_weights:
         from litevla.model.build import init_smolvlm_256m
 
         checkpoint = work / "random-weights"
         if not (checkpoint / "config.json").exists():
             init_smolvlm_256m(checkpoint)
-    from litevla.edge.export import ExportConfig
-
     export = ExportConfig(quant=config.gguf_quant, mmproj_type=config.mmproj_type)
     folders = _prepare(checkpoint, backends, work, export)
     processor = json.loads((checkpoint / "processor_config.json").read_text())
@@ -275,8 +274,8 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         row["gflops_per_s"] = flops / row["median_s"] / 1e9
         row["efficiency_fp32"] = row["gflops_per_s"] / peaks["float32"]
     meta = {
-        "source": config.arch or str(checkpoint),
-        "random_weights": bool(config.arch),
+        "source": config.arch if random_weights else str(checkpoint),
+        "random_weights": random_weights,
         "side": side,
         "threads": config.threads,
         "warmup": config.warmup,
@@ -341,22 +340,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         prog="litevla bench latency", description=__doc__.splitlines()[0]
     )
-    parser.add_argument("--arch", choices=["smolvlm-256m"], default="")
-    parser.add_argument("--checkpoint", type=Path)
-    parser.add_argument("--backends", default=",".join(BACKENDS))
-    parser.add_argument("--image-size", type=int, default=0, help="0: the checkpoint's own")
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--warmup", type=int, default=2)
-    parser.add_argument("--repeats", type=int, default=10)
-    parser.add_argument("--gguf-quant", default="Q4_0")
-    parser.add_argument("--mmproj-type", choices=["f16", "f32"], default="f16")
-    parser.add_argument(
-        "--bnb-bf16-repack", action="store_true", help="bitsandbytes' bf16 path (AVX512-BF16)"
-    )
-    parser.add_argument("--dataset", type=Path, help="score agreement on its val frames")
-    parser.add_argument("--frames", type=int, default=200, help="val frames for agreement")
-    parser.add_argument("--no-raw", action="store_true", help="skip the unconstrained pass")
-    parser.add_argument("--work", type=Path, default=LATENCY_WORK)
+    add_config_arguments(parser, "experiments/table1/config.yaml's sections")
     parser.add_argument("--json", type=Path, help="also write the rows here")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -364,23 +348,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         print(json.dumps(child(json.loads(args.child))))
         return
     try:
-        config = BenchConfig(
-            arch=args.arch,
-            checkpoint=args.checkpoint,
-            backends=tuple(args.backends.split(",")),
-            image_size=args.image_size,
-            threads=args.threads,
-            warmup=args.warmup,
-            repeats=args.repeats,
-            gguf_quant=args.gguf_quant,
-            mmproj_type=args.mmproj_type,
-            bnb_bf16_repack=args.bnb_bf16_repack,
-            dataset=args.dataset,
-            frames=args.frames,
-            raw=not args.no_raw,
-            work=args.work,
-        )
-    except ValueError as error:
+        config = load_config(BenchConfig(), args.config, args.set)
+    except ConfigError as error:
         parser.error(str(error))
     measured = measure(config)
     print_table(measured)

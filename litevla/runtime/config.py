@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal, get_args
 
 from litevla.actions import SafetyLimits
+from litevla.config import check_choices
 from litevla.runs import DEFAULT_CHECKPOINT
 
-BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4", "gguf")
+Backend = Literal["torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4", "gguf"]
+BACKENDS: tuple[Backend, ...] = get_args(Backend)
 """``torch``/``torch-bf16``: transformers at fp32/bf16. ``torch-int8``: dynamic int8 linears.
 ``bnb-hybrid``: bitsandbytes NF4 backbone with the connector and lm_head in FP32 (the paper's
 hybrid). ``bnb-nf4``: every linear in NF4. ``gguf``: llama-cpp-python, no torch."""
@@ -18,7 +21,7 @@ hybrid). ``bnb-nf4``: every linear in NF4. ``gguf``: llama-cpp-python, no torch.
 class PolicyConfig:
     """Which backend runs which checkpoint, and how it decodes."""
 
-    backend: str = "torch"
+    backend: Backend = "torch"
     checkpoint: Path = DEFAULT_CHECKPOINT
     """A merged checkpoint folder (transformers backends; a bnb folder written by
     ``litevla quantize`` also works), or a folder from ``litevla export-gguf`` (gguf)."""
@@ -36,5 +39,4 @@ class PolicyConfig:
     there, whatever the compute dtype says); False keeps a true FP32-compute path."""
 
     def __post_init__(self) -> None:
-        if self.backend not in BACKENDS:
-            raise ValueError(f"unknown backend {self.backend!r}; choose from {', '.join(BACKENDS)}")
+        check_choices(self)

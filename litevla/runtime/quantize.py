@@ -9,15 +9,16 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
-QUANT_MODES = ("hybrid", "nf4")
+QuantMode = Literal["hybrid", "nf4"]
+QUANT_MODES: tuple[QuantMode, ...] = get_args(QuantMode)
 HYBRID_FP32_MODULES = ("model.connector", "lm_head")
 """Kept in FP32 by ``hybrid``. transformers matches full-name prefixes or suffixes: a bare
 ``"connector"`` would match nothing."""
 
 
-def bnb_config(mode: str) -> Any:
+def bnb_config(mode: QuantMode) -> Any:
     """The ``BitsAndBytesConfig`` of a quantization mode (FP32 compute, no double quant)."""
     import torch
     from transformers import BitsAndBytesConfig
@@ -44,7 +45,7 @@ def saved_mode(checkpoint: Path) -> str | None:
     return "hybrid" if quantization.get("llm_int8_skip_modules") else "nf4"
 
 
-def load_bnb(checkpoint: Path, mode: str, bf16_repack: bool = False) -> tuple[Any, Any]:
+def load_bnb(checkpoint: Path, mode: QuantMode, bf16_repack: bool = False) -> tuple[Any, Any]:
     """``(model, processor)`` in NF4 on the CPU, quantizing an FP32 checkpoint on load.
 
     bitsandbytes repacks 4-bit weights for AVX512-BF16 CPUs on the first eval forward and then
@@ -68,7 +69,7 @@ def load_bnb(checkpoint: Path, mode: str, bf16_repack: bool = False) -> tuple[An
     return model, AutoProcessor.from_pretrained(checkpoint)
 
 
-def quantize(checkpoint: Path, mode: str, out: Path) -> Path:
+def quantize(checkpoint: Path, mode: QuantMode, out: Path) -> Path:
     """Write the ``mode`` NF4 variant of ``checkpoint`` (model and processor) to ``out``."""
     model, processor = load_bnb(checkpoint, mode)
     out.mkdir(parents=True, exist_ok=True)

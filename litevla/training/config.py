@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
+from litevla.config import check_choices
 from litevla.runs import DEFAULT_DATASET, DEFAULT_RUN, TINY_BASE_DIR
 
 TINY_BASE = "tiny"
 """``TrainConfig.base`` value that builds and pre-trains the offline tiny SmolVLM here."""
 
-VISION_TOWER_MODES = ("lora", "full", "frozen")
+VisionTower = Literal["lora", "full", "frozen"]
 
 
 @dataclass(frozen=True)
@@ -22,7 +24,7 @@ class LoraConfig:
     alpha: int = 8
     dropout: float = 0.1
     target_modules: tuple[str, ...] = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj")
-    vision_tower: str = "full"
+    vision_tower: VisionTower = "full"
     """What trains in the SigLIP tower, whose attention also names q_proj/k_proj/v_proj:
 
     - ``lora``: adapters there too, as PEFT's plain name matching of the paper's target list
@@ -34,11 +36,7 @@ class LoraConfig:
     """
 
     def __post_init__(self) -> None:
-        if self.vision_tower not in VISION_TOWER_MODES:
-            raise ValueError(
-                f"LoraConfig.vision_tower must be one of {VISION_TOWER_MODES}, "
-                f"not {self.vision_tower!r}"
-            )
+        check_choices(self)
 
 
 @dataclass(frozen=True)

@@ -97,7 +97,7 @@ def test_the_edge_runtime_runs_without_torch(exports):
     script = textwrap.dedent(
         f"""
         import sys
-        BLOCKED = ("torch", "transformers", "peft", "pandas", "matplotlib", "bitsandbytes")
+        BLOCKED = ("torch", "transformers", "peft", "pandas", "matplotlib", "bitsandbytes", "yaml")
 
         class Block:
             def find_spec(self, name, path=None, target=None):
@@ -124,5 +124,5 @@ def test_bad_inputs_are_named(exports, tmp_path):
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F16")))
     with pytest.raises(ValueError, match="HxWx3 uint8"):
         policy.predict(np.zeros((224, 224), dtype=np.uint8), DEFAULT_INSTRUCTION)
-    with pytest.raises(ValueError, match="unknown quant"):
+    with pytest.raises(ValueError, match="quant must be one of Q4_0"):
         ExportConfig(quant="Q3_K")

@@ -79,5 +79,5 @@ def test_quantize_saves_a_folder_that_loads_to_the_same_answers(tiny_policy, tmp
 
 
 def test_unknown_backend_is_named():
-    with pytest.raises(ValueError, match="unknown backend 'onnx'"):
+    with pytest.raises(ValueError, match=r"backend must be one of torch, .*not 'onnx'"):
         PolicyConfig(backend="onnx")
