@@ -19,6 +19,7 @@ import ctypes
 import json
 import os
 import time
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -91,6 +92,11 @@ class GgufPolicy:
             raise RuntimeError(f"cannot load the mmproj {folder / MMPROJ_FILE}")
         self.llama._stack.callback(mtmd_cpp.mtmd_free, self.mtmd)
         self.sampler = self._sampler(config.constrained)
+        # Free llama.cpp's model, context and sampler when this policy goes, and at the latest
+        # at interpreter exit while llama_cpp still exists: a policy alive at exit (a module
+        # global, a node's worker) would otherwise end the program with a traceback from
+        # Llama.__del__, which runs after llama_cpp's C functions are torn down.
+        weakref.finalize(self, self.llama.close)
 
     def _sampler(self, constrained: bool) -> Any:
         """Greedy sampling, after the action grammar's mask when ``constrained``."""

@@ -116,6 +116,7 @@ def test_the_edge_runtime_runs_without_torch(exports):
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip() == "True"
+    assert "Exception ignored" not in result.stderr, "a policy alive at exit ends cleanly"
 
 
 def test_bad_inputs_are_named(exports, tmp_path):
