@@ -26,3 +26,19 @@ def test_a_pi_estimate_is_labelled_an_estimate_and_not_a_reproduction(tmp_path, 
     row = _rows(tmp_path)["baseline-rate"]
     assert "ESTIMATE 18.4 s" in row
     assert "not testable here" in row and "| reproduced |" not in row
+
+
+def test_the_legend_names_every_verdict(tmp_path):
+    legend = next(
+        line
+        for line in ledger.build(tmp_path / "CLAIMS.md").read_text().splitlines()
+        if "Verdicts:" in line
+    )
+    verdicts = legend.split("Verdicts: ")[1].rstrip(".").split(", ")
+    assert verdicts == [
+        "reproduced",
+        "not reproduced",
+        "not testable here",
+        "not run yet",
+        "inconsistent in the paper",
+    ]

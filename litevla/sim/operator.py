@@ -46,10 +46,10 @@ class OperatorConfig:
     """Bearing error (rad) at which turning in place gives way to driving. Below
     `turn_above_rad`, so a drive starts well inside the band in which the operator keeps
     driving. With the two equal, every drive after a turn ran along the bearing of the switch
-    and the last turn frames looked like the drive's: the default fine-tuning (seed 0) then
-    confused turn and forward in 47 of 645 validation frames, against 14 with this gap. One
-    0.5 s turn chunk at `slow_turn_radps` (0.125 rad) is less than twice this value, so a
-    policy that turns in whole chunks settles inside the band instead of swinging across it."""
+    and the last turn frames looked like the drive's, so a policy confused turn and forward
+    there (docs/training.md has the comparison). One 0.5 s turn chunk at `slow_turn_radps`
+    (0.125 rad) is less than twice this value, so a policy that turns in whole chunks settles
+    inside the band instead of swinging across it."""
     turn_overshoot_rad: float = 0.0
     """Scale (rad) of how far a turn goes past alignment (half-normal), as a person's would."""
     steer_gain: float = 1.0

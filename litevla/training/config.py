@@ -31,7 +31,8 @@ class LoraConfig:
       does (the paper's setting, for a pretrained SmolVLM);
     - ``full``: the tower and the connector train in full (PEFT ``modules_to_save``) and the
       adapters stay in the text model. The tiny base has no pretrained vision for low-rank
-      adapters to adjust; with adapters in the tower instead, its exact-match was 40-79%;
+      adapters to adjust, and with adapters in the tower its accuracy varied widely from seed
+      to seed (docs/training.md);
     - ``frozen``: the tower does not train; adapters in the text model only.
     """
 
@@ -89,11 +90,9 @@ class PretrainStageConfig:
     captions: PretrainConfig = field(default_factory=PretrainConfig)
     vision_steps: int = 0
     """Steps of direct vision-tower supervision (linear probe) before the captions; 0 skips
-    it. 600 steps teach the tower grounding (73.6% on visible cylinders in held-out views),
-    yet the caption stage still ends at the prior. With 300 steps, fine-tuning seed 2 left
-    the prior in its first epoch instead of its fourth (71.2% exact-match, not 62.6%), but
-    seed 0 fell from 88.8% to 71.8% (both on the operator's earlier, single-threshold data),
-    so it is off by default."""
+    it. The probe does teach the tower grounding, yet the caption stage still ends at the
+    prior, and over fine-tuning seeds it helped some and hurt others (docs/training.md), so
+    it is off by default."""
     vision_lr: float = 1e-3
     vision_batch_size: int = 32
     optim: OptimConfig = field(default_factory=lambda: OptimConfig(epochs=1.0, lr=3e-3))
