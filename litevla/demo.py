@@ -9,6 +9,7 @@ base, fine-tuned policy) and writes ``REPORT.md`` with figures.
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -142,7 +143,8 @@ def run_demo(out: Path) -> Path:
     shares = samples["verb"].value_counts(normalize=True).reindex(VERBS, fill_value=0.0)
     successes = sum(meta.get("success", False) for meta in metas)
 
-    eval_dir = (run / EVAL_DIR).resolve()
+    eval_dir = run / EVAL_DIR
+    shutil.copy(eval_dir / "trajectories.png", out / "trajectories.png")  # linked beside REPORT
     lines = [
         "# LiteVLA demo report",
         "",
@@ -189,7 +191,7 @@ def run_demo(out: Path) -> Path:
         f"| data card | done: `{card}` |",
         f"| train | done: `{run}` ({metadata['train_seconds']} s LoRA stage) |",
         f"| closed-loop evaluation | done: `{eval_dir}` |",
-        f"| GGUF export + edge backend | done: `{EDGE_EXPORT.resolve()}` |",
+        f"| GGUF export + edge backend | done: `{EDGE_EXPORT}` |",
         "| ROS 2 loop | done (numbers above) |",
         "",
         "## Dataset",
@@ -206,7 +208,7 @@ def run_demo(out: Path) -> Path:
         "",
         "![confusion](confusion.png)",
         "",
-        f"![closed-loop trajectories]({eval_dir / 'trajectories.png'})",
+        "![closed-loop trajectories](trajectories.png)",
         "",
         f"Total wall time of this run: {time.perf_counter() - started:.0f} s.",
         "",
