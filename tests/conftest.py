@@ -1,4 +1,9 @@
-"""Fixtures shared across test packages: a tiny policy overfit to three synthetic scenes."""
+"""Fixtures shared across test packages (a tiny policy overfit to three synthetic scenes), and
+the ``slow`` and ``ros`` markers: ``pytest -m "not slow and not ros"`` is the quick pass,
+``pytest`` (``make test``) runs everything.
+"""
+
+from pathlib import Path
 
 import pytest
 from PIL import Image
@@ -8,6 +13,28 @@ from litevla.training.config import OptimConfig
 from litevla.training.data import Sample
 
 from .overfit import SCENES, scene, train_tiny_policy
+
+TESTS = Path(__file__).resolve().parent
+SLOW_FIXTURES = {
+    "tiny_policy": "trains a tiny policy",
+    "sim_dataset": "records and prepares simulated episodes",
+    "exports": "exports GGUF models with llama.cpp's converter",
+    "drives": "drives thirty simulated episodes",
+}
+"""A test that uses one of these session or module fixtures is ``slow``."""
+ROS_TESTS = ("ros/", "roadmap/test_multi_agent_ros.py")
+"""Tests (under ``tests/``) that start ROS 2 processes: ``ros``, and ``slow`` too."""
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark ``slow`` and ``ros`` by fixture and by path, so no test module needs to repeat it."""
+    for item in items:
+        path = Path(item.path).resolve().relative_to(TESTS).as_posix()
+        if path.startswith(ROS_TESTS):
+            item.add_marker(pytest.mark.ros)
+            item.add_marker(pytest.mark.slow)
+        if SLOW_FIXTURES.keys() & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")

@@ -2,9 +2,12 @@
 
 import json
 
+import pytest
+
 import litevla.recipe as recipe
 
 
+@pytest.mark.slow  # records and prepares the default episodes three times
 def test_the_default_dataset_is_rebuilt_only_when_its_recipe_changes(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(recipe, "DEFAULT_EPISODES", 1)
