@@ -173,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     record.add_argument("--episodes", type=int, default=40)
     record.add_argument("--seed", type=int, default=0, help="arena seed of the first episode")
     record.add_argument("--out", type=Path, required=True, help="dataset folder to write")
-    add_config_arguments(record)
+    add_config_arguments(record, "RecordConfig")
     ceiling = add(
         sim,
         "label-ceiling",
@@ -190,7 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     prepare = add(data, "prepare", _data_prepare, "synchronise, preprocess and split a dataset")
     prepare.add_argument("dataset", type=Path)
     prepare.add_argument("--strict", action="store_true", help="fail on any bad input")
-    add_config_arguments(prepare)
+    add_config_arguments(prepare, "PrepareConfig")
     card = add(data, "card", _data_card, "write the data card (card.md, card.json)")
     card.add_argument("dataset", type=Path)
     bag = add(data, "import-bag", _data_import_bag, "import a rosbag2 (MCAP or sqlite3)")
@@ -209,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     arch.add_argument("--out", type=Path, required=True)
 
     train = add(commands, "train", _train, "pre-train (tiny base) and LoRA-fine-tune a policy")
-    add_config_arguments(train, "configs/train/tiny_sim.yaml")
+    add_config_arguments(train, "TrainConfig")
 
     from litevla.runtime.quantize import QUANT_MODES
 
@@ -220,7 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
     export = add(commands, "export-gguf", _export_gguf, "export to GGUF for llama-cpp-python")
     export.add_argument("checkpoint", type=Path, help="merged FP32 checkpoint folder")
     export.add_argument("--out", type=Path, required=True)
-    add_config_arguments(export, "--set quant=Q8_0 --set hybrid=false")
+    add_config_arguments(export, "ExportConfig")
 
     evaluate = commands.add_parser("eval", help="evaluate policies").add_subparsers(
         dest="eval_command", required=True
@@ -235,7 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim_eval.add_argument(
         "--out", type=Path, default=None, help="default: <run>/eval_sim beside the checkpoint"
     )
-    add_config_arguments(sim_eval)
+    add_config_arguments(sim_eval, "EvalConfig")
 
     bench = commands.add_parser("bench", help="benchmarks that print").add_subparsers(
         dest="bench_command", required=True

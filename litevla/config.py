@@ -168,15 +168,17 @@ def load_config(config: ConfigT, path: Path | None, assignments: Sequence[str] =
     return override(config, assignments)
 
 
-def add_config_arguments(parser: argparse.ArgumentParser, example: str = "") -> None:
-    """``--config FILE`` and ``--set KEY=VALUE`` on a subcommand that runs a config; read them
-    back with ``load_config(DefaultConfig(), args.config, args.set)``."""
-    suffix = f", e.g. {example}" if example else ""
-    parser.add_argument("--config", type=Path, default=None, help=f"YAML config file{suffix}")
+def add_config_arguments(parser: argparse.ArgumentParser, config_name: str) -> None:
+    """``--config FILE`` and ``--set KEY=VALUE`` for the fields of the config class named
+    ``config_name`` (a name, so that building the parser imports no backend); read them back
+    with ``load_config(Config(), args.config, args.set)``. A misspelt key lists the fields."""
+    parser.add_argument(
+        "--config", type=Path, default=None, help=f"YAML file of {config_name} fields"
+    )
     parser.add_argument(
         "--set",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a config field after --config (repeatable; dots for nested fields)",
+        help=f"override a field of {config_name} (after --config; repeatable; dots for nested)",
     )

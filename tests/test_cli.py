@@ -43,3 +43,22 @@ def test_bench_latency_reads_every_field_from_config_and_set(tmp_path, monkeypat
     config = measured["c"]
     assert config.threads == 1 and config.backends == ("torch", "gguf")
     assert config.checkpoint == Path("runs/x")
+
+
+def test_the_help_of_every_subcommand_builds_without_torch_mujoco_pandas_or_yaml():
+    import subprocess
+    import sys
+
+    script = """
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("torch", "transformers", "mujoco", "pandas", "yaml"):
+            raise ImportError(name)
+sys.meta_path.insert(0, Block())
+from litevla.cli import build_parser
+print(len(build_parser().format_help()) > 0)
+"""
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip() == "True"

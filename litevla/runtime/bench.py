@@ -340,7 +340,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         prog="litevla bench latency", description=__doc__.splitlines()[0]
     )
-    add_config_arguments(parser, "experiments/table1/config.yaml's sections")
+    add_config_arguments(parser, "BenchConfig")
     parser.add_argument("--json", type=Path, help="also write the rows here")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
