@@ -62,6 +62,7 @@ reproduce: reproduce-table1
 	$(PY) -m experiments.pi4_estimate.run
 	$(PY) -m experiments.dataset.run
 	$(PY) -m experiments.figure3.run
+	$(PY) -m experiments.latency.run
 	$(PY) -m paper.ledger
 
 clean:

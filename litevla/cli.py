@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from litevla.config import ConfigError, add_config_arguments, load_config
@@ -62,8 +63,23 @@ def _data_card(args: argparse.Namespace) -> None:
 def _data_import_bag(args: argparse.Namespace) -> None:
     from litevla.data.bag import import_bag
 
-    result = import_bag(args.bag, args.out, image_topic=args.image_topic, cmd_topic=args.cmd_topic)
-    print(result)
+    topics = {"image_topic": args.image_topic, "cmd_topic": args.cmd_topic}
+    result = import_bag(
+        args.bag, args.out, **topics, instruction=args.instruction, strict=args.strict
+    )
+    print(result.summary())
+
+
+def _data_export_lerobot(args: argparse.Namespace) -> None:
+    from litevla.data.lerobot import export_lerobot
+
+    print(export_lerobot(args.dataset, args.out, video=args.video).summary())
+
+
+def _data_import_lerobot(args: argparse.Namespace) -> None:
+    from litevla.data.lerobot import import_lerobot
+
+    print(import_lerobot(args.source, args.out, camera=args.camera).summary())
 
 
 def _model_init_tiny(args: argparse.Namespace) -> None:
@@ -96,7 +112,7 @@ def _train(args: argparse.Namespace) -> None:
 
 def _eval_sim(args: argparse.Namespace) -> None:
     from litevla.runtime import PolicyConfig, load_policy
-    from litevla.sim.evaluate import EvalConfig, compare_with_operator
+    from litevla.sim.evaluate import EvalConfig, compare_with_operator, measured_latency_s
     from litevla.training.card import EVAL_DIR, write_model_card
 
     run = args.policy.parent
@@ -104,8 +120,20 @@ def _eval_sim(args: argparse.Namespace) -> None:
     out = args.out or (run / EVAL_DIR if is_run else EVAL_OUT)
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     policy = load_policy(PolicyConfig(backend=args.backend, checkpoint=args.policy))
-    compare_with_operator(policy, seeds, out, load_config(EvalConfig(), args.config, args.set))
-    if is_run:
+    config = load_config(EvalConfig(), args.config, args.set)
+    sweep = [(latency,) for latency in args.latency_s]
+    if args.latency_from:
+        sweep.append(measured_latency_s(args.latency_from, args.latency_backend or args.backend))
+    for latency in sweep or [config.latency_s]:
+        name = f"latency_{latency[0]:g}s" if len(latency) == 1 else "latency_measured"
+        executor = config.executor.covering(max(latency))
+        compare_with_operator(
+            policy,
+            seeds,
+            out / name if sweep else out,
+            replace(config, executor=executor, latency_s=latency),
+        )
+    if is_run and not sweep:
         print(f"updated {write_model_card(run)}")
 
 
@@ -198,6 +226,20 @@ def build_parser() -> argparse.ArgumentParser:
     bag.add_argument("--out", type=Path, required=True)
     bag.add_argument("--image-topic", default=None, help="default: the only image topic")
     bag.add_argument("--cmd-topic", default=None, help="default: the only Twist topic")
+    bag.add_argument("--instruction", default="", help="the task the operator followed")
+    bag.add_argument("--strict", action="store_true", help="fail on any bad message")
+    export_lerobot = add(
+        data, "export-lerobot", _data_export_lerobot, "write a prepared dataset as LeRobot v3.0"
+    )
+    export_lerobot.add_argument("dataset", type=Path, help="prepared dataset folder")
+    export_lerobot.add_argument("--out", type=Path, required=True, help="new folder to write")
+    export_lerobot.add_argument("--video", action="store_true", help="camera as AV1 mp4")
+    import_lerobot = add(
+        data, "import-lerobot", _data_import_lerobot, "import a LeRobot v3.0 mobile-base dataset"
+    )
+    import_lerobot.add_argument("source", type=Path, help="LeRobotDataset v3.0 folder")
+    import_lerobot.add_argument("--out", type=Path, required=True, help="dataset to add to")
+    import_lerobot.add_argument("--camera", default=None, help="default: the only camera")
 
     model = commands.add_parser("model", help="SmolVLM checkpoints").add_subparsers(
         dest="model_command", required=True
@@ -235,6 +277,19 @@ def build_parser() -> argparse.ArgumentParser:
     sim_eval.add_argument(
         "--out", type=Path, default=None, help="default: <run>/eval_sim beside the checkpoint"
     )
+    sim_eval.add_argument(
+        "--latency-s",
+        type=float,
+        action="append",
+        default=[],
+        help="sim seconds from frame to answer (repeatable: one run each, in <out>/latency_Xs)",
+    )
+    sim_eval.add_argument(
+        "--latency-from",
+        type=Path,
+        help="draw each query's latency from a `litevla bench latency --json` file",
+    )
+    sim_eval.add_argument("--latency-backend", help="its row to draw from (default: --backend)")
     add_config_arguments(sim_eval, "EvalConfig")
 
     bench = commands.add_parser("bench", help="benchmarks that print").add_subparsers(

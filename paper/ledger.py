@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from experiments.latency import run as latency_run
 from experiments.pi4_estimate import run as pi4_run
 from experiments.table1 import run as table1_run
 
@@ -24,6 +25,7 @@ TABLE1_RESULTS = ROOT / table1_run.RESULTS
 DATA_CARD = ROOT / "data_cards/sim_default.json"
 PAPER_TRAIN_CONFIG = ROOT / "configs/train/smolvlm_256m_paper.yaml"
 PI4_RESULTS = ROOT / pi4_run.RESULTS
+LATENCY_RESULTS = ROOT / latency_run.RESULTS
 Measured = tuple[str, str, str]
 """(measured value, verdict, hardware or source)."""
 
@@ -115,6 +117,36 @@ def pi4_estimate(key: str) -> Measured:
     return text, "not testable here (no Raspberry Pi 4)", "experiments/pi4_estimate/config.yaml"
 
 
+def latency(key: str) -> Measured:
+    if not LATENCY_RESULTS.exists():
+        return "not run", "not run yet", "`python -m experiments.latency.run`"
+    results = json.loads(LATENCY_RESULTS.read_text())
+    horizon = min(
+        results["policies"], key=lambda h: abs(float(h) - latency_run.default_horizon_s())
+    )
+    execution = results["environment"]["default_execution"]
+    cells = {c["latency_s"]: c for c in latency_run._cells(results, float(horizon), execution)}
+    text = ", ".join(
+        f"{latency:g} s: {cell['success_rate']:.0%} success"
+        + ("" if (time_s := cell["mean_time_to_target_s"]) is None else f" in {time_s:.1f} s")
+        for latency, cell in sorted(cells.items())
+    )
+    slowest = max(cells)
+    holds = all(ok for _, ok in latency_run.bars(results, float(horizon), execution))
+    verdict = (
+        (
+            f"reproduced up to {latency_run.CHECKED_LATENCY_S:g} s; "
+            if holds
+            else f"not reproduced at {latency_run.CHECKED_LATENCY_S:g} s; "
+        )
+        + ("reproduced" if cells[slowest]["success_rate"] >= 0.8 else "not reproduced")
+        + f" at {slowest:g} s"
+    )
+    env = results["environment"]
+    origin = f"simulated, arenas {env['arenas']}, `{execution}`, chunk horizon {horizon} s"
+    return f"default policy: {text}", verdict, origin
+
+
 def _verdict(holds: bool) -> str:
     return "reproduced" if holds else "not reproduced"
 
@@ -124,6 +156,7 @@ SOURCES: dict[str, Callable[[str], Measured]] = {
     "data_card": data_card,
     "config": config,
     "pi4_estimate": pi4_estimate,
+    "latency": latency,
 }
 
 
