@@ -28,6 +28,7 @@ zero velocity instead; a model output that does not parse never moves the robot.
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import unicodedata
@@ -342,3 +343,19 @@ def label_from_velocity(
         math.floor(limits.max_duration_s * 10**DURATION_DECIMALS) / 10**DURATION_DECIMALS,
     )
     return Action(verb, speed, duration)
+
+
+def label_strings() -> list[str]:
+    """Every action a dataset label can be with the default thresholds and limits: speeds in
+    ``speed_step`` (0.05) steps, durations in ``duration_step_s`` (0.5 s) steps, and ``stop``."""
+    actions = {"stop"}
+    for verb, speed, duration in itertools.product(
+        (*LINEAR_VERBS, *ANGULAR_VERBS),
+        [k / 20 for k in range(1, 21)],
+        [k / 2 for k in range(1, 11)],
+    ):
+        try:
+            actions.add(format_action(parse_action(f"{verb}_{speed:g}_{duration:.1f}s")))
+        except ActionParseError:
+            continue
+    return sorted(actions)

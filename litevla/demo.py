@@ -9,6 +9,7 @@ base, fine-tuned policy) and writes ``REPORT.md`` with figures.
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -17,11 +18,11 @@ import numpy as np
 import pandas as pd
 
 from litevla.actions import VERBS
+from litevla.figures import saved_figure
+from litevla.runs import DEFAULT_DATASET, EDGE_EXPORT
 
 EVAL_SEEDS = range(1000, 1020)
 """Held-out arenas: teleop data uses seeds 0-79, pre-training 500 000 and up."""
-EDGE_DIR = Path("runs/edge/tiny_sim")
-"""Where the demo exports the GGUF policy (the default checkpoint of ``litevla-infer``)."""
 AGREEMENT_FRAMES = 200
 ROS_SECONDS = 30.0
 
@@ -31,67 +32,46 @@ def _stage(name: str) -> None:
 
 
 def plot_class_balance(samples: pd.DataFrame, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     counts = samples.groupby(["verb", "split"]).size().unstack(fill_value=0).reindex(VERBS)
-    axis = counts.fillna(0).plot.bar(figsize=(6, 3.5), rot=0)
-    axis.set_ylabel("frames")
-    axis.set_title("Action classes per split (labels from teleop commands)")
-    plt.tight_layout()
-    plt.savefig(path, dpi=120)
-    plt.close("all")
+    with saved_figure(path, figsize=(6, 3.5)) as (_, axis):
+        counts.fillna(0).plot.bar(ax=axis, rot=0)
+        axis.set_ylabel("frames")
+        axis.set_title("Action classes per split (labels from teleop commands)")
 
 
 def plot_examples(dataset: Path, samples: pd.DataFrame, path: Path, per_class: int = 3) -> None:
     """A grid of training frames, a row per action class, titled with their labels."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from PIL import Image
 
     verbs = [verb for verb in VERBS if (samples["verb"] == verb).any()]
-    _, axes = plt.subplots(
-        len(verbs), per_class, figsize=(2.2 * per_class, 2.3 * len(verbs)), squeeze=False
-    )
-    for row, verb in zip(axes, verbs, strict=True):
-        chosen = samples[samples["verb"] == verb].sample(
-            min(per_class, (samples["verb"] == verb).sum()), random_state=0
-        )
-        for axis, (_, sample) in zip(row, chosen.iterrows(), strict=False):
-            axis.imshow(np.asarray(Image.open(dataset / sample["image"])))
-            axis.set_title(sample["action"], fontsize=8)
-        for axis in row:
-            axis.axis("off")
-    plt.tight_layout()
-    plt.savefig(path, dpi=110)
-    plt.close("all")
+    size = (2.2 * per_class, 2.3 * len(verbs))
+    with saved_figure(
+        path, dpi=110, nrows=len(verbs), ncols=per_class, figsize=size, squeeze=False
+    ) as (_, axes):
+        for row, verb in zip(axes, verbs, strict=True):
+            chosen = samples[samples["verb"] == verb].sample(
+                min(per_class, (samples["verb"] == verb).sum()), random_state=0
+            )
+            for axis, (_, sample) in zip(row, chosen.iterrows(), strict=False):
+                axis.imshow(np.asarray(Image.open(dataset / sample["image"])))
+                axis.set_title(sample["action"], fontsize=8)
+            for axis in row:
+                axis.axis("off")
 
 
 def plot_confusion(confusion: dict[str, dict[str, int]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     rows = [verb for verb in confusion if sum(confusion[verb].values())]
     columns = list(next(iter(confusion.values())))
     counts = np.array([[confusion[r][c] for c in columns] for r in rows])
-    _, axis = plt.subplots(figsize=(6, 4))
-    axis.imshow(counts / counts.sum(axis=1, keepdims=True), cmap="Blues", vmin=0, vmax=1)
-    for (i, j), value in np.ndenumerate(counts):
-        axis.text(j, i, str(value), ha="center", va="center", fontsize=8)
-    axis.set_xticks(range(len(columns)), columns, rotation=30)
-    axis.set_yticks(range(len(rows)), rows)
-    axis.set_xlabel("predicted verb")
-    axis.set_ylabel("labelled verb")
-    axis.set_title("Validation confusion (held-out episodes)")
-    plt.tight_layout()
-    plt.savefig(path, dpi=120)
-    plt.close("all")
+    with saved_figure(path, figsize=(6, 4)) as (_, axis):
+        axis.imshow(counts / counts.sum(axis=1, keepdims=True), cmap="Blues", vmin=0, vmax=1)
+        for (i, j), value in np.ndenumerate(counts):
+            axis.text(j, i, str(value), ha="center", va="center", fontsize=8)
+        axis.set_xticks(range(len(columns)), columns, rotation=30)
+        axis.set_yticks(range(len(rows)), rows)
+        axis.set_xlabel("predicted verb")
+        axis.set_ylabel("labelled verb")
+        axis.set_title("Validation confusion (held-out episodes)")
 
 
 def _size_mb(folder: Path) -> float:
@@ -100,7 +80,7 @@ def _size_mb(folder: Path) -> float:
 
 def _agreement(reference: Any, other: Any, dataset: Path) -> float:
     """Share of validation frames on which two policies give the same answer text."""
-    from litevla.runtime.bench import validation_frames
+    from litevla.data.split import validation_frames
 
     frames = validation_frames(dataset, AGREEMENT_FRAMES)
     return float(np.mean([reference.predict(*f).text == other.predict(*f).text for f in frames]))
@@ -111,12 +91,11 @@ def run_demo(out: Path) -> Path:
     from litevla.data.card import write_card
     from litevla.data.prepare import prepare_dataset
     from litevla.edge.export import ExportConfig, export_gguf, gguf_bytes
+    from litevla.recipe import default_policy, ensure_default_dataset
     from litevla.ros.bench import run_loop, summarize
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import compare_with_operator, evaluate
-    from litevla.sim.record import DEFAULT_DATASET, ensure_default_dataset
     from litevla.training.card import EVAL_DIR, write_model_card
-    from litevla.training.train import default_policy
 
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -149,14 +128,14 @@ def run_demo(out: Path) -> Path:
     write_model_card(run)
 
     _stage("5/6 export to GGUF (Q4_0 text model, FP32 output, F16 mmproj) and run it")
-    export_gguf(run / "merged", EDGE_DIR, ExportConfig())
-    edge = load_policy(PolicyConfig(backend="gguf", checkpoint=EDGE_DIR))
+    export_gguf(run / "merged", EDGE_EXPORT, ExportConfig())
+    edge = load_policy(PolicyConfig(backend="gguf", checkpoint=EDGE_EXPORT))
     agreement = _agreement(policy, edge, DEFAULT_DATASET)
     edge_eval = evaluate(lambda sim: edge, EVAL_SEEDS)
     print(f"GGUF vs torch fp32 on {AGREEMENT_FRAMES} validation frames: {agreement:.1%} agree")
 
     _stage(f"6/6 the GGUF policy driving the simulated robot through ROS 2 ({ROS_SECONDS:.0f} s)")
-    loop = run_loop("gguf", EDGE_DIR, ROS_SECONDS, seed=EVAL_SEEDS[0], domain_id=62)
+    loop = run_loop("gguf", EDGE_EXPORT, ROS_SECONDS, seed=EVAL_SEEDS[0], domain_id=62)
     ros = summarize(loop)
     status = loop["final_status"]
     print(json.dumps(ros | {"reached_target": status.get("reached_target")}, indent=1))
@@ -164,7 +143,8 @@ def run_demo(out: Path) -> Path:
     shares = samples["verb"].value_counts(normalize=True).reindex(VERBS, fill_value=0.0)
     successes = sum(meta.get("success", False) for meta in metas)
 
-    eval_dir = (run / EVAL_DIR).resolve()
+    eval_dir = run / EVAL_DIR
+    shutil.copy(eval_dir / "trajectories.png", out / "trajectories.png")  # linked beside REPORT
     lines = [
         "# LiteVLA demo report",
         "",
@@ -186,7 +166,7 @@ def run_demo(out: Path) -> Path:
         f"(operator: {operator.collision_rate:.0%}) |",
         f"| policy latency per query, torch fp32 | {1 / learned.queries_per_policy_second:.3f} s |",
         f"| merged weights on disk (fp32 safetensors) | {_size_mb(run / 'merged'):.1f} MB |",
-        f"| GGUF Q4_0 hybrid + F16 mmproj on disk | {gguf_bytes(EDGE_DIR) / 1e6:.1f} MB |",
+        f"| GGUF Q4_0 hybrid + F16 mmproj on disk | {gguf_bytes(EDGE_EXPORT) / 1e6:.1f} MB |",
         f"| GGUF answers equal to torch fp32 ({AGREEMENT_FRAMES} validation frames) | "
         f"{agreement:.1%} |",
         f"| closed-loop success with the GGUF policy | {edge_eval.success_rate:.0%}, "
@@ -211,7 +191,7 @@ def run_demo(out: Path) -> Path:
         f"| data card | done: `{card}` |",
         f"| train | done: `{run}` ({metadata['train_seconds']} s LoRA stage) |",
         f"| closed-loop evaluation | done: `{eval_dir}` |",
-        f"| GGUF export + edge backend | done: `{EDGE_DIR.resolve()}` |",
+        f"| GGUF export + edge backend | done: `{EDGE_EXPORT}` |",
         "| ROS 2 loop | done (numbers above) |",
         "",
         "## Dataset",
@@ -228,7 +208,7 @@ def run_demo(out: Path) -> Path:
         "",
         "![confusion](confusion.png)",
         "",
-        f"![closed-loop trajectories]({eval_dir / 'trajectories.png'})",
+        "![closed-loop trajectories](trajectories.png)",
         "",
         f"Total wall time of this run: {time.perf_counter() - started:.0f} s.",
         "",

@@ -12,7 +12,6 @@ if TYPE_CHECKING:  # the tests import torch-side modules only where they train
     from litevla.training.config import OptimConfig
     from litevla.training.data import Sample
 
-INSTRUCTION = "drive to the red cylinder"
 SCENES = {
     "red": ((200, 40, 40), "turn_left_0.5_1.0s"),
     "green": ((40, 200, 40), "forward_0.2_3.0s"),
@@ -30,8 +29,8 @@ def train_tiny_policy(root: Path, samples: list[Sample], optim: OptimConfig, des
     """Train a fresh tiny SmolVLM on ``samples`` (no flips); return its merged folder."""
     import torch
 
-    from litevla.model.build import init_tiny
     from litevla.model.loading import load_model
+    from litevla.training.tiny_base import init_tiny
     from litevla.training.train import fit
 
     torch.manual_seed(0)

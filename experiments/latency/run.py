@@ -1,6 +1,6 @@
 """Moving while reasoning: closed-loop success against query latency, per execution policy.
 
-``python experiments/latency/run.py`` trains the tiny policy of every chunk horizon in
+``python -m experiments.latency.run`` trains the tiny policy of every chunk horizon in
 ``config.yaml`` that ``runs/`` lacks, drives each in the held-out arenas at every latency under
 every execution policy (answers arrive ``latency_s`` sim seconds after their frame, while the
 physics runs on), drives the scripted operator in the same arenas as the baseline, saves
@@ -23,8 +23,11 @@ from typing import Any
 
 import yaml
 
+from litevla.figures import saved_figure
+from litevla.runs import EXPERIMENTS
+
 HERE = Path(__file__).resolve().parent
-RESULTS = Path("runs/experiments/latency/results.json")
+RESULTS = EXPERIMENTS / "latency" / "results.json"
 CHECKED_LATENCY_S = 1.0
 """The latency at which the recommended execution policy must keep the robot moving."""
 SLOW_LATENCY_S = 2.5
@@ -45,9 +48,8 @@ def horizon_policy(horizon_s: float) -> Path:
     episodes at that horizon (a copy beside it) and fine-tunes the same pre-trained base.
     """
     from litevla.data.prepare import PrepareConfig, prepare_dataset
-    from litevla.sim.record import ensure_default_dataset
+    from litevla.recipe import default_policy, ensure_default_dataset, train_policy
     from litevla.training.config import TrainConfig
-    from litevla.training.train import default_policy, train
 
     if horizon_s == default_horizon_s():
         return default_policy() / "merged"
@@ -61,7 +63,7 @@ def horizon_policy(horizon_s: float) -> Path:
             shutil.rmtree(dataset, ignore_errors=True)
             shutil.copytree(default.dataset / "episodes", dataset / "episodes")
             print(prepare_dataset(dataset, PrepareConfig(chunk_horizon_s=horizon_s)).summary())
-        train(replace(default, dataset=dataset, out=out))
+        train_policy(replace(default, dataset=dataset, out=out))
     return out / "merged"
 
 
@@ -79,14 +81,14 @@ def _cell(report: Any) -> dict[str, Any]:
 def run(config_path: Path, horizons_s: list[float] | None = None) -> dict[str, Any]:
     """Every cell of the sweep; cells already in ``runs/`` for the same settings are reused, so
     processes given different ``horizons_s`` can share the work."""
-    from litevla.config import override
+    from litevla.config import from_mapping
     from litevla.control import ExecutorConfig
+    from litevla.hardware import cpu_name
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import EvalConfig, OraclePolicy
-    from litevla.training.card import cpu_name
 
     config = yaml.safe_load(config_path.read_text())
-    shared = override(EvalConfig(), [f"{k}={json.dumps(v)}" for k, v in config["eval"].items()])
+    shared = from_mapping(EvalConfig(), config["eval"])
     seeds = range(config["first_seed"], config["first_seed"] + config["episodes"])
     at_once = replace(shared, executor=ExecutorConfig(execution="replace_on_arrival"))
     key = {"eval": asdict(at_once), "seeds": list(seeds)}
@@ -194,41 +196,34 @@ def bars(results: dict[str, Any], horizon_s: float, execution: str) -> list[tupl
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     horizons = list(results["policies"])
     executions = sorted({c["execution"] for c in results["cells"]})
-    figure, axes = plt.subplots(
-        3, len(horizons), figsize=(4 * len(horizons), 9), sharex=True, squeeze=False
-    )
     rows = (
         ("success_rate", "success"),
         ("collision_rate", "episodes with a collision"),
         ("mean_time_to_target_s", "time to target (s)"),
     )
     operator = results["operator"]
-    for column, horizon in enumerate(horizons):
-        for row, (key, label) in enumerate(rows):
-            axis = axes[row][column]
-            for execution in executions:
-                cells = _cells(results, float(horizon), execution)
-                x = [max(c["latency_s"], 0.05) for c in cells]
-                axis.plot(x, [c[key] for c in cells], marker="o", label=execution)
-            if operator[key] is not None:
-                axis.axhline(operator[key], color="grey", linestyle="--", label="operator")
-            axis.set_xscale("log")
-            axis.set_ylabel(label)
-            if row == 0:
-                axis.set_title(f"chunk horizon {float(horizon):g} s")
-            if row == len(rows) - 1:
-                axis.set_xlabel("latency (s; 0 drawn at 0.05)")
-    axes[0][0].legend(fontsize=8)
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
+    size = (4 * len(horizons), 9)
+    with saved_figure(
+        path, dpi=100, nrows=3, ncols=len(horizons), figsize=size, sharex=True, squeeze=False
+    ) as (_, axes):
+        for column, horizon in enumerate(horizons):
+            for row, (key, label) in enumerate(rows):
+                axis = axes[row][column]
+                for execution in executions:
+                    cells = _cells(results, float(horizon), execution)
+                    x = [max(c["latency_s"], 0.05) for c in cells]
+                    axis.plot(x, [c[key] for c in cells], marker="o", label=execution)
+                if operator[key] is not None:
+                    axis.axhline(operator[key], color="grey", linestyle="--", label="operator")
+                axis.set_xscale("log")
+                axis.set_ylabel(label)
+                if row == 0:
+                    axis.set_title(f"chunk horizon {float(horizon):g} s")
+                if row == len(rows) - 1:
+                    axis.set_xlabel("latency (s; 0 drawn at 0.05)")
+        axes[0][0].legend(fontsize=8)
 
 
 def _fmt(cell: dict[str, Any]) -> str:

@@ -1,6 +1,6 @@
 """Table 1 re-measured: latency, memory and stability of every LiteVLA variant on this machine.
 
-``python experiments/table1/run.py`` (``make reproduce-table1``) runs the latency benchmark on
+``python -m experiments.table1.run`` (``make reproduce-table1``) runs the latency benchmark on
 the SmolVLM-256M architecture (random weights) and the stability pass on the trained tiny policy,
 saves ``runs/experiments/table1/results.json`` and writes ``RESULTS.md`` and ``table1.png`` here.
 ``--render-only`` rewrites those two from the saved results.
@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 from datetime import UTC, datetime
 from importlib.metadata import version
 from pathlib import Path
@@ -19,9 +18,12 @@ from typing import Any
 
 import yaml
 
+from litevla.figures import saved_figure
+from litevla.hardware import cpu_name
+from litevla.runs import EXPERIMENTS
+
 HERE = Path(__file__).resolve().parent
-RESULTS = Path("runs/experiments/table1/results.json")
-PATHS = ("checkpoint", "dataset", "work")
+RESULTS = EXPERIMENTS / "table1" / "results.json"
 PACKAGES = ("torch", "transformers", "bitsandbytes", "llama-cpp-python")
 
 
@@ -30,18 +32,11 @@ def verdict(holds: bool) -> str:
 
 
 def bench_config(section: dict[str, Any]) -> Any:
+    """One section of ``config.yaml`` as a :class:`~litevla.runtime.bench.BenchConfig`."""
+    from litevla.config import from_mapping
     from litevla.runtime.bench import BenchConfig
 
-    fields = {k: Path(v) if k in PATHS else v for k, v in section.items()}
-    fields["backends"] = tuple(fields.get("backends", ()))
-    return BenchConfig(**fields)
-
-
-def cpu_name() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor()
+    return from_mapping(BenchConfig(), section)
 
 
 def run(config_path: Path) -> dict[str, Any]:
@@ -114,25 +109,19 @@ def verdicts(results: dict[str, Any], expected: dict[str, Any]) -> list[tuple[st
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     rows = results["latency"]["rows"]
     names = [row["backend"] for row in rows]
-    _, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
-    left.bar(names, [row["median_s"] for row in rows], color="tab:blue")
-    left.set_ylabel("seconds per query (median)")
-    left.set_title(f"SmolVLM-256M arch., random weights, {results['latency']['meta']['side']} px")
-    right.bar(names, [row["weight_mb"] for row in rows], color="tab:orange")
-    right.set_ylabel("weights (MB)")
-    right.set_title("Serialized weights")
-    for axis in (left, right):
-        axis.tick_params(axis="x", rotation=30)
-    plt.tight_layout()
-    plt.savefig(path, dpi=120)
-    plt.close("all")
+    with saved_figure(path, ncols=2, figsize=(10, 3.6)) as (_, (left, right)):
+        left.bar(names, [row["median_s"] for row in rows], color="tab:blue")
+        left.set_ylabel("seconds per query (median)")
+        left.set_title(
+            f"SmolVLM-256M arch., random weights, {results['latency']['meta']['side']} px"
+        )
+        right.bar(names, [row["weight_mb"] for row in rows], color="tab:orange")
+        right.set_ylabel("weights (MB)")
+        right.set_title("Serialized weights")
+        for axis in (left, right):
+            axis.tick_params(axis="x", rotation=30)
 
 
 def render(results: dict[str, Any]) -> Path:

@@ -6,11 +6,9 @@ pipeline meets the same synchronisation problem as with a ROS 2 bag. All randomn
 from generators seeded by the episode seed: a seed records the same episode every time.
 """
 
-import json
-import shutil
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -33,7 +31,7 @@ class RecordConfig:
     sim: SimConfig = field(default_factory=SimConfig)
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     camera_hz: float = 10.0
-    """Camera frame rate in Hz; the teleop rate (operator.control_hz) must be a multiple."""
+    """Camera frame rate in Hz; the teleop rate (operator.control_rate_hz) must be a multiple."""
     stamp_jitter_ms: float = 3.0
     """Standard deviation (ms) of the Gaussian noise on every frame and command stamp."""
     frame_drop_prob: float = 0.02
@@ -44,11 +42,12 @@ class RecordConfig:
     """Whether to show a tqdm progress bar (frames/s) on stderr."""
 
     def __post_init__(self) -> None:
-        ratio = self.operator.control_hz / self.camera_hz
+        ratio = self.operator.control_rate_hz / self.camera_hz
         if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
             raise ValueError(
-                f"operator.control_hz={self.operator.control_hz} must be a whole multiple of "
-                f"camera_hz={self.camera_hz}; pick e.g. camera_hz=10 with control_hz=20"
+                f"operator.control_rate_hz={self.operator.control_rate_hz} must be a whole "
+                f"multiple of camera_hz={self.camera_hz}; pick e.g. camera_hz=10 with "
+                "control_rate_hz=20"
             )
 
 
@@ -110,7 +109,7 @@ def episode_meta(sim: TurtleBotSim, seed: int, config: RecordConfig) -> dict[str
         "target": {"colour": target.colour, "x": target.x, "y": target.y, "radius": target.radius},
         "start_pose": list(sim.arena.start_pose),
         "camera_hz": config.camera_hz,
-        "control_hz": config.operator.control_hz,
+        "control_rate_hz": config.operator.control_rate_hz,
         "image_size": [config.sim.image_height, config.sim.image_width],
     }
 
@@ -131,8 +130,8 @@ def drive_episode(
     operator = Operator(sim, config.operator, np.random.default_rng([seed, OPERATOR_STREAM]))
     stamps = np.random.default_rng([seed, STAMP_STREAM])
     jitter_ns = config.stamp_jitter_ms * 1e6
-    period_s = 1.0 / config.operator.control_hz
-    frame_every = round(config.operator.control_hz / config.camera_hz)
+    period_s = 1.0 / config.operator.control_rate_hz
+    frame_every = round(config.operator.control_rate_hz / config.camera_hz)
 
     def stamp() -> int:
         return max(0, sim.time_ns + round(stamps.normal(0.0, jitter_ns)))
@@ -197,57 +196,3 @@ def record_dataset(
         frames_per_second=frames / seconds if seconds > 0 else 0.0,
         successes=successes,
     )
-
-
-DEFAULT_DATASET = Path("runs/data/sim_default")
-DEFAULT_EPISODES = 80
-DEFAULT_SEED = 0
-"""The embedded default dataset: 80 scripted-teleop episodes in arenas 0-79."""
-
-
-def default_dataset_recipe() -> dict[str, Any]:
-    """Everything the default dataset's frames and labels follow from, as JSON values."""
-    from litevla.data.prepare import PrepareConfig
-
-    recipe = {
-        "episodes": DEFAULT_EPISODES,
-        "seed": DEFAULT_SEED,
-        "record": asdict(RecordConfig()),
-        "prepare": asdict(PrepareConfig()),
-    }
-    return json.loads(json.dumps(recipe, default=str))
-
-
-def ensure_default_dataset(root: Path) -> None:
-    """Record and prepare the default simulated dataset at ``root`` unless it is prepared.
-
-    Only the default location is built on demand, and rebuilt when it was made with other
-    settings than today's defaults (its ``recipe.json``); any other dataset must be prepared
-    by the user, so a typo in a path is an error rather than a silent recording.
-    """
-    from litevla.data.prepare import prepare_dataset
-
-    root = Path(root)
-    recipe_file = root / "recipe.json"
-    if (root / "samples.parquet").exists():
-        if root != DEFAULT_DATASET:
-            return
-        if recipe_file.exists() and json.loads(recipe_file.read_text()) == default_dataset_recipe():
-            return
-        print(f"{root} was recorded with other settings than the defaults; recording it again")
-        shutil.rmtree(root)
-    if root != DEFAULT_DATASET:
-        raise FileNotFoundError(
-            f"{root} is not a prepared dataset (no samples.parquet); record one with "
-            f"`litevla sim record --out {root}` and run `litevla data prepare {root}`"
-        )
-    partial = root.with_name(root.name + ".partial")
-    shutil.rmtree(partial, ignore_errors=True)
-    summary = record_dataset(partial, DEFAULT_EPISODES, DEFAULT_SEED)
-    print(
-        f"recorded {summary.frames} frames in {summary.episodes} episodes "
-        f"({summary.frames_per_second:.0f} frames/s)"
-    )
-    (partial / "recipe.json").write_text(json.dumps(default_dataset_recipe(), indent=2) + "\n")
-    partial.rename(root)
-    print(prepare_dataset(root).summary())

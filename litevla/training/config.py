@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
-from litevla.training.pretrain import PretrainConfig
+from litevla.config import check_choices
+from litevla.runs import DEFAULT_DATASET, DEFAULT_RUN, TINY_BASE_DIR
 
 TINY_BASE = "tiny"
 """``TrainConfig.base`` value that builds and pre-trains the offline tiny SmolVLM here."""
 
-
-VISION_TOWER_MODES = ("lora", "full", "frozen")
+VisionTower = Literal["lora", "full", "frozen"]
 
 
 @dataclass(frozen=True)
@@ -23,23 +24,20 @@ class LoraConfig:
     alpha: int = 8
     dropout: float = 0.1
     target_modules: tuple[str, ...] = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj")
-    vision_tower: str = "full"
+    vision_tower: VisionTower = "full"
     """What trains in the SigLIP tower, whose attention also names q_proj/k_proj/v_proj:
 
     - ``lora``: adapters there too, as PEFT's plain name matching of the paper's target list
       does (the paper's setting, for a pretrained SmolVLM);
     - ``full``: the tower and the connector train in full (PEFT ``modules_to_save``) and the
       adapters stay in the text model. The tiny base has no pretrained vision for low-rank
-      adapters to adjust; with adapters in the tower instead, its exact-match was 40-79%;
+      adapters to adjust, and with adapters in the tower its accuracy varied widely from seed
+      to seed (docs/training.md);
     - ``frozen``: the tower does not train; adapters in the text model only.
     """
 
     def __post_init__(self) -> None:
-        if self.vision_tower not in VISION_TOWER_MODES:
-            raise ValueError(
-                f"LoraConfig.vision_tower must be one of {VISION_TOWER_MODES}, "
-                f"not {self.vision_tower!r}"
-            )
+        check_choices(self)
 
 
 @dataclass(frozen=True)
@@ -59,21 +57,46 @@ class OptimConfig:
 
 
 @dataclass(frozen=True)
+class PretrainConfig:
+    """The tiny base's caption task: how many simulator views, and the thresholds behind
+    the captions (:mod:`litevla.training.tiny_base`)."""
+
+    arenas: int = 150
+    views_per_arena: int = 24
+    first_seed: int = 500_000
+    """Arena seeds used here start at this value, far from teleop (0...) and eval (1000...)."""
+    ahead_within_rad: float = 0.1
+    """|bearing| below this is 'ahead'."""
+    slightly_within_rad: float = 0.3
+    """|bearing| below this (and above ``ahead_within_rad``) is 'slightly left/right'."""
+    near_within_m: float = 0.6
+    """Distance from the robot centre to the cylinder surface below which it is 'near'."""
+    blocked_within_m: float = 0.25
+    """Free distance ahead of the bumper below which the way is 'blocked'."""
+    look_at_prob: float = 0.8
+    """Share of views aimed at a cylinder (the rest are random), so most captions see one."""
+    look_distance_m: tuple[float, float] = (0.1, 1.5)
+    """Range of the robot-centre-to-surface distance of aimed views, close-ups included."""
+    look_jitter_rad: float = 0.45
+    """Standard deviation of the aim, so aimed cylinders land left, ahead and right."""
+    repeat_samples: int = 4000
+    """Text-only "repeat after me" samples over random action strings (image ignored)."""
+
+
+@dataclass(frozen=True)
 class PretrainStageConfig:
     """The tiny base's simulator captioning stage (only used when ``base`` is ``tiny``)."""
 
     captions: PretrainConfig = field(default_factory=PretrainConfig)
     vision_steps: int = 0
     """Steps of direct vision-tower supervision (linear probe) before the captions; 0 skips
-    it. 600 steps teach the tower grounding (73.6% on visible cylinders in held-out views),
-    yet the caption stage still ends at the prior. With 300 steps, fine-tuning seed 2 left
-    the prior in its first epoch instead of its fourth (71.2% exact-match, not 62.6%), but
-    seed 0 fell from 88.8% to 71.8% (both on the operator's earlier, single-threshold data),
-    so it is off by default."""
+    it. The probe does teach the tower grounding, yet the caption stage still ends at the
+    prior, and over fine-tuning seeds it helped some and hurt others (docs/training.md), so
+    it is off by default."""
     vision_lr: float = 1e-3
     vision_batch_size: int = 32
     optim: OptimConfig = field(default_factory=lambda: OptimConfig(epochs=1.0, lr=3e-3))
-    out: Path = Path("runs/models/tiny-sim-pretrained")
+    out: Path = TINY_BASE_DIR
     """Where the pre-trained base is saved; reused when it exists."""
 
 
@@ -84,9 +107,9 @@ class TrainConfig:
     base: str = TINY_BASE
     """``tiny`` (built and pre-trained offline), a hub id such as
     ``HuggingFaceTB/SmolVLM-256M-Instruct``, or a local folder."""
-    dataset: Path = Path("runs/data/sim_default")
+    dataset: Path = DEFAULT_DATASET
     """A prepared dataset; the default simulated one is recorded when missing."""
-    out: Path = Path("runs/train/tiny_sim")
+    out: Path = DEFAULT_RUN
     lora: LoraConfig = field(default_factory=LoraConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     pretrain: PretrainStageConfig = field(default_factory=PretrainStageConfig)

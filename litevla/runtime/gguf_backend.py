@@ -19,12 +19,14 @@ import ctypes
 import json
 import os
 import time
+import weakref
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from litevla.actions import action_grammar_gbnf
+from litevla.edge.export import MANIFEST_FILE, MMPROJ_FILE, TEXT_FILE
 from litevla.model.prompt import (
     ANSWER_SEPARATOR,
     action_question,
@@ -53,8 +55,6 @@ class GgufPolicy:
         from llama_cpp import Llama, mtmd_cpp
         from llama_cpp import llama_cpp as llama_c
         from llama_cpp._logger import llama_log_callback
-
-        from litevla.edge.export import MANIFEST_FILE, MMPROJ_FILE, TEXT_FILE
 
         folder = Path(config.checkpoint)
         if not (folder / MANIFEST_FILE).exists():
@@ -92,6 +92,11 @@ class GgufPolicy:
             raise RuntimeError(f"cannot load the mmproj {folder / MMPROJ_FILE}")
         self.llama._stack.callback(mtmd_cpp.mtmd_free, self.mtmd)
         self.sampler = self._sampler(config.constrained)
+        # Free llama.cpp's model, context and sampler when this policy goes, and at the latest
+        # at interpreter exit while llama_cpp still exists: a policy alive at exit (a module
+        # global, a node's worker) would otherwise end the program with a traceback from
+        # Llama.__del__, which runs after llama_cpp's C functions are torn down.
+        weakref.finalize(self, self.llama.close)
 
     def _sampler(self, constrained: bool) -> Any:
         """Greedy sampling, after the action grammar's mask when ``constrained``."""
