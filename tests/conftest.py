@@ -4,15 +4,17 @@ import pytest
 from PIL import Image
 
 from litevla.model.prompt import action_question
-from litevla.training.config import OptimConfig
-from litevla.training.data import Sample
 
 from .overfit import INSTRUCTION, SCENES, scene, train_tiny_policy
 
 
 @pytest.fixture(scope="session")
 def tiny_policy(tmp_path_factory):
-    """Merged checkpoint folder of the overfit policy."""
+    """Merged checkpoint folder of the overfit policy (imports torch: the ROS tests also run in
+    the torch-free Jazzy venv, where only the tests that use this fixture need it)."""
+    from litevla.training.config import OptimConfig
+    from litevla.training.data import Sample
+
     root = tmp_path_factory.mktemp("tiny_policy")
     samples = []
     for name, (_, action) in SCENES.items():

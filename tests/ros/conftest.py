@@ -1,5 +1,6 @@
 """Real rclpy: nodes run as separate processes on loopback, in a ROS domain of their own."""
 
+import importlib.metadata
 import itertools
 import os
 import signal
@@ -10,13 +11,19 @@ from pathlib import Path
 
 import pytest
 
-from litevla.ros import loopback_environment
+from litevla.ros import OFF_LOOPBACK_VARIABLES, loopback_environment
 from litevla.ros.up import node_command
 
 REPO = Path(__file__).resolve().parents[2]
 DOMAINS = itertools.count(10 + os.getpid() % 40)
 """A fresh ROS_DOMAIN_ID per test (Fast DDS allows 0-232 on Linux), offset by pid so that two
 test runs on one host do not share one."""
+
+
+def pytest_report_header(config) -> str:
+    """Which ROS 2 ran (test_distribution.py asserts it): a run of tests/ros prints it first."""
+    rclpy = importlib.metadata.version("ros-rclpy")
+    return f"ROS 2 wheels: ros-rclpy {rclpy}, ROS_DISTRO={os.environ.get('ROS_DISTRO', 'unset')}"
 
 
 class Harness:
@@ -45,9 +52,15 @@ class Harness:
             self.executor.spin_once(timeout_sec=0.05)
 
     def start(self, name: str, module: str, **parameters: object) -> subprocess.Popen:
+        return self.spawn(name, node_command(module, parameters))
+
+    def spawn(
+        self, name: str, command: list[str], env: dict[str, str] | None = None
+    ) -> subprocess.Popen:
+        """Run ``command`` as node ``name``, in ``env`` (default: the harness's loopback one)."""
         log = (self.tmp_path / f"{name}.log").open("w")
         process = subprocess.Popen(
-            node_command(module, parameters), env=self.env, stdout=log, stderr=subprocess.STDOUT
+            command, env=env or self.env, stdout=log, stderr=subprocess.STDOUT
         )
         self.processes[name] = process
         return process
@@ -104,6 +117,8 @@ class Harness:
 @pytest.fixture
 def ros(tmp_path, monkeypatch):
     domain = next(DOMAINS)
+    for name in OFF_LOOPBACK_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
     for name, value in loopback_environment(domain, {}).items():
         monkeypatch.setenv(name, value)  # this process's listener: loopback only, too
     harness = Harness(domain, tmp_path)

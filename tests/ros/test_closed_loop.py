@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
+pytest.importorskip("torch", reason="trains a policy: runs in the main venv, not in .venv-jazzy")
+
 from litevla.data.prepare import prepare_dataset
 from litevla.model.prompt import action_question
 from litevla.policy import Prediction
