@@ -2,13 +2,16 @@
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
+# ROS 2 Jazzy (the TurtleBot 4's): its ros-* wheels share Kilted's distribution names.
+VENV_JAZZY ?= .venv-jazzy
+PY_JAZZY := $(VENV_JAZZY)/bin/python
 # Headless MuJoCo rendering through EGL (Mesa) on Debian.
 DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0
 # llama.cpp's native build segfaults on Q4_0/Q8_0/Q4_K models on AMX CPUs: build portable.
 export CMAKE_ARGS ?= -DGGML_NATIVE=OFF
 export MUJOCO_GL ?= egl
 
-.PHONY: setup debian-packages demo test lint data-cards train reproduce-table1 reproduce clean
+.PHONY: setup setup-jazzy debian-packages demo test lint data-cards train reproduce-table1 reproduce clean
 
 setup: debian-packages $(VENV)/.installed
 
@@ -28,11 +31,23 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet --progress-bar off -e '.[all]'
 	touch $@
 
+# Jazzy's own venv, without torch: the robot's install (core, no `train`) plus the sim, data,
+# colcon and test extras. After .venv, so that pip's cache has the wheels they share.
+setup-jazzy: $(VENV_JAZZY)/.installed
+
+$(VENV_JAZZY)/.installed: pyproject.toml $(VENV)/.installed
+	$(PYTHON) -m venv $(VENV_JAZZY)
+	$(PY_JAZZY) -m pip install --quiet --upgrade pip
+	$(PY_JAZZY) -m pip install --quiet --progress-bar off -e '.[data,sim,ros-jazzy,colcon,dev]'
+	touch $@
+
 demo: setup
 	$(VENV)/bin/litevla demo
 
-test: lint
-	$(PY) -m pytest
+# Everything on Kilted (.venv), then the ROS tests again on Jazzy.
+test: lint setup-jazzy
+	ROS_DISTRO=kilted $(PY) -m pytest
+	ROS_DISTRO=jazzy $(PY_JAZZY) -m pytest tests/ros
 
 lint: setup
 	$(VENV)/bin/ruff check .

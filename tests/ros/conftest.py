@@ -22,8 +22,11 @@ test runs on one host do not share one."""
 
 def pytest_report_header(config) -> str:
     """Which ROS 2 ran (test_distribution.py asserts it): a run of tests/ros prints it first."""
-    rclpy = importlib.metadata.version("ros-rclpy")
-    return f"ROS 2 wheels: ros-rclpy {rclpy}, ROS_DISTRO={os.environ.get('ROS_DISTRO', 'unset')}"
+    try:
+        wheels = f"ros-rclpy {importlib.metadata.version('ros-rclpy')}"
+    except importlib.metadata.PackageNotFoundError:
+        wheels = "no ros-rclpy wheel"
+    return f"ROS 2: {wheels}, ROS_DISTRO={os.environ.get('ROS_DISTRO', 'unset')}"
 
 
 class Harness:
