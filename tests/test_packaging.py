@@ -57,7 +57,7 @@ def test_the_robot_nodes_and_the_gguf_backend_import_without_workstation_package
 
         sys.meta_path.insert(0, Block())
         import litevla.cli, litevla.ros.infer_node, litevla.ros.node, litevla.ros.convert
-        from litevla.edge.gguf_policy import GgufPolicy
+        from litevla.runtime.gguf_backend import GgufPolicy
         from litevla.runtime import load_policy
         """
     )
