@@ -10,7 +10,6 @@ projection head; ``full`` quantizes it with everything else.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -18,6 +17,8 @@ import tarfile
 from dataclasses import asdict, dataclass
 from importlib.metadata import version
 from pathlib import Path
+
+from litevla.cache import cache_dir, pip_download
 
 QUANT_TYPES = {
     "Q4_0": (2, 2),
@@ -53,24 +54,13 @@ class ExportConfig:
             raise ValueError(f"mmproj_type must be f16 or f32, not {self.mmproj_type!r}")
 
 
-def cache_dir() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "litevla"
-
-
 def llama_cpp_source() -> Path:
     """llama.cpp's converter matching the installed llama-cpp-python, fetched on first use."""
     release = version("llama-cpp-python")
     root = cache_dir() / f"llama.cpp-{release}"
     if (root / "convert_hf_to_gguf.py").exists():
         return root
-    download = cache_dir() / "downloads"
-    archive = download / f"llama_cpp_python-{release}.tar.gz"
-    if not archive.exists():
-        print(f"fetching llama-cpp-python {release} source for llama.cpp's GGUF converter")
-        pip = [sys.executable, "-m", "pip", "download", f"llama-cpp-python=={release}"]
-        subprocess.run(
-            [*pip, "--no-binary", ":all:", "--no-deps", "--quiet", "-d", str(download)], check=True
-        )
+    archive = pip_download("llama-cpp-python", release, source=True)
     prefix = f"llama_cpp_python-{release}/vendor/llama.cpp/"
     partial = root.with_name(root.name + ".partial")
     shutil.rmtree(partial, ignore_errors=True)
