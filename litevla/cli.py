@@ -80,10 +80,17 @@ def _model_init_tiny(args: argparse.Namespace) -> None:
 
 
 def _model_init_arch(args: argparse.Namespace) -> None:
-    from litevla.model.build import init_smolvlm_256m
+    if args.text == "random":
+        from litevla.model.build import init_smolvlm_256m
 
-    out = init_smolvlm_256m(args.out)
-    print(f"wrote the SmolVLM-256M architecture with RANDOM weights to {out}")
+        out = init_smolvlm_256m(args.out)
+        print(f"wrote the SmolVLM-256M architecture with RANDOM weights to {out}")
+        return
+    from litevla.model.smollm2 import WEIGHTS_NOTE
+    from litevla.model.smolvlm import LABEL, init_smolvlm_256m_smollm2
+
+    out = init_smolvlm_256m_smollm2(args.out)
+    print(f"wrote SmolVLM-256M ({LABEL}: {WEIGHTS_NOTE}) to {out}")
 
 
 def _train(args: argparse.Namespace) -> None:
@@ -210,8 +217,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tiny = add(model, "init-tiny", _model_init_tiny, "build the tiny offline SmolVLM checkpoint")
     tiny.add_argument("--out", type=Path, required=True)
-    arch = add(model, "init-arch", _model_init_arch, "build a full-size architecture (random)")
+    from litevla.model.smollm2 import NAME as SMOLLM2
+
+    arch = add(model, "init-arch", _model_init_arch, "build a full-size architecture")
     arch.add_argument("arch", choices=["smolvlm-256m"])
+    arch.add_argument(
+        "--text",
+        choices=["random", SMOLLM2],
+        default="random",
+        help="language model weights: random, or the released SmolLM2 (random vision tower)",
+    )
     arch.add_argument("--out", type=Path, required=True)
 
     train = add(commands, "train", _train, "pre-train (tiny base) and LoRA-fine-tune a policy")

@@ -22,3 +22,11 @@ def tiny_policy(tmp_path_factory):
             samples.append(Sample(path, action_question(INSTRUCTION), action, False))
     optim = OptimConfig(epochs=60, batch_size=12, lr=1e-3, warmup_steps=5)
     return train_tiny_policy(root, samples, optim, "overfit tiny policy")
+
+
+@pytest.fixture(scope="session")
+def smolvlm_smollm2(tmp_path_factory):
+    """SmolVLM-256M with the released SmolLM2 language model and a random vision tower."""
+    from litevla.model.smolvlm import init_smolvlm_256m_smollm2
+
+    return init_smolvlm_256m_smollm2(tmp_path_factory.mktemp("smolvlm_smollm2") / "model")

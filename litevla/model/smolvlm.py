@@ -1,0 +1,94 @@
+"""SmolVLM-256M on its real language model: SmolLM2-135M-Instruct's weights, random vision tower.
+
+The checkpoint has SmolVLM-256M-Instruct's architecture and tokenizer layout, so the rest of the
+project (processor, training, quantization, GGUF export) treats it as the released SmolVLM:
+
+- the tokenizer is SmolLM2's 49 152 tokens followed by SmolVLM's added tokens at SmolVLM's ids
+  (``<global-img>`` 49152, ``<row_1_col_1>`` ... ``<row_6_col_6>`` 49153-49188,
+  ``<fake_token_around_image>`` 49189, ``<image>`` 49190, 88 reserved tokens,
+  ``<end_of_utterance>`` 49279): 49 280 in all, which is also SmolVLM's embedding size;
+- the text model is SmolLM2-135M-Instruct (:data:`litevla.model.smollm2.WEIGHTS_NOTE`). Its
+  new token rows start at the mean embedding. SmolLM2 ties lm_head to the embedding;
+  SmolVLM-256M has an untied lm_head, so the head starts as a copy of the embedding. A separate
+  head is also what lets "head kept FP32" keep it whole while the embedding is quantized;
+- the vision tower and connector are random (seeded): :data:`LABEL` says so wherever the
+  checkpoint is used, and :data:`CARD_FILE` records it in the folder.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from litevla.model.build import SMOLVLM_256M, SMOLVLM_256M_VOCAB, _processor, idefics3_config
+from litevla.model.prompt import END_OF_UTTERANCE, SMOLVLM_CHAT_TEMPLATE
+from litevla.model.smollm2 import NAME, WEIGHTS_NOTE, load_smollm2
+
+LABEL = "pretrained language model, random vision tower"
+CARD_FILE = "litevla_weights.json"
+"""What the folder's weights are, in words, for every report that uses it."""
+SMOLVLM_ADDED_TOKENS = (
+    "<global-img>",
+    *(f"<row_{row}_col_{col}>" for row in range(1, 7) for col in range(1, 7)),
+    "<fake_token_around_image>",
+    "<image>",
+    *(f"<|reserved_special_token_{i}|>" for i in range(88)),
+    END_OF_UTTERANCE,
+)
+"""SmolVLM's tokens after SmolLM2's vocabulary, in SmolVLM's order (ids from 49 152)."""
+
+
+def smolvlm_tokenizer(base: Any) -> Any:
+    """SmolLM2's tokenizer ``base`` extended to SmolVLM's 49 280 tokens and chat template."""
+    from tokenizers import AddedToken
+    from transformers import PreTrainedTokenizerFast
+
+    backend = base.backend_tokenizer
+    first = backend.get_vocab_size(with_added_tokens=True)
+    backend.add_special_tokens(
+        [AddedToken(token, special=True, normalized=False) for token in SMOLVLM_ADDED_TOKENS]
+    )
+    for offset, token in enumerate(SMOLVLM_ADDED_TOKENS):
+        if backend.token_to_id(token) != first + offset:
+            raise ValueError(f"{token} did not land at id {first + offset}")
+    return PreTrainedTokenizerFast(
+        tokenizer_object=backend,
+        bos_token="<|im_start|>",
+        eos_token=END_OF_UTTERANCE,
+        pad_token="<|im_end|>",
+        unk_token="<|endoftext|>",
+        chat_template=SMOLVLM_CHAT_TEMPLATE,
+    )
+
+
+def init_smolvlm_256m_smollm2(out: Path, seed: int = 0) -> Path:
+    """Write SmolVLM-256M with SmolLM2-135M-Instruct's weights and a random vision tower."""
+    import torch
+    from transformers import Idefics3ForConditionalGeneration
+
+    language_model, base_tokenizer = load_smollm2()
+    tokenizer = smolvlm_tokenizer(base_tokenizer)
+    if len(tokenizer) != SMOLVLM_256M_VOCAB:
+        raise ValueError(f"SmolVLM has {SMOLVLM_256M_VOCAB} tokens, this one {len(tokenizer)}")
+    image_token_id = tokenizer.convert_tokens_to_ids("<image>")
+    pad_token_id = tokenizer.pad_token_id
+    config = idefics3_config(SMOLVLM_256M, SMOLVLM_256M_VOCAB, image_token_id, pad_token_id)
+    config.text_config.bos_token_id = tokenizer.bos_token_id
+    config.text_config.eos_token_id = tokenizer.eos_token_id
+    torch.manual_seed(seed)
+    model = Idefics3ForConditionalGeneration(config)
+    weights = language_model.model.state_dict()
+    embedding = weights.pop("embed_tokens.weight")
+    rows = torch.cat([embedding, embedding.mean(0).expand(SMOLVLM_256M_VOCAB - len(embedding), -1)])
+    text = model.model.text_model
+    text.load_state_dict({**weights, "embed_tokens.weight": rows}, strict=True)
+    with torch.no_grad():
+        model.lm_head.weight.copy_(rows)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    model.save_pretrained(out)
+    _processor(tokenizer, SMOLVLM_256M).save_pretrained(out)
+    card = {"label": LABEL, "text": NAME, "language_model": WEIGHTS_NOTE, "vision_tower": "random"}
+    (out / CARD_FILE).write_text(json.dumps({**card, "seed": seed}, indent=2) + "\n")
+    return out

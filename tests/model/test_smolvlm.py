@@ -1,0 +1,108 @@
+"""SmolVLM-256M on SmolLM2: SmolVLM's token layout, SmolLM2's language model, plain transformers."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from litevla.cli import main as cli_main
+from litevla.model.prompt import action_question, generation_prompt, render_generation_prompt
+from litevla.model.smollm2 import WEIGHTS_NOTE, load_smollm2
+from litevla.model.smolvlm import CARD_FILE, LABEL
+
+SMOLVLM_IDS = {
+    "<|endoftext|>": 0,
+    "<|im_start|>": 1,
+    "<|im_end|>": 2,
+    "<global-img>": 49152,
+    "<row_1_col_1>": 49153,
+    "<row_6_col_6>": 49188,
+    "<fake_token_around_image>": 49189,
+    "<image>": 49190,
+    "<|reserved_special_token_87|>": 49278,
+    "<end_of_utterance>": 49279,
+}
+"""Ids of HuggingFaceTB/SmolVLM-256M-Instruct's tokenizer."""
+
+
+@pytest.fixture(scope="module")
+def smolvlm_dir(smolvlm_smollm2):
+    return smolvlm_smollm2
+
+
+def test_init_arch_takes_the_language_model_by_name(tmp_path, monkeypatch, capsys):
+    import litevla.model.smolvlm as smolvlm
+
+    monkeypatch.setattr(smolvlm, "init_smolvlm_256m_smollm2", lambda out: out)
+    arguments = ["smolvlm-256m", "--text", "smollm2-135m-instruct", "--out", str(tmp_path)]
+    cli_main(["model", "init-arch", *arguments])
+    assert (
+        f"pretrained language model, random vision tower: {WEIGHTS_NOTE}" in capsys.readouterr().out
+    )
+    with pytest.raises(SystemExit):
+        cli_main(["model", "init-arch", "smolvlm-256m", "--text", "gpt-2", "--out", str(tmp_path)])
+
+
+@pytest.mark.slow
+def test_it_loads_offline_with_plain_transformers_in_smolvlm_layout(smolvlm_dir):
+    code = f"""
+import json
+from transformers import AutoProcessor, Idefics3ForConditionalGeneration
+processor = AutoProcessor.from_pretrained({str(smolvlm_dir)!r})
+model = Idefics3ForConditionalGeneration.from_pretrained({str(smolvlm_dir)!r})
+tokenizer = processor.tokenizer
+print(json.dumps({{
+    "ids": {{t: tokenizer.convert_tokens_to_ids(t) for t in {list(SMOLVLM_IDS)!r}}},
+    "tokens": len(tokenizer), "vocab": model.config.text_config.vocab_size,
+    "image_token_id": model.config.image_token_id, "image_seq_len": processor.image_seq_len,
+    "special": [tokenizer.bos_token, tokenizer.eos_token, tokenizer.pad_token],
+}}))
+"""
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "TRANSFORMERS_OFFLINE": "1"}
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert result.returncode == 0, result.stderr[-2000:]
+    loaded = json.loads(result.stdout.strip().splitlines()[-1])
+    assert loaded["ids"] == SMOLVLM_IDS
+    assert loaded["tokens"] == loaded["vocab"] == 49_280
+    assert loaded["image_token_id"] == SMOLVLM_IDS["<image>"]
+    assert loaded["image_seq_len"] == 64
+    assert loaded["special"] == ["<|im_start|>", "<end_of_utterance>", "<|im_end|>"]
+    card = json.loads((smolvlm_dir / CARD_FILE).read_text())
+    assert card["label"] == LABEL == "pretrained language model, random vision tower"
+    assert card["language_model"] == WEIGHTS_NOTE
+
+
+@pytest.mark.slow
+def test_its_language_model_is_smollm2_and_its_prompt_is_smolvlms(smolvlm_dir):
+    from litevla.model.loading import load_model
+
+    model, processor = load_model(smolvlm_dir)
+    smollm2, tokenizer = load_smollm2()
+    assert model.lm_head.weight.data_ptr() != model.model.text_model.embed_tokens.weight.data_ptr()
+    torch.testing.assert_close(model.lm_head.weight[:49_152], smollm2.lm_head.weight)
+    text = "The capital of France is Paris, and the capital of Italy is"
+    ids = tokenizer(text, add_special_tokens=False)["input_ids"]
+    assert processor.tokenizer(text, add_special_tokens=False)["input_ids"] == ids
+    with torch.no_grad():
+        expected = smollm2(torch.tensor([ids])).logits[0]
+        got = model(input_ids=torch.tensor([ids])).logits[0, :, :49_152]
+    torch.testing.assert_close(got, expected, atol=1e-3, rtol=1e-4)
+
+    question = action_question("drive to the blue cylinder")
+    prompt = generation_prompt(processor, question)
+    assert prompt == render_generation_prompt(question)
+    frame = np.zeros((512, 512, 3), dtype=np.uint8)
+    inputs = processor(text=[prompt], images=[[frame]], return_tensors="pt")
+    ids = inputs["input_ids"][0].tolist()
+    assert ids.count(SMOLVLM_IDS["<image>"]) == 64
+    start = ids.index(SMOLVLM_IDS["<fake_token_around_image>"])
+    assert ids[start + 1] == SMOLVLM_IDS["<global-img>"]
+    assert ids[start + 66] == SMOLVLM_IDS["<fake_token_around_image>"]
+    assert ids[0] == SMOLVLM_IDS["<|im_start|>"]
+    with torch.no_grad():
+        output = model.generate(**inputs, max_new_tokens=2, do_sample=False)
+    assert output.shape[1] == len(ids) + 2
