@@ -51,10 +51,12 @@ train: setup
 	$(VENV)/bin/litevla eval sim --policy runs/train/tiny_sim/merged
 
 # Table 1: latency/memory on the SmolVLM-256M architecture (random weights), stability on the
-# trained tiny policy (trained first when missing). Writes experiments/table1/RESULTS.md.
+# trained tiny policy (trained first when missing), then stability on the released SmolLM2
+# weights inside SmolVLM-256M. Writes experiments/table1/RESULTS.md and RESULTS_real_weights.md.
 reproduce-table1: setup
 	test -f runs/train/tiny_sim/merged/config.json || $(MAKE) train
 	$(PY) experiments/table1/run.py
+	$(PY) experiments/table1/real_weights.py
 
 # Every experiment, then the claims ledger paper/CLAIMS.md from their results.
 reproduce: reproduce-table1

@@ -14,12 +14,12 @@
 - id: memory-saving
   claim: The hybrid NF4 design uses about 75% less memory than FP32
   where: Sec. I contributions, Figure 2 (experiments/figure2)
-  expected: 75% less
+  expected: 75% less (on the tiny policy's Table 1 row and on SmolVLM-256M with real SmolLM2 weights)
   measure: table1:hybrid_memory_saving
 - id: nf4-unstable
   claim: Quantizing the projection head too makes outputs unstable; the hybrid stays stable
   where: Table I, Sec. IV
-  expected: full NF4 less stable than hybrid
+  expected: full NF4 less stable than hybrid (tiny policy's actions; real SmolLM2 weights' next tokens)
   measure: table1:nf4_unstable
 - id: smolvlm-under-1gb
   claim: SmolVLM-256M runs inference in under 1 GB of memory

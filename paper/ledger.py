@@ -19,6 +19,7 @@ import yaml
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 TABLE1_RESULTS = ROOT / "runs/experiments/table1/results.json"
+TABLE1_REAL_RESULTS = ROOT / "runs/experiments/table1/real_weights.json"
 DATA_CARD = ROOT / "data_cards/sim_default.json"
 PAPER_TRAIN_CONFIG = ROOT / "configs/train/smolvlm_256m_paper.yaml"
 PI4_RESULTS = ROOT / "runs/experiments/pi4_estimate/results.json"
@@ -65,7 +66,34 @@ def table1(key: str) -> Measured:
         c: v for c, v in zip(expected["claims"], module.verdicts(results, expected), strict=True)
     }
     _, _, measured, verdict = claims[key]
+    if key in REAL_WEIGHT_KEYS:
+        real, real_verdict = real_weights(key, expected["claims"][key])
+        measured = f"tiny policy: {measured}; real SmolLM2 weights: {real}"
+        verdict = f"{verdict} (tiny policy); {real_verdict} (real SmolLM2 weights)"
     return measured, verdict, _hardware(results)
+
+
+REAL_WEIGHT_KEYS = ("nf4_unstable", "hybrid_memory_saving")
+
+
+def real_weights(key: str, claim: dict[str, Any]) -> tuple[str, str]:
+    """Table 1's figure for ``key`` on SmolVLM-256M with the released SmolLM2 (real_weights.py)."""
+    if not TABLE1_REAL_RESULTS.exists():
+        return "not run (`python experiments/table1/real_weights.py`)", "not run yet"
+    rows = {row["backend"]: row for row in json.loads(TABLE1_REAL_RESULTS.read_text())["rows"]}
+    if key == "hybrid_memory_saving":
+        saving, full = (1 - rows[b]["size_ratio"] for b in ("bnb-hybrid", "bnb-nf4"))
+        holds = abs(saving - claim["expected"]) <= claim["tolerance"]
+        return f"hybrid {saving:.0%} (full NF4 {full:.0%})", _verdict(holds)
+    pairs = [("bnb-hybrid", "bnb-nf4"), ("gguf-q4_0-hybrid", "gguf-q4_0-full")]
+    text = "; ".join(
+        f"{h} {rows[h]['agreement']:.1%} / {f} {rows[f]['agreement']:.1%} next-token agreement, "
+        f"perplexity {rows[h]['perplexity']:.2f} / {rows[f]['perplexity']:.2f} "
+        f"(fp32 {rows['torch']['perplexity']:.2f})"
+        for h, f in pairs
+    )
+    gaps = [rows[h]["agreement"] - rows[f]["agreement"] for h, f in pairs]
+    return text, _verdict(max(gaps) >= claim["min_gap"])
 
 
 def data_card(key: str) -> Measured:

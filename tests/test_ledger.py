@@ -32,3 +32,31 @@ def test_a_pi_estimate_is_labelled_an_estimate_and_not_a_reproduction(tmp_path, 
     row = _rows(tmp_path)["baseline-rate"]
     assert "ESTIMATE 18.4 s" in row
     assert "not testable here" in row and "| reproduced |" not in row
+
+
+def test_real_weight_figures_are_read_from_their_run_and_judged_on_their_own(tmp_path, monkeypatch):
+    claims = ledger.yaml.safe_load(
+        (LEDGER.parents[1] / "experiments/table1/expected.yaml").read_text()
+    )
+    monkeypatch.setattr(ledger, "TABLE1_REAL_RESULTS", tmp_path / "absent.json")
+    assert ledger.real_weights("nf4_unstable", claims["claims"]["nf4_unstable"])[1] == "not run yet"
+    rows = [
+        ("torch", 1.0, 3.0, 1.0),
+        ("bnb-hybrid", 0.97, 3.1, 0.36),
+        ("bnb-nf4", 0.90, 3.6, 0.24),
+        ("gguf-q4_0-hybrid", 0.95, 3.2, 0.37),
+        ("gguf-q4_0-full", 0.94, 3.3, 0.20),
+    ]
+    fields = ("backend", "agreement", "perplexity", "size_ratio")
+    results = tmp_path / "real.json"
+    results.write_text(
+        ledger.json.dumps({"rows": [dict(zip(fields, r, strict=True)) for r in rows]})
+    )
+    monkeypatch.setattr(ledger, "TABLE1_REAL_RESULTS", results)
+    text, verdict = ledger.real_weights("nf4_unstable", claims["claims"]["nf4_unstable"])
+    assert "bnb-hybrid 97.0% / bnb-nf4 90.0%" in text and "(fp32 3.00)" in text
+    assert verdict == "reproduced", "a 7-point bnb gap clears the 5-point bar"
+    text, verdict = ledger.real_weights(
+        "hybrid_memory_saving", claims["claims"]["hybrid_memory_saving"]
+    )
+    assert text == "hybrid 64% (full NF4 76%)" and verdict == "not reproduced"
