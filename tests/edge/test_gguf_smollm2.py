@@ -1,0 +1,87 @@
+"""GGUF export of SmolVLM-256M on SmolLM2: llama.cpp's own smollm pre-tokenizer, same tokens,
+logits and answers as transformers (pretrained language model, random vision tower)."""
+
+import gguf
+import numpy as np
+import pytest
+
+from litevla.actions import action_language
+from litevla.edge.export import TEXT_FILE, ExportConfig, export_gguf
+from litevla.edge.gguf_policy import split_prompt
+from litevla.model.prompt import action_question, answer_text, generation_prompt
+from litevla.runtime import PolicyConfig, load_policy
+
+pytestmark = pytest.mark.slow
+INSTRUCTIONS = ("drive to the red cylinder", "drive to the yellow cylinder")
+
+
+def frame(seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).integers(0, 256, (512, 512, 3), dtype=np.uint8)
+
+
+@pytest.fixture(scope="module")
+def exports(smolvlm_smollm2, tmp_path_factory):
+    root = tmp_path_factory.mktemp("gguf_smollm2")
+    made = {}
+
+    def get(quant: str):
+        if quant not in made:
+            mmproj = "f32" if quant == "F32" else "f16"
+            config = ExportConfig(quant=quant, mmproj_type=mmproj)
+            made[quant] = export_gguf(smolvlm_smollm2, root / quant, config)
+        return made[quant]
+
+    return get
+
+
+def test_the_converter_names_the_smollm_pre_tokenizer_itself(exports):
+    reader = gguf.GGUFReader(exports("F16") / TEXT_FILE)
+    assert reader.fields["tokenizer.ggml.pre"].contents() == "smollm"
+    assert len(reader.fields["tokenizer.ggml.tokens"].contents()) == 49_280
+
+
+def test_prompt_and_answer_tokens_are_the_transformers_tokens(smolvlm_smollm2, exports):
+    policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F16")))
+    hf = load_policy(PolicyConfig(checkpoint=smolvlm_smollm2))
+    image_token = hf.model.config.image_token_id
+    for instruction in INSTRUCTIONS:
+        prompt = generation_prompt(hf.processor, action_question(instruction))
+        expected = hf.processor(text=[prompt], images=[[frame(0)]])["input_ids"][0]
+        before, after = (policy._tokens(text) for text in split_prompt(instruction))
+        assert list(expected) == before + [image_token] * policy.manifest["image_seq_len"] + after
+    tokenizer = hf.processor.tokenizer
+    mismatched = [
+        answer
+        for answer in action_language()
+        if policy._tokens(answer_text(answer))
+        != tokenizer(answer_text(answer), add_special_tokens=False)["input_ids"]
+    ]
+    assert mismatched == []
+
+
+def test_f32_export_gives_the_transformers_logits(smolvlm_smollm2, exports):
+    policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F32")))
+    hf = load_policy(PolicyConfig(checkpoint=smolvlm_smollm2))
+    for seed, instruction in enumerate(INSTRUCTIONS):
+        prompt = generation_prompt(hf.processor, action_question(instruction))
+        inputs = hf.processor(text=[prompt], images=[[frame(seed)]], return_tensors="pt")
+        expected = hf.model(**inputs).logits[0, -1].detach().numpy()
+        policy.prefill(frame(seed), instruction)
+        got = policy.logits()[: len(expected)]
+        np.testing.assert_allclose(got, expected, atol=2e-3 * np.abs(expected).max())
+
+
+def test_f32_greedy_text_matches_transformers_and_f16_answers_parse(smolvlm_smollm2, exports):
+    """Unconstrained greedy text of the F32 export equals transformers' up to SmolLM2's
+    ``<|im_end|>``, where llama.cpp ends generation (an end-of-generation token in its
+    vocabulary) and transformers goes on to ``<end_of_utterance>``. The vision tower is random
+    and the model untrained for actions, so under the grammar its answer is decided by near-ties
+    that the two constrained decoders (llama.cpp's GBNF sampler, the project's token trie) may
+    break differently; the constrained F16 answers are only checked to parse."""
+    f32 = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F32"), constrained=False))
+    f16 = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F16")))
+    hf = load_policy(PolicyConfig(checkpoint=smolvlm_smollm2, constrained=False))
+    for seed, instruction in enumerate(INSTRUCTIONS):
+        text = f32.predict(frame(seed), instruction).text
+        assert text == hf.predict(frame(seed), instruction).text.split("<|im_end|>")[0]
+        assert f16.predict(frame(seed), instruction).parsed
