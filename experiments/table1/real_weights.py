@@ -7,7 +7,9 @@ then feeds every variant the same fixed text the project did not write (the Apac
 shipped beside the weights) and scores each position's next-token argmax against fp32, the
 perplexity of the text, and the serialized weight bytes. Text only: the vision tower is random,
 so image tokens would measure noise. Writes ``runs/experiments/table1/real_weights.json`` and
-``RESULTS_real_weights.md`` here; ``--render-only`` rewrites the latter from the former.
+``RESULTS_real_weights.md`` here; ``--render-only`` rewrites the latter from the former, and
+``--variants`` rescores only the named precisions (each is scored in a child process and its
+scores kept under ``runs/experiments/table1/real_weights/scores``).
 
 "Head kept FP32" with tied embeddings: SmolLM2 ties lm_head to the token embedding, but
 SmolVLM-256M (and the checkpoint built here) has a separate lm_head that starts as a copy of it.
@@ -21,7 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -91,16 +93,25 @@ def _gguf_variant(name: str, checkpoint: Path) -> tuple[Scorer, int]:
     return score, gguf_bytes(folder)
 
 
-def variants(checkpoint: Path) -> Iterator[tuple[str, Scorer, int]]:
-    """(name, scorer, weight bytes) of each precision, one loaded at a time.
+def score(name: str, texts: list[list[int]]) -> dict[str, Any]:
+    """Next-token argmax and negative log-likelihood per position of ``texts`` under ``name``.
 
+    Runs in a child process of its own (see :func:`run`): llama.cpp scored after torch and
+    bitsandbytes had run in the same process gave different logits here than in a fresh one.
     Weight bytes cover the whole model (vision tower included): the serialized state dict for
     torch and bitsandbytes, the text model plus mmproj for GGUF.
     """
-    for name in VARIANTS:
-        make = _gguf_variant if name.startswith("gguf") else _torch_variant
-        score, size = make(name, checkpoint)
-        yield name, score, size
+    import torch
+
+    torch.set_num_threads(THREADS)
+    make = _gguf_variant if name.startswith("gguf") else _torch_variant
+    scorer, size = make(name, CHECKPOINT)
+    argmax, nll = [], []
+    for ids in texts:
+        logits = scorer(ids)
+        argmax.append(logits.argmax(-1))
+        nll.append(-_log_softmax(logits[:-1])[np.arange(len(ids) - 1), ids[1:]])
+    return {"argmax": argmax, "nll": nll, "bytes": size}
 
 
 def _log_softmax(logits: np.ndarray) -> np.ndarray:
@@ -108,41 +119,46 @@ def _log_softmax(logits: np.ndarray) -> np.ndarray:
     return shifted - np.log(np.exp(shifted).sum(-1, keepdims=True))
 
 
-def run() -> dict[str, Any]:
-    import torch
+def _scores(name: str, texts: list[list[int]], rescore: bool) -> dict[str, Any]:
+    """``score`` in a fresh child process, kept in ``WORK/scores`` for ``--variants`` reruns."""
+    import multiprocessing
+    import pickle
+    from concurrent.futures import ProcessPoolExecutor
 
+    saved = WORK / "scores" / f"{name}.pkl"
+    if saved.exists() and not rescore:
+        return pickle.loads(saved.read_bytes())
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        result = pool.submit(score, name, texts).result()
+    saved.parent.mkdir(parents=True, exist_ok=True)
+    saved.write_bytes(pickle.dumps(result))
+    return result
+
+
+def run(rescored: tuple[str, ...] = VARIANTS) -> dict[str, Any]:
     from litevla.model.smollm2 import WEIGHTS_NOTE, held_out_passages, smollm2_tokenizer
     from litevla.model.smolvlm import CARD_FILE, LABEL, init_smolvlm_256m_smollm2
 
-    torch.set_num_threads(THREADS)
     if not (CHECKPOINT / CARD_FILE).exists():
         init_smolvlm_256m_smollm2(CHECKPOINT)
     tokenizer = smollm2_tokenizer()
     texts = [tokenizer(p, add_special_tokens=False)["input_ids"] for p in held_out_passages()]
     texts = texts[:PASSAGES]
-    reference: list[np.ndarray] = []
+    scores = {name: _scores(name, texts, name in rescored) for name in VARIANTS}
+    reference = scores["torch"]["argmax"]
     rows = []
-    for name, score, size in variants(CHECKPOINT):
-        logits = [score(ids) for ids in texts]
-        if not reference:
-            reference = [x.argmax(-1) for x in logits]
-        agree = [x.argmax(-1) == ref for x, ref in zip(logits, reference, strict=True)]
-        nll = [
-            -_log_softmax(x[:-1])[np.arange(len(ids) - 1), ids[1:]]
-            for x, ids in zip(logits, texts, strict=True)
-        ]
+    for name, result in scores.items():
+        agree = [a == b for a, b in zip(result["argmax"], reference, strict=True)]
         rows.append(
             {
                 "backend": name,
                 "agreement": float(np.concatenate(agree).mean()),
-                "perplexity": float(np.exp(np.concatenate(nll).mean())),
-                "weight_mb": size / 1e6,
+                "perplexity": float(np.exp(np.concatenate(result["nll"]).mean())),
+                "weight_mb": result["bytes"] / 1e6,
+                "size_ratio": result["bytes"] / scores["torch"]["bytes"],
             }
         )
         print(rows[-1], flush=True)
-    fp32_mb = rows[0]["weight_mb"]
-    for row in rows:
-        row["size_ratio"] = row["weight_mb"] / fp32_mb
     results = {
         "rows": rows,
         "meta": {
@@ -204,8 +220,15 @@ def render(results: dict[str, Any]) -> Path:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--render-only", action="store_true")
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=VARIANTS,
+        default=list(VARIANTS),
+        help="rescore only these; the others come from the last run's saved scores",
+    )
     args = parser.parse_args()
-    results = json.loads(RESULTS.read_text()) if args.render_only else run()
+    results = json.loads(RESULTS.read_text()) if args.render_only else run(tuple(args.variants))
     print(f"wrote {render(results)}")
 
 
