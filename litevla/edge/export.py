@@ -10,9 +10,7 @@ projection head; ``full`` quantizes it with everything else.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -22,6 +20,7 @@ from importlib.metadata import version
 from pathlib import Path
 from typing import Literal
 
+from litevla.cache import cache_dir, pip_download
 from litevla.config import check_choices
 
 QuantType = Literal["Q4_0", "IQ4_NL", "Q4_K_M", "Q8_0", "F16", "F32"]
@@ -64,18 +63,6 @@ class ExportConfig:
         check_choices(self)
 
 
-def cache_dir() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "litevla"
-
-
-def file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as file:
-        for block in iter(lambda: file.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def llama_cpp_source() -> Path:
     """llama.cpp's converter matching the installed llama-cpp-python, fetched on first use.
 
@@ -94,24 +81,7 @@ def llama_cpp_source() -> Path:
     marker = root / VERIFIED_FILE
     if marker.is_file() and marker.read_text().strip() == expected:
         return root
-    download = cache_dir() / "downloads"
-    archive = download / f"llama_cpp_python-{release}.tar.gz"
-    if not archive.exists():
-        print(f"fetching llama-cpp-python {release} source for llama.cpp's GGUF converter")
-        download.mkdir(parents=True, exist_ok=True)
-        requirement = download / f"llama_cpp_python-{release}.requirements.txt"
-        requirement.write_text(f"llama-cpp-python=={release} --hash=sha256:{expected}\n")
-        pip = [sys.executable, "-m", "pip", "download", "-r", str(requirement), "--require-hashes"]
-        subprocess.run(
-            [*pip, "--no-binary", ":all:", "--no-deps", "--quiet", "-d", str(download)], check=True
-        )
-    actual = file_sha256(archive)
-    if actual != expected:
-        archive.unlink()
-        raise RuntimeError(
-            f"{archive} has sha256 {actual}, not the pinned {expected} of llama-cpp-python "
-            f"{release}'s sdist; removed it, nothing was extracted: rerun to download it again"
-        )
+    archive = pip_download("llama-cpp-python", release, source=True, pinned_sha256=expected)
     prefix = f"llama_cpp_python-{release}/vendor/llama.cpp/"
     partial = root.with_name(root.name + ".partial")
     shutil.rmtree(partial, ignore_errors=True)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from litevla import cache as download_cache
 from litevla.edge import export
 
 RELEASE = "9.9.9"
@@ -32,6 +33,7 @@ def fake_sdist(path: Path, script: str = "print('converter')\n") -> str:
 @pytest.fixture
 def cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     monkeypatch.setattr(export, "cache_dir", lambda: tmp_path)
+    monkeypatch.setattr(download_cache, "cache_dir", lambda: tmp_path)
     monkeypatch.setattr(export, "version", lambda name: RELEASE)
     return tmp_path
 
@@ -52,7 +54,7 @@ def test_an_archive_that_does_not_match_the_pin_is_removed_and_nothing_is_extrac
     archive = cache / "downloads" / f"llama_cpp_python-{RELEASE}.tar.gz"
     fake_sdist(archive, "import os; os.system('echo replaced')\n")
     monkeypatch.setattr(export, "SDIST_SHA256", {RELEASE: "0" * 64})
-    with pytest.raises(RuntimeError, match=r"not the pinned 0{64}.*nothing was extracted"):
+    with pytest.raises(RuntimeError, match=r"not the pinned 0{64}.*nothing was used"):
         export.llama_cpp_source()
     assert not archive.exists()
     assert not (cache / f"llama.cpp-{RELEASE}").exists()
