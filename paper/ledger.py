@@ -77,7 +77,7 @@ REAL_WEIGHT_KEYS = ("nf4_unstable", "hybrid_memory_saving")
 def real_weights(key: str, claim: dict[str, Any]) -> tuple[str, str]:
     """Table 1's figure for ``key`` on SmolVLM-256M with the released SmolLM2 (real_weights.py)."""
     if not TABLE1_REAL_RESULTS.exists():
-        return "not run (`python experiments/table1/real_weights.py`)", "not run yet"
+        return "not run (`python -m experiments.table1.real_weights`)", "not run yet"
     rows = {row["backend"]: row for row in json.loads(TABLE1_REAL_RESULTS.read_text())["rows"]}
     if key == "hybrid_memory_saving":
         saving, full = (1 - rows[b]["size_ratio"] for b in ("bnb-hybrid", "bnb-nf4"))

@@ -15,7 +15,7 @@ import json
 import os
 import shutil
 import time
-from dataclasses import asdict, replace
+from dataclasses import replace
 from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
@@ -81,7 +81,7 @@ def _cell(report: Any) -> dict[str, Any]:
 def run(config_path: Path, horizons_s: list[float] | None = None) -> dict[str, Any]:
     """Every cell of the sweep; cells already in ``runs/`` for the same settings are reused, so
     processes given different ``horizons_s`` can share the work."""
-    from litevla.config import from_mapping
+    from litevla.config import from_mapping, to_json
     from litevla.control import ExecutorConfig
     from litevla.hardware import cpu_name
     from litevla.runtime import PolicyConfig, load_policy
@@ -91,7 +91,7 @@ def run(config_path: Path, horizons_s: list[float] | None = None) -> dict[str, A
     shared = from_mapping(EvalConfig(), config["eval"])
     seeds = range(config["first_seed"], config["first_seed"] + config["episodes"])
     at_once = replace(shared, executor=ExecutorConfig(execution="replace_on_arrival"))
-    key = {"eval": asdict(at_once), "seeds": list(seeds)}
+    key = {"eval": to_json(at_once), "seeds": list(seeds)}
     operator = _cached("operator", key, partial(_drive, OraclePolicy, seeds, at_once, "operator"))
     results: dict[str, Any] = {"operator": operator, "policies": {}, "cells": []}
     for horizon_s in horizons_s or config["chunk_horizons_s"]:
@@ -107,7 +107,7 @@ def run(config_path: Path, horizons_s: list[float] | None = None) -> dict[str, A
             for latency_s in config["latencies_s"]:
                 executor = ExecutorConfig(execution=execution).covering(latency_s)
                 cell_config = replace(shared, executor=executor, latency_s=(float(latency_s),))
-                key = {"eval": asdict(cell_config), "seeds": list(seeds), "policy": final}
+                key = {"eval": to_json(cell_config), "seeds": list(seeds), "policy": final}
                 name = f"h{horizon_s:g}_{execution}_{latency_s:g}"
                 drive = partial(_drive, lambda sim, p=policy: p, seeds, cell_config, name)
                 cell = _cached(name, key, drive)
@@ -137,7 +137,6 @@ def _drive(make_policy: Any, seeds: range, config: Any, name: str) -> dict[str, 
 def _cached(name: str, key: dict[str, Any], measure: Any) -> dict[str, Any]:
     """``measure()``, or its saved result when it was measured with the same ``key``."""
     path = RESULTS.parent / "cells" / f"{name}.json"
-    key = json.loads(json.dumps(key, default=str))
     if path.exists() and (saved := json.loads(path.read_text()))["key"] == key:
         return saved["cell"]
     cell = measure()

@@ -1,6 +1,6 @@
 """Table 1's stability on real weights: SmolLM2-135M-Instruct inside SmolVLM-256M, per precision.
 
-``python experiments/table1/real_weights.py`` (run by ``make reproduce-table1``) builds once the
+``python -m experiments.table1.real_weights`` (run by ``make reproduce-table1``) builds once the
 SmolVLM-256M checkpoint with the released SmolLM2 language model (pretrained language model,
 random vision tower; ``litevla model init-arch smolvlm-256m --text smollm2-135m-instruct``),
 then feeds every variant the same fixed text the project did not write (the Apache-2.0 licence
@@ -30,10 +30,13 @@ from typing import Any
 
 import numpy as np
 
+from litevla.hardware import cpu_name
+from litevla.runs import EXPERIMENTS, RUNS
+
 HERE = Path(__file__).resolve().parent
-CHECKPOINT = Path("runs/models/smolvlm-256m-smollm2")
-WORK = Path("runs/experiments/table1/real_weights")
-RESULTS = Path("runs/experiments/table1/real_weights.json")
+CHECKPOINT = RUNS / "models" / "smolvlm-256m-smollm2"
+WORK = EXPERIMENTS / "table1" / "real_weights"
+RESULTS = EXPERIMENTS / "table1" / "real_weights.json"
 PASSAGES = 6
 """Licence paragraphs scored (about 700 tokens)."""
 THREADS = 2
@@ -167,7 +170,7 @@ def run(rescored: tuple[str, ...] = VARIANTS) -> dict[str, Any]:
             "passages": len(texts),
             "positions": sum(len(ids) for ids in texts),
             "threads": THREADS,
-            "cpu": _cpu(),
+            "cpu": cpu_name(),
             "cores": os.cpu_count(),
             "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         },
@@ -175,13 +178,6 @@ def run(rescored: tuple[str, ...] = VARIANTS) -> dict[str, Any]:
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     return results
-
-
-def _cpu() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return "unknown CPU"
 
 
 def render(results: dict[str, Any]) -> Path:

@@ -29,6 +29,7 @@ import numpy as np
 from tqdm import tqdm
 
 from litevla.actions import format_action, label_from_velocity
+from litevla.config import to_json
 from litevla.control import ChunkExecutor, ExecutorConfig
 from litevla.policy import Policy, Prediction, prediction_from_text
 from litevla.sim.operator import Operator, OperatorConfig
@@ -172,7 +173,7 @@ class EvalReport:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "config": asdict(self.config),
+            "config": to_json(self.config),
             "summary": self.summary(),
             "success_rate": self.success_rate,
             "collision_rate": self.collision_rate,
