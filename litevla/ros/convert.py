@@ -8,38 +8,65 @@ from typing import Any
 import numpy as np
 
 CHANNEL_ORDERS = {"rgb8": (0, 1, 2), "bgr8": (2, 1, 0), "rgba8": (0, 1, 2), "bgra8": (2, 1, 0)}
+"""The raw encodings accepted, and where R, G and B sit in each pixel."""
+COMPRESSED_FORMATS = ("JPEG", "PNG")
+"""What a ``CompressedImage`` may hold; Pillow is not asked to guess among its other formats."""
+MAX_FRAME_PIXELS = 3840 * 2160
+"""Default cap on a decoded frame's width x height (4K UHD): a camera of a small robot sends
+far less, and a header that claims more is refused before anything is decoded."""
 
 
 class FrameError(ValueError):
     """A camera message that cannot become an RGB frame; it is skipped, never guessed at."""
 
 
-def image_to_rgb(msg: Any) -> np.ndarray:
-    """HxWx3 uint8 RGB from ``sensor_msgs/Image`` (rgb8, bgr8, rgba8, bgra8)."""
+def _check_size(what: str, width: int, height: int, max_pixels: int) -> None:
+    if width <= 0 or height <= 0:
+        raise FrameError(f"{what} is {width}x{height} px: empty")
+    if width * height > max_pixels:
+        raise FrameError(f"{what} is {width}x{height} px, more than max_frame_pixels={max_pixels}")
+
+
+def image_to_rgb(msg: Any, max_pixels: int = MAX_FRAME_PIXELS) -> np.ndarray:
+    """HxWx3 uint8 RGB from ``sensor_msgs/Image`` (rgb8, bgr8, rgba8, bgra8).
+
+    Rows may be padded (``step`` beyond width x channels); the data must hold exactly
+    ``height`` rows of ``step`` bytes, as REP 118 / sensor_msgs define it.
+    """
     order = CHANNEL_ORDERS.get(msg.encoding)
     if order is None:
         supported = ", ".join(CHANNEL_ORDERS)
         raise FrameError(f"unsupported image encoding {msg.encoding!r}; use one of {supported}")
+    what = f"image {msg.encoding}"
+    _check_size(what, msg.width, msg.height, max_pixels)
     channels = 4 if msg.encoding.endswith("a8") else 3
-    expected = msg.height * msg.step
-    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-    if msg.step < msg.width * channels or data.size != expected:
+    data = np.frombuffer(msg.data, dtype=np.uint8)
+    if msg.step < msg.width * channels or data.size != msg.height * msg.step:
         raise FrameError(
-            f"image {msg.width}x{msg.height} {msg.encoding}: {data.size} bytes, step {msg.step}"
+            f"{what} {msg.width}x{msg.height}: {data.size} bytes with step {msg.step}; "
+            f"expected {msg.height} rows of step >= {msg.width * channels} bytes"
         )
     rows = data.reshape(msg.height, msg.step)[:, : msg.width * channels]
     return np.ascontiguousarray(rows.reshape(msg.height, msg.width, channels)[:, :, order])
 
 
-def compressed_to_rgb(msg: Any) -> np.ndarray:
-    """HxWx3 uint8 RGB from ``sensor_msgs/CompressedImage`` (JPEG or PNG)."""
-    from PIL import Image, UnidentifiedImageError
+def compressed_to_rgb(msg: Any, max_pixels: int = MAX_FRAME_PIXELS) -> np.ndarray:
+    """HxWx3 uint8 RGB from ``sensor_msgs/CompressedImage`` (JPEG or PNG).
 
+    The size in the header is checked before any pixel is decoded, so a few bytes that claim
+    30000x30000 px (a decompression bomb) cost nothing.
+    """
+    from PIL import Image
+
+    what = f"compressed image ({msg.format!r})"
     try:
-        with Image.open(io.BytesIO(bytes(msg.data))) as image:
+        with Image.open(io.BytesIO(bytes(msg.data)), formats=COMPRESSED_FORMATS) as image:
+            _check_size(f"{what} {image.format}", *image.size, max_pixels)
             return np.asarray(image.convert("RGB"))
-    except (UnidentifiedImageError, OSError) as error:
-        raise FrameError(f"compressed image ({msg.format!r}) does not decode: {error}") from error
+    except FrameError:
+        raise
+    except Exception as error:  # Pillow raises OSError, SyntaxError, ValueError, bomb errors...
+        raise FrameError(f"{what} does not decode: {type(error).__name__}: {error}") from error
 
 
 def rgb_to_image(frame: np.ndarray, msg: Any) -> Any:
