@@ -111,7 +111,7 @@ def run_demo(out: Path) -> Path:
     from litevla.data.card import write_card
     from litevla.data.prepare import prepare_dataset
     from litevla.edge.export import ExportConfig, export_gguf, gguf_bytes
-    from litevla.ros.bench import run_loop, summarize
+    from litevla.ros.loop import run_loop, summarize
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import compare_with_operator, evaluate
     from litevla.sim.record import DEFAULT_DATASET, ensure_default_dataset

@@ -3,12 +3,14 @@
 Each frame and command goes straight to the crash-safe
 :class:`~litevla.data.recorder.EpisodeRecorder`, stamped with the frame's header stamp and the
 command's arrival time (a plain ``Twist`` has no stamp; a ``TwistStamped`` uses its own), both
-on the ROS clock. A SIGKILL loses at most the frame being written; ``litevla data prepare``
-reads the episode as the recorder left it. ``litevla data prepare DATASET`` synchronises and
-labels afterwards.
+on the ROS clock. A zero stamp (a driver that does not stamp) falls back to the arrival time,
+with a warning. A SIGKILL loses at most the frame being written; ``litevla data prepare
+DATASET`` synchronises and labels afterwards.
 
-Parameters: ``dataset`` (root folder; each run adds ``episodes/episode_NNNNNN``),
-``instruction``, ``image_topic``, ``compressed``, ``cmd_topic``, ``stamped``.
+Recording nothing is the silent failure of a capture: a topic name, message type or QoS that
+does not match the publisher's. A topic silent for ``silence_warning_s`` is warned about with
+the topic, type and QoS this node expects. Parameters:
+:class:`~litevla.ros.parameters.CaptureParameters`.
 """
 
 from __future__ import annotations
@@ -17,52 +19,101 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-PARAMETERS: dict[str, Any] = {
-    "dataset": "runs/data/robot",
-    "instruction": "drive to the red cylinder",
-    "image_topic": "/camera/image_raw",
-    "compressed": False,
-    "cmd_topic": "/cmd_vel",
-    "stamped": False,
-}
+from rclpy.node import Node
+
+from litevla.data.recorder import EpisodeRecorder, next_episode_dir
+from litevla.ros.convert import FrameError, stamp_ns, velocity_of
+from litevla.ros.node import (
+    Throttle,
+    declare_parameters,
+    describe_qos,
+    frame_decoder,
+    frame_type,
+    run_node,
+    subscribe_frames,
+    twist_type,
+    watch_parameters,
+)
+from litevla.ros.parameters import CaptureParameters
+
+CMD_QOS_DEPTH = 50
+
+
+class CaptureNode(Node):
+    def __init__(self) -> None:
+        super().__init__("litevla_capture")
+        self.p = declare_parameters(self, CaptureParameters)
+        watch_parameters(self, lambda: self.p, lambda updated: "")
+        episode = next_episode_dir(Path(self.p.dataset))
+        self.recorder = EpisodeRecorder(
+            episode, {"source": "ros", "instruction": self.p.instruction}
+        )
+        self.decode = frame_decoder(self.p.compressed, self.p.max_frame_pixels)
+        self.warn = Throttle(self.get_logger().warning)
+        frame_qos = subscribe_frames(self, self.p.image_topic, self.p.compressed, self.on_frame)
+        cmd_type = twist_type(self.p.stamped)
+        cmd = self.create_subscription(cmd_type, self.p.cmd_topic, self.on_cmd, CMD_QOS_DEPTH)
+        frame_kind = frame_type(self.p.compressed).__name__
+        self.expected = {
+            self.p.image_topic: f"{frame_kind} ({describe_qos(frame_qos)})",
+            self.p.cmd_topic: f"{cmd_type.__name__} ({describe_qos(cmd.qos_profile)})",
+        }
+        self.last_arrival = {topic: self.now_s() for topic in self.expected}
+        self.create_timer(1.0, self.check_silence)
+        self.get_logger().info(f"recording into {episode}")
+
+    def now_s(self) -> float:
+        return self.get_clock().now().nanoseconds / 1e9
+
+    def stamp_or_arrival(self, msg: Any, topic: str) -> int:
+        stamp = stamp_ns(msg.header.stamp)
+        if stamp == 0:
+            self.warn(
+                f"zero stamp {topic}",
+                f"a message on {topic} has a zero stamp (its driver does not stamp): "
+                "recording its arrival time instead",
+            )
+            return self.get_clock().now().nanoseconds
+        return stamp
+
+    def on_frame(self, msg: Any) -> None:
+        self.last_arrival[self.p.image_topic] = self.now_s()
+        try:
+            frame = self.decode(msg)
+        except FrameError as error:
+            self.warn("frame", f"skipping a frame on {self.p.image_topic}: {error}")
+            return
+        self.recorder.add_frame(frame, self.stamp_or_arrival(msg, self.p.image_topic))
+
+    def on_cmd(self, msg: Any) -> None:
+        self.last_arrival[self.p.cmd_topic] = self.now_s()
+        if self.p.stamped:
+            stamp = self.stamp_or_arrival(msg, self.p.cmd_topic)
+        else:
+            stamp = self.get_clock().now().nanoseconds
+        try:
+            self.recorder.add_command(*velocity_of(msg), stamp)
+        except ValueError as error:
+            self.warn("command", f"skipping a command on {self.p.cmd_topic}: {error}")
+
+    def check_silence(self) -> None:
+        now = self.now_s()
+        for topic, expected in self.expected.items():
+            silent_s = now - self.last_arrival[topic]
+            if silent_s >= self.p.silence_warning_s:
+                self.warn(
+                    f"silent {topic}",
+                    f"nothing received on {topic} for {silent_s:.0f} s: expecting {expected}; "
+                    f"compare with `ros2 topic info -v {topic}` (type and QoS must match)",
+                )
+
+    def shutdown(self) -> None:
+        self.recorder.close()
+        self.get_logger().info(f"closed {self.recorder.episode_dir}")
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    from rclpy.node import Node
-
-    from litevla.data.recorder import EpisodeRecorder, next_episode_dir
-    from litevla.ros.convert import stamp_ns, velocity_of
-    from litevla.ros.node import run_node, subscribe_frames, twist_type
-
-    class CaptureNode(Node):
-        def __init__(self) -> None:
-            super().__init__("litevla_capture")
-            self.p = {k: self.declare_parameter(k, v).value for k, v in PARAMETERS.items()}
-            episode = next_episode_dir(Path(self.p["dataset"]))
-            self.recorder = EpisodeRecorder(
-                episode, {"source": "ros", "instruction": self.p["instruction"]}
-            )
-            self.stamped = self.p["stamped"]
-            subscribe_frames(self, self.p["image_topic"], self.p["compressed"], self.on_frame)
-            self.create_subscription(twist_type(self.stamped), self.p["cmd_topic"], self.on_cmd, 50)
-            self.get_logger().info(f"recording into {episode}")
-
-        def on_frame(self, frame: Any, msg: Any) -> None:
-            self.recorder.add_frame(frame, stamp_ns(msg.header.stamp))
-
-        def on_cmd(self, msg: Any) -> None:
-            now = self.get_clock().now().nanoseconds
-            stamp = stamp_ns(msg.header.stamp) if self.stamped else now
-            try:
-                self.recorder.add_command(*velocity_of(msg), stamp)
-            except ValueError as error:
-                self.get_logger().error(f"skipping a command: {error}")
-
-    def close(node: CaptureNode) -> None:
-        node.recorder.close()
-        node.get_logger().info(f"closed {node.recorder.episode_dir}")
-
-    run_node(CaptureNode, argv, close)
+    run_node(CaptureNode, argv)
 
 
 if __name__ == "__main__":

@@ -1,155 +1,214 @@
 """``litevla-infer``: camera frames in, action text and velocity commands out.
 
-A worker thread always infers on the newest frame (older ones are dropped, never queued) and
-hands each prediction to the :class:`~litevla.control.ChunkExecutor`; a timer publishes the
-executor's command at ``control_rate_hz``. The watchdog is the executor's: a stalled, crashed or
-garbled policy gives zero velocity.
+A :class:`~litevla.ros.worker.NewestFrameWorker` thread queries the policy on the newest frame
+the :class:`~litevla.control.ChunkExecutor` wants and submits each answer with its frame's
+header stamp; a timer publishes the executor's command at ``control_rate_hz``. Timer, executor
+and stamps share the node's clock (``use_sim_time:=true`` puts all three on ``/clock``; a node
+asked to but hearing no ``/clock`` refuses to start). The watchdog is the executor's: a
+stalled, crashed or garbled policy gives zero velocity.
 
-Parameters (``--ros-args -p name:=value`` or ``--params-file``): ``backend`` (a LiteVLA backend,
-or ``package.module:factory`` taking a PolicyConfig), ``checkpoint``, ``instruction``,
-``image_topic``, ``compressed``, ``cmd_topic``, ``stamped`` (TwistStamped, as TurtleBot 4 on
-Jazzy expects), ``control_rate_hz``, ``stale_timeout_s``, ``max_linear_mps``,
-``max_angular_radps``, ``max_duration_s``, ``threads``, ``image_size``.
+At start one warm-up query measures the backend's latency; ``stale_timeout_s`` and
+``max_frame_age_s`` must exceed it (0 derives them from it), else the node refuses to start
+and names both numbers.
+
+The operator's override is ``/litevla/enable`` (``std_msgs/Bool``, reliable, transient local):
+``false`` gives zero velocity from the next control tick and no motion until ``true``; the
+state at start is ``enabled_at_start`` (default true; a latched ``false`` published earlier
+wins). Behind twist_mux, publish on a topic of its own at a priority below teleop (see
+``docs/ros.md``). Parameters: :class:`~litevla.ros.parameters.InferParameters`.
 """
 
 from __future__ import annotations
 
-import importlib
 import json
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import replace
-from pathlib import Path
+from dataclasses import asdict, replace
 from typing import Any
 
-from litevla.actions import SafetyLimits
-from litevla.control import ChunkExecutor, ExecutorConfig
-from litevla.policy import Policy
-from litevla.runtime import BACKENDS, PolicyConfig, load_policy
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool, String
 
-TIMING_TOPIC = "/litevla/timing"
-"""JSON per query: the frame's stamp, when the action was decided, latency, parsed."""
-PARAMETERS: dict[str, Any] = {
-    "backend": "gguf",
-    "checkpoint": "runs/edge/tiny_sim",
-    "instruction": "drive to the red cylinder",
-    "image_topic": "/camera/image_raw",
-    "compressed": False,
-    "cmd_topic": "/cmd_vel",
-    "stamped": False,
-    "action_topic": "/litevla/action",
-    "control_rate_hz": ExecutorConfig.control_rate_hz,
-    "stale_timeout_s": ExecutorConfig.stale_timeout_s,
-    "max_linear_mps": SafetyLimits.max_linear_mps,
-    "max_angular_radps": SafetyLimits.max_angular_radps,
-    "max_duration_s": SafetyLimits.max_duration_s,
-    "threads": 0,
-    "image_size": 0,
-}
+from litevla.control import ChunkExecutor, Command, ExecutorConfig
+from litevla.ros.convert import stamp_ns, velocity_message
+from litevla.ros.node import (
+    StartError,
+    Throttle,
+    declare_parameters,
+    frame_decoder,
+    run_node,
+    subscribe_frames,
+    twist_type,
+    watch_parameters,
+)
+from litevla.ros.parameters import (
+    DIAGNOSTICS_TOPIC,
+    ENABLE_TOPIC,
+    TIMING_TOPIC,
+    InferParameters,
+    make_policy,
+)
+from litevla.ros.worker import NewestFrameWorker, Query, derived_limit, warm_up
+
+ENABLE_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+CLOCK_WAIT_S = 10.0
+"""How long a node with ``use_sim_time`` waits for a first ``/clock`` message at start."""
 
 
-def make_policy(backend: str, config: PolicyConfig) -> Policy:
-    """A LiteVLA backend by name, or any factory given as ``package.module:callable``."""
-    if backend in BACKENDS:
-        return load_policy(replace(config, backend=backend))
-    module, separator, name = backend.partition(":")
-    if not separator:
-        raise ValueError(f"backend {backend!r} is neither one of {BACKENDS} nor module:callable")
-    return getattr(importlib.import_module(module), name)(config)
+class InferNode(Node):
+    def __init__(self) -> None:
+        super().__init__("litevla_infer")
+        self.p = declare_parameters(self, InferParameters)
+        self.use_sim_time = self.get_parameter("use_sim_time").value
+        if self.use_sim_time:
+            self._wait_for_clock()
+        self.policy = make_policy(self.p.backend, self.p.policy_config())
+        self.loaded_limits = self.p.limits()
+        self.latency_s = warm_up(self.policy, self.p.instruction)
+        stale_timeout_s = derived_limit("stale_timeout_s", self.p.stale_timeout_s, self.latency_s)
+        max_frame_age_s = derived_limit("max_frame_age_s", self.p.max_frame_age_s, self.latency_s)
+        config = ExecutorConfig(
+            control_rate_hz=self.p.control_rate_hz,
+            stale_timeout_s=stale_timeout_s,
+            limits=self.loaded_limits,
+            execution=self.p.execution,
+            max_frame_age_s=max_frame_age_s,
+        )
+        self.executor_ = ChunkExecutor(config, self.now_s)
+        self.warn = Throttle(self.get_logger().warning)
+        self.worker = NewestFrameWorker(
+            self.policy,
+            self.executor_,
+            frame_decoder(self.p.compressed, self.p.max_frame_pixels),
+            lambda: self.p.instruction,
+            self.now_s,
+            max_frame_age_s,
+            self.on_query,
+            self.on_worker_warning,
+        )
+        self.worker.set_enabled(self.p.enabled_at_start)
+        self.last_reason = "idle"
+        self.cmd_pub = self.create_publisher(twist_type(self.p.stamped), self.p.cmd_topic, 10)
+        self.action_pub = self.create_publisher(String, self.p.action_topic, 10)
+        self.timing_pub = self.create_publisher(String, TIMING_TOPIC, 10)
+        self.diagnostics_pub = self.create_publisher(String, DIAGNOSTICS_TOPIC, 10)
+        self.create_subscription(Bool, ENABLE_TOPIC, self.on_enable, ENABLE_QOS)
+        subscribe_frames(self, self.p.image_topic, self.p.compressed, self.on_frame)
+        watch_parameters(self, lambda: self.p, self.apply_parameters, read_only=["use_sim_time"])
+        self.thread = threading.Thread(target=self.worker.run, daemon=True)
+        self.thread.start()
+        self.create_timer(1.0 / self.p.control_rate_hz, self.on_control_tick)
+        self.create_timer(1.0, self.on_diagnostics)
+        self.get_logger().info(
+            f"{self.p.backend} policy on {self.p.image_topic} -> {self.p.cmd_topic}; "
+            f"warm-up query {self.latency_s:.2f} s, stale_timeout_s {stale_timeout_s:.2f}, "
+            f"max_frame_age_s {max_frame_age_s:.2f}, execution {self.p.execution}, "
+            f"{'enabled' if self.worker.enabled else 'DISABLED'} until {ENABLE_TOPIC} says "
+            f"otherwise, {'sim' if self.use_sim_time else 'system'} time"
+        )
+
+    def now_s(self) -> float:
+        """The node's clock in seconds: the one the timer, executor and stamps share."""
+        return self.get_clock().now().nanoseconds / 1e9
+
+    def _wait_for_clock(self) -> None:
+        import rclpy
+
+        deadline = time.monotonic() + CLOCK_WAIT_S
+        while self.get_clock().now().nanoseconds == 0:
+            if time.monotonic() > deadline:
+                raise StartError(
+                    f"use_sim_time is true but no /clock message arrived in {CLOCK_WAIT_S:.0f} "
+                    "s; start the simulator with its clock (litevla-sim-bridge "
+                    "publish_clock:=true) or set use_sim_time:=false"
+                )
+            rclpy.spin_once(self, timeout_sec=0.1)
+
+    def on_frame(self, msg: Any) -> None:
+        self.worker.offer(msg, stamp_ns(msg.header.stamp) / 1e9)
+
+    def on_enable(self, msg: Bool) -> None:
+        if msg.data != self.worker.enabled:
+            self.worker.set_enabled(msg.data)
+            state = "enabled: moving again" if msg.data else "DISABLED by the operator: stopped"
+            self.get_logger().warning(f"{ENABLE_TOPIC}: {state}")
+
+    def on_worker_warning(self, kind: str, text: str) -> None:
+        if kind == "policy_errors":
+            self.get_logger().error(text)  # every one: each stops the robot
+        else:
+            self.warn(kind, text)
+
+    def on_query(self, query: Query) -> None:
+        prediction = query.prediction
+        self.action_pub.publish(String(data=prediction.text))
+        timing = {
+            "frame_stamp_ns": round(query.frame_time_s * 1e9),
+            "decided_ns": round(query.decided_s * 1e9),
+            "frame_age_s": query.frame_age_s,
+            "latency_s": query.latency_s,
+            "parsed": prediction.parsed,
+            "executed": query.executed,
+            "execution": self.p.execution,
+        }
+        self.timing_pub.publish(String(data=json.dumps(timing)))
+        status = "" if prediction.parsed else f" (NOT PARSED, stopping: {prediction.error})"
+        if not query.executed:
+            status += f" (DISCARDED: frame {query.frame_age_s:.2f} s old)"
+        self.get_logger().info(f"{prediction.text!r} in {query.latency_s * 1000:.0f} ms{status}")
+
+    def on_control_tick(self) -> None:
+        enabled = self.worker.enabled
+        command = self.executor_.command() if enabled else Command(0.0, 0.0, "disabled")
+        self.last_reason = command.reason
+        stamp = self.get_clock().now().to_msg()
+        msg = velocity_message(command.linear_x, command.angular_z, self.p.stamped, stamp)
+        self.cmd_pub.publish(msg)
+
+    def on_diagnostics(self) -> None:
+        diagnostics = {
+            **self.worker.counts,
+            "discarded_predictions": self.executor_.discarded,
+            "enabled": self.worker.enabled,
+            "execution": self.p.execution,
+            "command_reason": self.last_reason,
+            "warm_up_latency_s": self.latency_s,
+            "stale_timeout_s": self.executor_.config.stale_timeout_s,
+            "max_frame_age_s": self.worker.max_frame_age_s,
+        }
+        self.diagnostics_pub.publish(String(data=json.dumps(diagnostics)))
+
+    def apply_parameters(self, updated: InferParameters) -> str:
+        """Install runtime changes (instruction, lower limits); why not, if they cannot be."""
+        limits = updated.limits()
+        loaded = asdict(self.loaded_limits)
+        raised = [name for name, value in asdict(limits).items() if value > loaded[name]]
+        if raised:
+            return (
+                f"{', '.join(raised)} above the value the policy was loaded with "
+                f"({', '.join(f'{n}={loaded[n]}' for n in raised)}) takes a restart"
+            )
+        if limits != self.executor_.config.limits:
+            self.executor_.config = replace(self.executor_.config, limits=limits)
+            self.executor_.fault("limits changed")  # the next chunk is checked against them
+        self.p = updated
+        return ""
+
+    def shutdown(self) -> None:
+        self.worker.stop()
+        self.executor_.close()  # a query finishing now cannot move the robot any more
+        self.on_control_tick()  # the last command is zero velocity, delivered before teardown
+        self.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.thread.join(timeout=3)  # let a running query finish before teardown
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    from rclpy.duration import Duration
-    from rclpy.node import Node
-    from std_msgs.msg import String
-
-    from litevla.ros.convert import stamp_ns, velocity_message
-    from litevla.ros.node import run_node, subscribe_frames, twist_type
-
-    class InferNode(Node):
-        def __init__(self) -> None:
-            super().__init__("litevla_infer")
-            self.p = {k: self.declare_parameter(k, v).value for k, v in PARAMETERS.items()}
-            limits = SafetyLimits(
-                self.p["max_linear_mps"], self.p["max_angular_radps"], self.p["max_duration_s"]
-            )
-            config = PolicyConfig(
-                checkpoint=Path(self.p["checkpoint"]),
-                threads=self.p["threads"],
-                image_size=self.p["image_size"],
-                limits=limits,
-            )
-            self.policy = make_policy(self.p["backend"], config)
-            self.executor_ = ChunkExecutor(
-                ExecutorConfig(self.p["control_rate_hz"], self.p["stale_timeout_s"], limits)
-            )
-            self.stamped = self.p["stamped"]
-            self.cmd_pub = self.create_publisher(twist_type(self.stamped), self.p["cmd_topic"], 10)
-            self.action_pub = self.create_publisher(String, self.p["action_topic"], 10)
-            self.timing_pub = self.create_publisher(String, TIMING_TOPIC, 10)
-            subscribe_frames(self, self.p["image_topic"], self.p["compressed"], self.on_frame)
-            self.newest: tuple[Any, Any] | None = None
-            self.fresh = threading.Condition()
-            self.running = True
-            self.worker = threading.Thread(target=self.infer_forever, daemon=True)
-            self.worker.start()
-            self.create_timer(1.0 / self.p["control_rate_hz"], self.on_control_tick)
-            self.get_logger().info(
-                f"{self.p['backend']} policy on {self.p['image_topic']} -> {self.p['cmd_topic']}"
-            )
-
-        def on_frame(self, frame: Any, msg: Any) -> None:
-            with self.fresh:
-                self.newest = frame, msg  # a frame not yet taken is replaced: stale frames drop
-                self.fresh.notify()
-
-        def infer_forever(self) -> None:
-            while self.running:
-                with self.fresh:
-                    while self.newest is None and self.running:
-                        self.fresh.wait(0.1)
-                    taken, self.newest = self.newest, None
-                if taken is None:
-                    continue
-                frame, msg = taken
-                began = time.monotonic()
-                try:
-                    prediction = self.policy.predict(frame, self.p["instruction"])
-                except Exception as error:  # any policy failure must stop the robot
-                    self.executor_.fault(f"{type(error).__name__}: {error}")
-                    self.get_logger().error(f"policy failed, stopping: {error!r}")
-                    continue
-                self.executor_.submit(prediction)
-                if not self.running:  # shut down while the query ran
-                    return
-                self.action_pub.publish(String(data=prediction.text))
-                latency = time.monotonic() - began
-                timing = {
-                    "frame_stamp_ns": stamp_ns(msg.header.stamp),
-                    "decided_ns": self.get_clock().now().nanoseconds,
-                    "latency_s": latency,
-                    "parsed": prediction.parsed,
-                }
-                self.timing_pub.publish(String(data=json.dumps(timing)))
-                status = "" if prediction.parsed else f" (NOT PARSED, stopping: {prediction.error})"
-                self.get_logger().info(f"{prediction.text!r} in {latency * 1000:.0f} ms{status}")
-
-        def on_control_tick(self) -> None:
-            command = self.executor_.command()
-            stamp = self.get_clock().now().to_msg()
-            self.cmd_pub.publish(
-                velocity_message(command.linear_x, command.angular_z, self.stamped, stamp)
-            )
-
-    def stop(node: InferNode) -> None:
-        node.running = False
-        node.executor_.close()  # a query finishing now cannot move the robot any more
-        node.on_control_tick()  # the last command is zero velocity, delivered before teardown
-        node.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
-        node.worker.join(timeout=3)  # let a running query finish before teardown
-
-    run_node(InferNode, argv, stop)
+    run_node(InferNode, argv)
 
 
 if __name__ == "__main__":

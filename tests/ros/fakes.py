@@ -40,3 +40,91 @@ def forward_then_raise(config):
 
 def forward_then_stall(config):
     return Scripted("forward_0.1_5.0s", healthy=10, then="stall")
+
+
+class SlowOracle:
+    """Plans from the robot's true pose and answers ``LITEVLA_TEST_LATENCY_S`` later.
+
+    A stand-in for a slow model that drives well: it reads ``/odom`` of the sim bridge (in the
+    inference process, on a node of its own) and, at each query, aims at the target of arena
+    ``LITEVLA_TEST_ARENA`` with one chunk that lasts twice the latency plus a second at a speed
+    that would just close the gap in that time, so it never plans past the target. Every fifth
+    query after the warm-up takes twice as long and answers ``backward_0.05_1.0s``: a chunk
+    that the executor must discard as computed on a frame older than the limit, so a
+    ``-0.05`` on ``/cmd_vel`` shows it was executed.
+    """
+
+    POISON = "backward_0.05_1.0s"
+    STOP_WITHIN_M = 0.3
+    """Robot centre to target surface (m) at which it says ``stop``: inside the 0.35 m success
+    radius, 0.13 m from touching."""
+
+    def __init__(self) -> None:
+        import threading
+
+        import rclpy
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+
+        from litevla.sim.world import SimConfig, make_arena
+
+        self.latency_s = float(os.environ["LITEVLA_TEST_LATENCY_S"])
+        self.target = make_arena(int(os.environ["LITEVLA_TEST_ARENA"]), SimConfig()).target
+        self.pose: tuple[float, float, float] | None = None
+        self.calls = 0
+        self.node = rclpy.create_node("litevla_test_oracle")
+        self.node.create_subscription(Odometry, "/odom", self.on_odom, 10)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        threading.Thread(target=self.executor.spin, daemon=True).start()
+
+    def on_odom(self, msg) -> None:
+        import math
+
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        self.pose = p.x, p.y, 2 * math.atan2(q.z, q.w)
+
+    def plan(self) -> str:
+        import math
+
+        from litevla.actions import Action, format_action
+        from litevla.sim.world import wrap_angle
+
+        if self.pose is None:
+            return "stop"
+        x, y, yaw = self.pose
+        gap_m = math.hypot(self.target.x - x, self.target.y - y) - self.target.radius
+        bearing = wrap_angle(math.atan2(self.target.y - y, self.target.x - x) - yaw)
+        duration_s = round(2 * self.latency_s + 1.0, 1)
+        if gap_m <= self.STOP_WITHIN_M + 0.02:
+            return "stop"
+        if abs(bearing) > 0.1:
+            verb, speed = ("turn_left" if bearing > 0 else "turn_right"), abs(bearing)
+        else:
+            verb, speed = "forward", min(gap_m - self.STOP_WITHIN_M, 0.2 * duration_s)
+        speed = max(0.01, round(speed / duration_s, 2))
+        return format_action(Action(verb, speed, duration_s))
+
+    def predict(self, image, instruction):
+        self.calls += 1
+        text = self.plan()
+        slow = self.calls > 1 and self.calls % 5 == 0
+        time.sleep(self.latency_s * (2 if slow else 1))
+        return prediction_from_text(self.POISON if slow else text, {"total": self.latency_s})
+
+
+def slow_oracle(config):
+    return SlowOracle()
+
+
+def slow_forward(config):
+    """``forward_0.1_5.0s`` after ``LITEVLA_TEST_LATENCY_S`` (1 s if unset)."""
+    policy = Scripted("forward_0.1_5.0s")
+    latency_s = float(os.environ.get("LITEVLA_TEST_LATENCY_S", "1.0"))
+
+    def predict(image, instruction):
+        time.sleep(latency_s)
+        return prediction_from_text(policy.text, {"total": latency_s})
+
+    policy.predict = predict
+    return policy

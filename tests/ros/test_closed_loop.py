@@ -21,7 +21,7 @@ from litevla.data.prepare import prepare_dataset
 from litevla.model.prompt import action_question
 from litevla.policy import Prediction
 from litevla.ros import sim_instruction
-from litevla.ros.sim_bridge import STATUS_TOPIC
+from litevla.ros.parameters import STATUS_TOPIC
 from litevla.runtime import PolicyConfig, load_policy
 from litevla.sim.evaluate import EvalConfig, OraclePolicy, evaluate_episode
 from litevla.sim.record import RecordConfig, record_dataset

@@ -13,7 +13,7 @@ from std_msgs.msg import String
 
 from litevla.data.prepare import prepare_dataset
 from litevla.ros.convert import image_to_rgb
-from litevla.ros.sim_bridge import STATUS_TOPIC
+from litevla.ros.parameters import STATUS_TOPIC
 
 CONTROL_PERIOD_S = 0.05
 OPEN_ARENA = 1001

@@ -1,0 +1,76 @@
+"""Node parameters: importable without rclpy, validated at start, applied or refused at runtime."""
+
+import subprocess
+import sys
+
+import pytest
+
+from litevla.ros.parameters import (
+    CaptureParameters,
+    InferParameters,
+    SimBridgeParameters,
+    apply_changes,
+    defaults,
+    make_policy,
+)
+from litevla.runtime import PolicyConfig
+
+from .conftest import REPO
+
+
+def test_parameters_worker_and_make_policy_import_without_rclpy():
+    code = (
+        "import sys; sys.modules['rclpy'] = None\n"  # any import of rclpy now fails
+        "import litevla.ros.parameters, litevla.ros.worker, litevla.ros.convert\n"
+        "import litevla.ros.loop, litevla.ros.up\n"
+        "print(sorted(litevla.ros.parameters.defaults(litevla.ros.parameters.InferParameters)))"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    assert "'stale_timeout_s'" in result.stdout and "'enabled_at_start'" in result.stdout
+
+
+def test_defaults_are_the_dataclass_defaults_and_validate():
+    for kind in (InferParameters, CaptureParameters, SimBridgeParameters):
+        assert kind(**defaults(kind)) == kind()
+    assert defaults(InferParameters)["execution"] in {
+        "stop_and_wait",
+        "replace_on_arrival",
+        "latency_aware",
+    }
+
+
+@pytest.mark.parametrize(
+    ("changes", "problem"),
+    [
+        ({"execution": "yolo"}, "execution 'yolo': choose from"),
+        ({"control_rate_hz": 0.0}, "control_rate_hz must be a finite number > 0"),
+        ({"stale_timeout_s": -1.0}, "stale_timeout_s must be a finite number >= 0"),
+        ({"max_linear_mps": float("nan")}, "max_linear_mps must be a finite number > 0"),
+        ({"instruction": "  "}, "instruction must not be empty"),
+    ],
+)
+def test_invalid_parameters_are_refused_at_start_naming_the_field(changes, problem):
+    with pytest.raises(ValueError, match=problem):
+        InferParameters(**changes)
+
+
+def test_runtime_changes_are_applied_only_to_runtime_fields_and_only_if_valid():
+    start = InferParameters()
+    lower, reason = apply_changes(start, {"max_linear_mps": 0.1, "instruction": "go"})
+    assert reason == "" and lower.max_linear_mps == 0.1 and lower.instruction == "go"
+    same, reason = apply_changes(start, {"max_linear_mps": -0.1})
+    assert same is start and "max_linear_mps must be a finite number > 0" in reason
+    same, reason = apply_changes(start, {"backend": "torch", "instruction": "go"})
+    assert same is start and reason.startswith("backend cannot change while the node runs")
+    same, reason = apply_changes(SimBridgeParameters(), {"seed": 3})
+    assert same == SimBridgeParameters() and "restart it with -p seed:=VALUE" in reason
+
+
+def test_make_policy_takes_a_backend_name_or_module_callable():
+    policy = make_policy("tests.ros.fakes:forward", PolicyConfig())
+    assert policy.text == "forward_0.1_1.0s"
+    with pytest.raises(ValueError, match="neither one of"):
+        make_policy("no_such_backend", PolicyConfig())
