@@ -9,8 +9,8 @@ With ``operator:=true`` it also runs the scripted operator as a teleop publisher
 topic, so ``litevla-capture`` records exactly as it would on a robot. ``/litevla/sim_status``
 carries JSON (pose, distance to the target, reached, collisions) for tests and scripts.
 
-With ``publish_clock:=true`` it publishes sim time on ``/clock`` (offset by the wall time at
-start, so that no stamp is zero) and stamps everything with it: nodes started with
+With ``publish_clock:=true`` it publishes sim time on ``/clock`` (from 0, as Gazebo does) and
+stamps everything with it: nodes started with
 ``use_sim_time:=true`` then run their timers, executors and stamps on the simulator's clock.
 Parameters: :class:`~litevla.ros.parameters.SimBridgeParameters`.
 """
@@ -50,7 +50,6 @@ class SimBridge(Node):
         self.command_at = -math.inf
         self.collisions = 0
         self.started = time.monotonic()
-        self.epoch_ns = time.time_ns()
         twist = twist_type(self.p.stamped)
         self.create_subscription(twist, self.p.cmd_topic, self.on_cmd, 10)
         self.image_pub = self.create_publisher(Image, self.p.image_topic, qos_profile_sensor_data)
@@ -74,7 +73,7 @@ class SimBridge(Node):
         """Now, on the clock this bridge publishes: sim time with ``publish_clock``."""
         if self.clock_pub is None:
             return self.get_clock().now().to_msg()
-        ns = self.epoch_ns + self.sim.time_ns
+        ns = self.sim.time_ns
         return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     def on_cmd(self, msg: Any) -> None:

@@ -61,7 +61,7 @@ def test_every_accepted_encoding_gives_the_same_rgb_frame_padded_or_not(encoding
 
 
 def test_an_unsupported_encoding_is_rejected_by_name():
-    with pytest.raises(FrameError, match="'mono16'.*rgb8"):
+    with pytest.raises(FrameError, match=r"'mono16'.*rgb8"):
         image_to_rgb(raw("mono16", RGB))
 
 

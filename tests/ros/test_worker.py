@@ -119,7 +119,9 @@ def test_latency_aware_takes_only_frames_taken_after_the_running_chunk_took_effe
 
 
 def test_stop_and_wait_waits_for_a_frame_taken_after_the_chunk_ended():
-    clock, executor, policy, worker, _, _ = setup(execution="stop_and_wait", text="forward_0.2_1.0s")
+    clock, executor, policy, worker, _, _ = setup(
+        execution="stop_and_wait", text="forward_0.2_1.0s"
+    )
     worker.offer(frame(1), clock.now)
     worker.step()
     for _ in range(9):  # during the 1 s chunk

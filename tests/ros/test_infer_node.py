@@ -1,0 +1,221 @@
+"""``litevla-infer`` as a process: the operator's override, bad input, parameters and clocks.
+
+These tests publish the camera themselves (no sim bridge) where they need to control exactly
+what arrives; a fake policy answers ``forward_0.1_1.0s`` in 50 ms.
+"""
+
+import io
+import json
+import time
+
+import numpy as np
+from geometry_msgs.msg import Twist
+from PIL import Image as PILImage
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import CompressedImage, Image
+from std_msgs.msg import Bool, String
+
+from litevla.ros.convert import rgb_to_image
+from litevla.ros.parameters import DIAGNOSTICS_TOPIC, ENABLE_TOPIC, STATUS_TOPIC, TIMING_TOPIC
+
+CONTROL_PERIOD_S = 0.05
+ENABLE_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+FRAME = np.full((64, 64, 3), 90, dtype=np.uint8)
+
+
+def now_msg(ros, offset_s=0.0):
+    ns = ros.node.get_clock().now().nanoseconds + round(offset_s * 1e9)
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=ns // 10**9, nanosec=ns % 10**9)
+
+
+def jpeg(rgb):
+    buffer = io.BytesIO()
+    PILImage.fromarray(rgb).save(buffer, format="JPEG")
+    return buffer.getvalue()
+
+
+def bomb():
+    """A 30000x30000 px JPEG header in a few hundred bytes."""
+    data = bytearray(jpeg(FRAME))
+    sof = data.index(b"\xff\xc0")
+    data[sof + 5 : sof + 9] = (30000).to_bytes(2, "big") * 2
+    return bytes(data)
+
+
+def diagnostics(ros):
+    return [json.loads(msg.data) for _, msg in ros.messages(DIAGNOSTICS_TOPIC)]
+
+
+def start_infer(ros, **parameters):
+    for topic, kind in (
+        ("/cmd_vel", Twist),
+        ("/litevla/action", String),
+        (TIMING_TOPIC, String),
+        (DIAGNOSTICS_TOPIC, String),
+    ):
+        ros.listen(topic, kind)
+    parameters = {"backend": "tests.ros.fakes:forward", **parameters}
+    return ros.start("infer", "infer_node", **parameters)
+
+
+def first_zero_after(ros, instant):
+    for arrival, msg in ros.messages("/cmd_vel"):
+        if arrival > instant and msg.linear.x == 0.0 and msg.angular.z == 0.0:
+            return arrival
+    return None
+
+
+def test_enable_false_stops_a_moving_robot_within_two_periods_until_true(ros):
+    ros.listen(STATUS_TOPIC, String)
+    ros.start("bridge", "sim_bridge", seed=1001)
+    start_infer(ros)
+    enable = ros.node.create_publisher(Bool, ENABLE_TOPIC, ENABLE_QOS)
+    ros.wait_for("/litevla/action", 3, timeout_s=60)
+    time.sleep(0.5)
+    assert ros.messages("/cmd_vel")[-1][1].linear.x == 0.1, "driving before the override"
+    disabled_at = time.time()
+    enable.publish(Bool(data=False))
+    time.sleep(2.0)
+    stopped = first_zero_after(ros, disabled_at)
+    assert stopped is not None and stopped - disabled_at <= 2 * CONTROL_PERIOD_S
+    after = [msg for t, msg in ros.messages("/cmd_vel") if t > stopped]
+    assert len(after) > 25 and all(m.linear.x == 0.0 and m.angular.z == 0.0 for m in after)
+    assert "DISABLED by the operator" in ros.log("infer")
+    assert diagnostics(ros)[-1]["enabled"] is False
+    statuses = [json.loads(m.data) for t, m in ros.messages(STATUS_TOPIC) if t > stopped + 0.6]
+    assert np.ptp([s["pose"][0] for s in statuses]) < 0.002, "the base stands still"
+    enabled_at = time.time()
+    enable.publish(Bool(data=True))
+    time.sleep(1.0)
+    assert any(m.linear.x == 0.1 for t, m in ros.messages("/cmd_vel") if t > enabled_at)
+
+
+def test_a_latched_false_before_start_keeps_the_robot_still_from_its_first_command(ros):
+    enable = ros.node.create_publisher(Bool, ENABLE_TOPIC, ENABLE_QOS)
+    enable.publish(Bool(data=False))
+    frames = ros.node.create_publisher(Image, "/camera/image_raw", qos_profile_sensor_data)
+    start_infer(ros)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(ros.messages("/cmd_vel")) < 40:
+        msg = rgb_to_image(FRAME, Image())
+        msg.header.stamp = now_msg(ros)
+        frames.publish(msg)
+        time.sleep(0.1)
+    commands = ros.messages("/cmd_vel")
+    assert len(commands) >= 40, ros.log("infer")[-2000:]
+    assert all(m.linear.x == 0.0 for _, m in commands)
+    assert ros.messages("/litevla/action") == [], "no query runs while disabled"
+
+
+def test_bombs_malformed_frames_and_bad_stamps_never_stop_the_node(ros):
+    """A stream of bad input: the node keeps publishing zero, counts it, warns a few times,
+    and drives as soon as one good frame arrives."""
+    process = start_infer(ros, compressed=True, image_topic="/camera/compressed")
+    raw = ros.node.create_publisher(Image, "/camera/raw", qos_profile_sensor_data)
+    compressed = ros.node.create_publisher(
+        CompressedImage, "/camera/compressed", qos_profile_sensor_data
+    )
+
+    def send(data, offset_s=0.0):
+        msg = CompressedImage(format="jpeg")
+        msg.header.stamp = now_msg(ros, offset_s)
+        msg.data = data
+        compressed.publish(msg)
+
+    ros.wait_for(DIAGNOSTICS_TOPIC, 1, timeout_s=60)  # warmed up and listening
+    time.sleep(0.5)
+    bad = [bomb(), b"garbage", jpeg(FRAME)[:50]]
+    for i in range(30):
+        send(bad[i % 3])
+        time.sleep(0.05)
+    for offset_s in (30.0, -30.0):  # from the future, and long past the age limit
+        for _ in range(5):
+            send(jpeg(FRAME), offset_s)
+            time.sleep(0.05)
+    time.sleep(1.2)
+    assert process.poll() is None, ros.log("infer")[-2000:]
+    counts = diagnostics(ros)[-1]
+    assert counts["rejected_frames"] >= 25 and counts["refused_stamps"] == 10, counts
+    assert all(m.linear.x == 0.0 for _, m in ros.messages("/cmd_vel"))
+    log = ros.log("infer")
+    assert "DecompressionBombError" in log and "ahead of the node's clock" in log
+    assert log.count("rejecting a frame") <= 3, "warnings are throttled"
+    del raw
+    good_at = time.time()
+    send(jpeg(FRAME))
+    time.sleep(1.0)
+    assert any(m.linear.x == 0.1 for t, m in ros.messages("/cmd_vel") if t > good_at)
+
+
+def set_parameter(ros, name, value):
+    client = ros.node.create_client(SetParameters, "/litevla_infer/set_parameters")
+    assert client.wait_for_service(timeout_sec=10)
+    if isinstance(value, float):
+        typed = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    else:
+        typed = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    future = client.call_async(
+        SetParameters.Request(parameters=[Parameter(name=name, value=typed)])
+    )
+    deadline = time.time() + 10
+    while not future.done() and time.time() < deadline:
+        time.sleep(0.05)
+    assert future.done()
+    return future.result().results[0]
+
+
+def test_runtime_parameters_are_applied_or_refused_never_ignored(ros):
+    ros.start("bridge", "sim_bridge", seed=1001)
+    start_infer(ros)
+    ros.wait_for("/litevla/action", 3, timeout_s=60)
+    time.sleep(0.3)
+    assert ros.messages("/cmd_vel")[-1][1].linear.x == 0.1
+    refused = set_parameter(ros, "backend", "torch")
+    assert not refused.successful and "cannot change while the node runs" in refused.reason
+    refused = set_parameter(ros, "max_linear_mps", -1.0)
+    assert not refused.successful and "max_linear_mps must be a finite number > 0" in refused.reason
+    refused = set_parameter(ros, "max_linear_mps", 0.5)
+    assert not refused.successful and "above the value the policy was loaded with" in refused.reason
+    assert ros.messages("/cmd_vel")[-1][1].linear.x == 0.1, "refused changes change nothing"
+    lowered_at = time.time()
+    applied = set_parameter(ros, "max_linear_mps", 0.05)  # below the policy's 0.1 m/s
+    assert applied.successful, applied.reason
+    time.sleep(1.5)
+    after = [m for t, m in ros.messages("/cmd_vel") if t > lowered_at + 2 * CONTROL_PERIOD_S]
+    assert after and all(m.linear.x == 0.0 for m in after), "0.1 m/s is now beyond the limit"
+    assert diagnostics(ros)[-1]["command_reason"] == "unparsed", "the executor refused it"
+
+
+def test_a_stale_timeout_below_the_measured_latency_is_refused_at_start_naming_both(ros):
+    ros.env["LITEVLA_TEST_LATENCY_S"] = "1.0"
+    process = start_infer(ros, backend="tests.ros.fakes:slow_forward", stale_timeout_s=0.5)
+    assert process.wait(timeout=60) == 2
+    log = ros.log("infer")
+    assert "stale_timeout_s=0.5 s does not exceed the backend's measured query latency 1.0" in log
+    assert "Traceback" not in log
+
+
+def test_use_sim_time_without_a_clock_is_refused_at_start(ros):
+    process = start_infer(ros, use_sim_time=True)
+    assert process.wait(timeout=60) == 2
+    assert "no /clock message arrived" in ros.log("infer")
+
+
+def test_on_sim_time_timer_executor_and_stamps_follow_the_bridges_clock(ros):
+    ros.listen(STATUS_TOPIC, String)
+    ros.start("bridge", "sim_bridge", seed=1001, publish_clock=True)
+    start_infer(ros, use_sim_time=True)
+    ros.wait_for(TIMING_TOPIC, 5, timeout_s=60)
+    timings = [json.loads(m.data) for _, m in ros.messages(TIMING_TOPIC)]
+    assert all(0.0 < t["frame_age_s"] < 1.0 and t["executed"] for t in timings), timings
+    assert all(t["frame_stamp_ns"] < 3600e9 for t in timings), "sim time starts at 0, not 1970"
+    assert "sim time" in ros.log("infer")
+    arrivals = [t for t, m in ros.messages("/cmd_vel")[-40:]]
+    assert abs(float(np.median(np.diff(arrivals))) - CONTROL_PERIOD_S) < 0.01
+    assert any(m.linear.x == 0.1 for _, m in ros.messages("/cmd_vel")[-20:])
