@@ -32,7 +32,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, String
 
-from litevla.control import ChunkExecutor, Command, ExecutorConfig
+from litevla.control import ChunkExecutor, Command
 from litevla.ros.convert import stamp_ns, velocity_message
 from litevla.ros.node import (
     StartError,
@@ -51,7 +51,7 @@ from litevla.ros.parameters import (
     InferParameters,
     make_policy,
 )
-from litevla.ros.worker import NewestFrameWorker, Query, derived_limit, warm_up
+from litevla.ros.worker import NewestFrameWorker, Query, warm_up
 
 ENABLE_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
@@ -70,15 +70,10 @@ class InferNode(Node):
         self.policy = make_policy(self.p.backend, self.p.policy_config())
         self.loaded_limits = self.p.limits()
         self.latency_s = warm_up(self.policy, self.p.instruction)
-        stale_timeout_s = derived_limit("stale_timeout_s", self.p.stale_timeout_s, self.latency_s)
-        max_frame_age_s = derived_limit("max_frame_age_s", self.p.max_frame_age_s, self.latency_s)
-        config = ExecutorConfig(
-            control_rate_hz=self.p.control_rate_hz,
-            stale_timeout_s=stale_timeout_s,
-            limits=self.loaded_limits,
-            execution=self.p.execution,
-            max_frame_age_s=max_frame_age_s,
-        )
+        try:
+            config = self.p.executor_config(self.latency_s)
+        except ValueError as error:
+            raise StartError(f"the warm-up query took {self.latency_s:.2f} s: {error}") from error
         self.executor_ = ChunkExecutor(config, self.now_s)
         self.warn = Throttle(self.get_logger().warning)
         self.worker = NewestFrameWorker(
@@ -87,7 +82,7 @@ class InferNode(Node):
             frame_decoder(self.p.compressed, self.p.max_frame_pixels),
             lambda: self.p.instruction,
             self.now_s,
-            max_frame_age_s,
+            config.max_frame_age_s,
             self.on_query,
             self.on_worker_warning,
         )
@@ -106,8 +101,8 @@ class InferNode(Node):
         self.create_timer(1.0, self.on_diagnostics)
         self.get_logger().info(
             f"{self.p.backend} policy on {self.p.image_topic} -> {self.p.cmd_topic}; "
-            f"warm-up query {self.latency_s:.2f} s, stale_timeout_s {stale_timeout_s:.2f}, "
-            f"max_frame_age_s {max_frame_age_s:.2f}, execution {self.p.execution}, "
+            f"warm-up query {self.latency_s:.2f} s, stale_timeout_s {config.stale_timeout_s:.2f}, "
+            f"max_frame_age_s {config.max_frame_age_s:.2f}, execution {self.p.execution}, "
             f"{'enabled' if self.worker.enabled else 'DISABLED'} until {ENABLE_TOPIC} says "
             f"otherwise, {'sim' if self.use_sim_time else 'system'} time"
         )

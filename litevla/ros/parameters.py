@@ -14,9 +14,10 @@ import importlib
 import math
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from typing import Any, ClassVar, Literal, TypeVar, get_args
+from typing import Any, ClassVar, TypeVar
 
 from litevla.actions import SafetyLimits
+from litevla.control import EXECUTION_POLICIES, ExecutorConfig
 from litevla.policy import Policy
 from litevla.ros.convert import MAX_FRAME_PIXELS
 from litevla.runtime import BACKENDS, PolicyConfig, load_policy
@@ -31,8 +32,6 @@ ENABLE_TOPIC = "/litevla/enable"
 """``std_msgs/Bool``, transient local: the operator's override (false: zero velocity)."""
 STATUS_TOPIC = "/litevla/sim_status"
 """JSON from the sim bridge: pose, distance to the target, reached, collisions."""
-
-Execution = Literal["stop_and_wait", "replace_on_arrival", "latency_aware"]
 
 
 @dataclass(frozen=True)
@@ -54,15 +53,16 @@ class InferParameters:
     enabled_at_start: bool = True
     """Whether the robot may move before anything is received on ``/litevla/enable``. A
     latched ``false`` published before the node starts is received at start and wins."""
-    control_rate_hz: float = 20.0
-    execution: str = "latency_aware"
+    control_rate_hz: float = ExecutorConfig.control_rate_hz
+    execution: str = ExecutorConfig.execution
     """``stop_and_wait``, ``replace_on_arrival`` or ``latency_aware`` (see litevla.control)."""
     stale_timeout_s: float = 0.0
-    """Watchdog: stop when no prediction arrived for this long. 0 derives it from the
-    warm-up query's latency; a value at or below that latency is refused at start."""
+    """Watchdog: stop when no prediction arrived for this long. 0 takes the executor's default
+    raised to cover the warm-up query's latency; a value at or below that latency is refused
+    at start, naming both."""
     max_frame_age_s: float = 0.0
     """Oldest frame (s, by its header stamp) a prediction may have been computed on; older
-    frames are refused on arrival and older predictions discarded. 0 derives it."""
+    frames are refused on arrival and older predictions discarded. 0 derives it as above."""
     max_linear_mps: float = SafetyLimits.max_linear_mps
     max_angular_radps: float = SafetyLimits.max_angular_radps
     max_duration_s: float = SafetyLimits.max_duration_s
@@ -79,9 +79,9 @@ class InferParameters:
     executor checks every prediction against."""
 
     def __post_init__(self) -> None:
-        if self.execution not in get_args(Execution):
+        if self.execution not in EXECUTION_POLICIES:
             raise ValueError(
-                f"execution {self.execution!r}: choose from {', '.join(get_args(Execution))}"
+                f"execution {self.execution!r}: choose from {', '.join(EXECUTION_POLICIES)}"
             )
         positive = ("control_rate_hz", "max_frame_pixels")
         not_negative = ("stale_timeout_s", "max_frame_age_s", "threads", "image_size")
@@ -96,6 +96,26 @@ class InferParameters:
 
     def limits(self) -> SafetyLimits:
         return SafetyLimits(self.max_linear_mps, self.max_angular_radps, self.max_duration_s)
+
+    def executor_config(self, latency_s: float) -> ExecutorConfig:
+        """The executor's config for a policy measured at ``latency_s`` per query.
+
+        A limit left at 0 becomes the executor's default raised to cover ``latency_s``; one
+        set too small raises ValueError naming it and ``latency_s``.
+        """
+        chosen = {"stale_timeout_s": self.stale_timeout_s, "max_frame_age_s": self.max_frame_age_s}
+        base = ExecutorConfig(
+            control_rate_hz=self.control_rate_hz,
+            limits=self.limits(),
+            execution=self.execution,  # type: ignore[arg-type]  # validated above
+        )
+        covering = base.covering(latency_s)
+        config = replace(
+            base,
+            **{name: value or getattr(covering, name) for name, value in chosen.items()},
+        )
+        config.check_latency(latency_s)
+        return config
 
     def policy_config(self) -> PolicyConfig:
         return PolicyConfig(

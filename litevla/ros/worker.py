@@ -156,9 +156,7 @@ class NewestFrameWorker:
             if not self._enabled:
                 self.counts["dropped_disabled"] += 1
                 return None
-            discarded = self.executor.discarded
-            self.executor.submit(prediction, frame_time_s)
-            executed = self.executor.discarded == discarded
+            executed = self.executor.submit(prediction, frame_time_s)
         decided = self.clock()
         query = Query(prediction, frame_time_s, decided, decided - began, executed)
         self.report(query)
@@ -176,21 +174,3 @@ def warm_up(policy: Policy, instruction: str, clock: Callable[[], float] = time.
     began = clock()
     policy.predict(frame, instruction)
     return clock() - began
-
-
-def derived_limit(name: str, value_s: float, latency_s: float) -> float:
-    """``value_s``, or twice the measured latency plus 0.5 s when 0; refused if not above it.
-
-    Twice, because the warm-up measures one query on a quiet start; a loaded host or a longer
-    answer takes longer, and a watchdog that fires on every slow query drives stop-and-go.
-    """
-    if value_s == 0:
-        return 2 * latency_s + 0.5
-    if value_s <= latency_s:
-        raise ValueError(
-            f"{name}={value_s} s does not exceed the backend's measured query latency "
-            f"{latency_s:.2f} s (warm-up query): every prediction would be cut or discarded. "
-            f"Set {name} above {latency_s:.2f} s, or 0 to derive it "
-            f"({2 * latency_s + 0.5:.2f} s)."
-        )
-    return value_s

@@ -6,6 +6,7 @@ what arrives; a fake policy answers ``forward_0.1_1.0s`` in 50 ms.
 
 import io
 import json
+import re
 import time
 
 import numpy as np
@@ -197,7 +198,7 @@ def test_a_stale_timeout_below_the_measured_latency_is_refused_at_start_naming_b
     process = start_infer(ros, backend="tests.ros.fakes:slow_forward", stale_timeout_s=0.5)
     assert process.wait(timeout=60) == 2
     log = ros.log("infer")
-    assert "stale_timeout_s=0.5 s does not exceed the backend's measured query latency 1.0" in log
+    assert re.search(r"warm-up query took 1\.\d\d s: stale_timeout_s=0.5 s does not exceed", log)
     assert "Traceback" not in log
 
 

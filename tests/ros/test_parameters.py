@@ -5,6 +5,7 @@ import sys
 
 import pytest
 
+from litevla.control import ExecutorConfig
 from litevla.ros.parameters import (
     CaptureParameters,
     InferParameters,
@@ -74,3 +75,16 @@ def test_make_policy_takes_a_backend_name_or_module_callable():
     assert policy.text == "forward_0.1_1.0s"
     with pytest.raises(ValueError, match="neither one of"):
         make_policy("no_such_backend", PolicyConfig())
+
+
+def test_executor_limits_left_at_zero_cover_the_measured_latency_and_small_ones_are_refused():
+    derived = InferParameters().executor_config(latency_s=2.5)
+    assert derived.stale_timeout_s > 2.5 and derived.max_frame_age_s > 2.5
+    fast = InferParameters().executor_config(latency_s=0.05)
+    assert fast.stale_timeout_s == ExecutorConfig.stale_timeout_s, "the default covers it"
+    chosen = InferParameters(stale_timeout_s=4.0, max_frame_age_s=3.0).executor_config(2.5)
+    assert (chosen.stale_timeout_s, chosen.max_frame_age_s) == (4.0, 3.0)
+    with pytest.raises(ValueError, match=r"stale_timeout_s=1.5 s does not exceed .* 2.5 s"):
+        InferParameters(stale_timeout_s=1.5).executor_config(2.5)
+    with pytest.raises(ValueError, match=r"max_frame_age_s=2.0 s does not exceed .* 2.5 s"):
+        InferParameters(max_frame_age_s=2.0).executor_config(2.5)

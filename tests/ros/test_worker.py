@@ -8,7 +8,7 @@ import pytest
 from litevla.control import ChunkExecutor, ExecutorConfig
 from litevla.policy import prediction_from_text
 from litevla.ros.convert import FrameError
-from litevla.ros.worker import FUTURE_TOLERANCE_S, NewestFrameWorker, derived_limit, warm_up
+from litevla.ros.worker import FUTURE_TOLERANCE_S, NewestFrameWorker, warm_up
 
 
 class Clock:
@@ -199,10 +199,6 @@ def test_run_wakes_on_each_frame_and_stop_ends_it():
     assert not thread.is_alive() and policy.frames == [5]
 
 
-def test_limits_are_derived_from_the_warm_up_latency_or_refused_with_both_numbers():
+def test_warm_up_measures_one_query():
     clock = Clock()
     assert warm_up(SlowPolicy(clock, 2.5), "drive", clock) == pytest.approx(2.5)
-    assert derived_limit("stale_timeout_s", 0.0, 2.5) == pytest.approx(5.5)
-    assert derived_limit("stale_timeout_s", 3.0, 2.5) == 3.0
-    with pytest.raises(ValueError, match=r"stale_timeout_s=1.5 s does not exceed .* 2.50 s"):
-        derived_limit("stale_timeout_s", 1.5, 2.5)
