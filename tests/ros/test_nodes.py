@@ -127,11 +127,14 @@ def test_capture_in_sim_survives_sigkill_and_prepares(ros, tmp_path):
     ros.start("bridge", "sim_bridge", seed=3, operator=True)
     ros.wait_for("/camera/image_raw", 5, timeout_s=60)
     ros.start("capture", "capture_node", dataset=str(dataset), instruction="drive to the target")
-    time.sleep(8.0)
-    ros.stop("capture", signal.SIGKILL)
     episode = dataset / "episodes" / "episode_000000"
+    deadline = time.time() + 60
+    while time.time() < deadline and not (episode / "frames.jsonl").exists():
+        time.sleep(0.1)  # the node starts (on a loaded host, seconds)
+    time.sleep(6.0)
+    ros.stop("capture", signal.SIGKILL)
     listed = [json.loads(line) for line in (episode / "frames.jsonl").read_text().splitlines()]
-    assert len(listed) >= 40, "about 10 Hz for the seconds it ran"
+    assert len(listed) >= 40, "about 10 Hz for the 6 s it ran"
     on_disk = {path.name for path in (episode / "frames").iterdir()}
     assert {row["file"].split("/")[1] for row in listed} <= on_disk
     assert len(on_disk) - len(listed) <= 1, "a SIGKILL loses at most the frame being written"
