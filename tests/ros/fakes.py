@@ -43,23 +43,26 @@ def forward_then_stall(config):
 
 
 class SlowOracle:
-    """Plans from the robot's true pose and answers ``LITEVLA_TEST_LATENCY_S`` later.
+    """Plans from the robot's true state and answers ``LITEVLA_TEST_LATENCY_S`` later.
 
-    A stand-in for a slow model that drives well: it reads ``/odom`` of the sim bridge (in the
-    inference process, on a node of its own) and, at each query, aims at the target of arena
-    ``LITEVLA_TEST_ARENA`` with one chunk that lasts twice the latency plus a second at a speed
-    that would just close the gap in that time, so it never plans past the target. Every fifth
-    query after the warm-up takes twice as long and answers ``backward_0.05_1.0s``: a chunk
-    that the executor must discard as computed on a frame older than the limit, so a
-    ``-0.05`` on ``/cmd_vel`` shows it was executed.
+    A stand-in for a slow model that drives well under ``latency_aware`` execution: it reads
+    ``/odom`` of the sim bridge (in the inference process, on a node of its own) and aims at
+    the target of arena ``LITEVLA_TEST_ARENA`` with a chunk of ``2 * latency + 1`` s. The
+    executor skips the chunk's first ``latency`` s (the robot spent them on the running
+    chunk), so the oracle plans from where the running motion will have taken the robot by
+    then, and picks the speed that closes the remaining gap, never more, in the rest of the
+    chunk. Every fifth query after the warm-up takes twice as long and answers ``backward``:
+    a chunk that the executor must discard as computed on a frame older than the limit, so a
+    backward command on ``/cmd_vel`` shows it was executed.
     """
 
-    POISON = "backward_0.05_1.0s"
+    POISON_MPS = 0.05
+    POISON = f"backward_{POISON_MPS}_1.0s"
     STOP_WITHIN_M = 0.3
     """Robot centre to target surface (m) at which it says ``stop``: inside the 0.35 m success
     radius, 0.13 m from touching."""
 
-    def __init__(self) -> None:
+    def __init__(self, limits) -> None:
         import threading
 
         import rclpy
@@ -68,9 +71,10 @@ class SlowOracle:
 
         from litevla.sim.world import SimConfig, make_arena
 
+        self.limits = limits
         self.latency_s = float(os.environ["LITEVLA_TEST_LATENCY_S"])
         self.target = make_arena(int(os.environ["LITEVLA_TEST_ARENA"]), SimConfig()).target
-        self.pose: tuple[float, float, float] | None = None
+        self.state: tuple[float, float, float, float, float] | None = None
         self.calls = 0
         self.node = rclpy.create_node("litevla_test_oracle")
         self.node.create_subscription(Odometry, "/odom", self.on_odom, 10)
@@ -81,8 +85,8 @@ class SlowOracle:
     def on_odom(self, msg) -> None:
         import math
 
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        self.pose = p.x, p.y, 2 * math.atan2(q.z, q.w)
+        p, q, twist = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+        self.state = p.x, p.y, 2 * math.atan2(q.z, q.w), twist.linear.x, twist.angular.z
 
     def plan(self) -> str:
         import math
@@ -90,31 +94,35 @@ class SlowOracle:
         from litevla.actions import Action, format_action
         from litevla.sim.world import wrap_angle
 
-        if self.pose is None:
+        if self.state is None:
             return "stop"
-        x, y, yaw = self.pose
+        x, y, yaw, linear_mps, angular_radps = self.state
         gap_m = math.hypot(self.target.x - x, self.target.y - y) - self.target.radius
         bearing = wrap_angle(math.atan2(self.target.y - y, self.target.x - x) - yaw)
+        gap_m -= linear_mps * self.latency_s  # where the running chunk takes it meanwhile
+        bearing -= angular_radps * self.latency_s
         duration_s = round(2 * self.latency_s + 1.0, 1)
+        run_s = duration_s - self.latency_s  # the part of the chunk that is executed
         if gap_m <= self.STOP_WITHIN_M + 0.02:
             return "stop"
         if abs(bearing) > 0.1:
-            verb, speed = ("turn_left" if bearing > 0 else "turn_right"), abs(bearing)
+            verb, rate = ("turn_left" if bearing > 0 else "turn_right"), abs(bearing) / run_s
         else:
-            verb, speed = "forward", min(gap_m - self.STOP_WITHIN_M, 0.2 * duration_s)
-        speed = max(0.01, round(speed / duration_s, 2))
-        return format_action(Action(verb, speed, duration_s))
+            verb, rate = "forward", min((gap_m - self.STOP_WITHIN_M) / run_s, 0.2)
+        rate = round(rate, 2)
+        return format_action(Action(verb, rate, duration_s)) if rate > 0 else "stop"
 
     def predict(self, image, instruction):
         self.calls += 1
         text = self.plan()
         slow = self.calls > 1 and self.calls % 5 == 0
         time.sleep(self.latency_s * (2 if slow else 1))
-        return prediction_from_text(self.POISON if slow else text, {"total": self.latency_s})
+        text = self.POISON if slow else text
+        return prediction_from_text(text, {"total": self.latency_s}, self.limits)
 
 
 def slow_oracle(config):
-    return SlowOracle()
+    return SlowOracle(config.limits)
 
 
 def slow_forward(config):

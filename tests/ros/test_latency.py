@@ -1,0 +1,90 @@
+"""A policy that needs seconds per query, through ROS 2: steady commands, fresh chunks, safe stops.
+
+The fake (``tests.ros.fakes:slow_oracle``) plans from the true pose and sleeps 1.0 s or 2.5 s
+per query; every fifth query takes twice as long and answers a ``backward`` chunk that must be
+discarded as computed on a frame older than ``max_frame_age_s``. The node runs its default
+execution policy on its own clock. Rates and jitter come from the ``TwistStamped`` stamps the
+node sets when it publishes, so they measure the node, not this listener. The rate is asserted
+everywhere; the p99 jitter bar (< 5 ms) only on a host with idle cores, since on a shared host
+at full load a niced process waits tens of ms for a core whatever it does (the test prints
+the figure; ``litevla bench ros`` measures it).
+"""
+
+import json
+import os
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import TwistStamped
+from std_msgs.msg import String
+
+from litevla.ros.convert import stamp_ns
+from litevla.ros.parameters import STATUS_TOPIC, TIMING_TOPIC
+
+from .fakes import SlowOracle
+
+ARENA = 1001
+"""0.96 m from the target, 0.29 rad off it, nothing in the way."""
+CONTACT_M = 0.17
+"""Robot centre to target surface (m) at which the bumper touches (the base radius)."""
+
+
+@pytest.mark.parametrize("latency_s", [1.0, 2.5])
+def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(ros, latency_s):
+    ros.env |= {"LITEVLA_TEST_LATENCY_S": str(latency_s), "LITEVLA_TEST_ARENA": str(ARENA)}
+    max_frame_age_s = 1.6 * latency_s
+    for topic, kind in (("/cmd_vel", TwistStamped), (TIMING_TOPIC, String), (STATUS_TOPIC, String)):
+        ros.listen(topic, kind)
+    ros.start("bridge", "sim_bridge", seed=ARENA, stamped=True)
+    ros.start(
+        "infer",
+        "infer_node",
+        backend="tests.ros.fakes:slow_oracle",
+        stamped=True,
+        max_frame_age_s=max_frame_age_s,
+        max_duration_s=2 * latency_s + 1.0,
+    )
+    ros.wait_for(TIMING_TOPIC, 1, timeout_s=90)
+    deadline, stopped_since = time.time() + 25 * latency_s + 20, None
+    while time.time() < deadline:
+        time.sleep(0.5)
+        commands = ros.messages("/cmd_vel")[-20:]
+        still = all(m.twist.linear.x == 0 and m.twist.angular.z == 0 for _, m in commands)
+        stopped_since = (stopped_since or time.time()) if still else None
+        if stopped_since and time.time() - stopped_since > 3 * latency_s + 1:
+            break  # it has said stop, or stands still short of the target
+    commands = [m for _, m in ros.messages("/cmd_vel")]
+    timings = [json.loads(m.data) for _, m in ros.messages(TIMING_TOPIC)]
+    statuses = [json.loads(m.data) for _, m in ros.messages(STATUS_TOPIC)]
+    log = ros.log("infer")[-3000:]
+
+    publish_ms = np.diff([stamp_ns(m.header.stamp) for m in commands]) / 1e6
+    jitter_ms = np.abs(publish_ms - 50.0)
+    print(
+        f"latency {latency_s} s: {len(commands)} commands, median period "
+        f"{np.median(publish_ms):.2f} ms, jitter p99 {np.percentile(jitter_ms, 99):.2f} ms, "
+        f"max {jitter_ms.max():.2f} ms; {len(timings)} queries; final {statuses[-1]}"
+    )
+    assert len(commands) > 200
+    span_s = (stamp_ns(commands[-1].header.stamp) - stamp_ns(commands[0].header.stamp)) / 1e9
+    assert abs((len(commands) - 1) / span_s - 20.0) < 1.0, "20 Hz: the timer does not fall behind"
+    assert publish_ms.max() < 250.0, "the base (0.5 s command timeout) never goes without"
+    if os.getloadavg()[0] < 0.5 * (os.cpu_count() or 1):  # the bar, where the host is idle
+        assert float(np.percentile(jitter_ms, 99)) < 5.0, "p99 jitter under 5 ms"
+
+    stale = [t for t in timings if t["frame_age_s"] > max_frame_age_s]
+    assert stale, "the fake's slow answers arrived on frames older than the limit"
+    assert not any(t["executed"] for t in stale), "a stale chunk was executed"
+    assert all(t["executed"] for t in timings if t["frame_age_s"] <= max_frame_age_s)
+    assert all(t["execution"] == "latency_aware" for t in timings)
+    assert not any(m.twist.linear.x == -SlowOracle.POISON_MPS for m in commands), log
+
+    assert all(s["collision_steps"] == 0 for s in statuses), statuses[-1]
+    closest = min(s["distance_to_target_m"] for s in statuses)
+    assert closest > CONTACT_M + 0.05, f"it pushed towards the target: {closest:.3f} m"
+    start, final = statuses[0], statuses[-1]
+    assert final["distance_to_target_m"] < start["distance_to_target_m"] - 0.3, "it drove"
+    reached = final["reached_target"]
+    print(f"reached the target: {reached} ({final['distance_to_target_m']:.2f} m left)")
+    assert reached or stopped_since, "it reached the target or stands still short of it"
