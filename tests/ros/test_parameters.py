@@ -88,3 +88,20 @@ def test_executor_limits_left_at_zero_cover_the_measured_latency_and_small_ones_
         InferParameters(stale_timeout_s=1.5).executor_config(2.5)
     with pytest.raises(ValueError, match=r"max_frame_age_s=2.0 s does not exceed .* 2.5 s"):
         InferParameters(max_frame_age_s=2.0).executor_config(2.5)
+
+
+def test_the_turtlebot4_config_sets_only_declared_parameters_and_derives_the_watchdog():
+    import yaml
+
+    config = yaml.safe_load((REPO / "ros/litevla_ros/config/turtlebot4.yaml").read_text())
+    kinds = {
+        "litevla_infer": InferParameters,
+        "litevla_capture": CaptureParameters,
+        "litevla_sim_bridge": SimBridgeParameters,
+    }
+    for node, kind in kinds.items():
+        values = config[node]["ros__parameters"]
+        assert set(values) <= set(defaults(kind)), (node, set(values) - set(defaults(kind)))
+        kind(**values)  # and they validate
+    infer = config["litevla_infer"]["ros__parameters"]
+    assert infer["stale_timeout_s"] == 0.0 and infer["max_frame_age_s"] == 0.0

@@ -9,7 +9,13 @@ litevla_infer:
     cmd_topic: /cmd_vel
     stamped: true
     control_rate_hz: 20.0
-    stale_timeout_s: 1.5
+    execution: latency_aware
+    # 0: derived at start from the warm-up query's latency (seconds on a Raspberry Pi 4);
+    # a fixed value at or below that latency is refused at start. See docs/ros_node.md.
+    stale_timeout_s: 0.0
+    max_frame_age_s: 0.0
+    enabled_at_start: true  # /litevla/enable (std_msgs/Bool, transient local) overrides
+    max_frame_pixels: 8294400
     max_linear_mps: 0.3
     max_angular_radps: 1.0
     max_duration_s: 5.0
