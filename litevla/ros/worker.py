@@ -31,6 +31,9 @@ from litevla.control import ChunkExecutor
 from litevla.policy import Policy, Prediction
 from litevla.ros.convert import FrameError
 
+COUNTED = ("refused_stamps", "rejected_frames", "policy_errors", "dropped_disabled")
+"""What the worker counts: frames refused on arrival for their stamp, frames that did not
+decode, queries that raised, answers that finished after the operator disabled the node."""
 FUTURE_TOLERANCE_S = 0.05
 """How far (s) a stamp may lie ahead of the node's clock: camera driver and node read the same
 clock on one host, so more than this is a clock or driver fault, not jitter."""
@@ -74,8 +77,7 @@ class NewestFrameWorker:
         self.instruction, self.clock = instruction, clock
         self.max_frame_age_s = max_frame_age_s
         self.report, self.warn = report, warn
-        self.counts: Counter[str] = Counter()
-        """``rejected_frames``, ``refused_stamps``, ``policy_errors``, ``dropped_disabled``."""
+        self.counts: Counter[str] = Counter(dict.fromkeys(COUNTED, 0))
         self._slot: tuple[Any, float] | None = None
         self._enabled = True
         self._running = True
