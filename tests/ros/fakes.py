@@ -48,19 +48,23 @@ class SlowOracle:
     A stand-in for a slow model that drives well under ``latency_aware`` execution: it reads
     ``/odom`` of the sim bridge (in the inference process, on a node of its own) and aims at
     the target of arena ``LITEVLA_TEST_ARENA`` with a chunk of ``2 * latency + 1`` s. The
-    executor skips the chunk's first ``latency`` s (the robot spent them on the running
-    chunk), so the oracle plans from where the running motion will have taken the robot by
-    then, and picks the speed that closes the remaining gap, never more, in the rest of the
-    chunk. Every fifth query after the warm-up takes twice as long and answers ``backward``:
+    executor skips the chunk's first ``latency`` s (the robot spends them on the running
+    chunk, its previous answer), so the oracle plans from where that answer will have taken
+    the robot by then (from its commanded velocity: the measured one lags behind a chunk that
+    has just begun), and picks the speed that closes the remaining gap, never more, in the rest
+    of the chunk. Every fifth query after the warm-up takes twice as long and answers ``backward``:
     a chunk that the executor must discard as computed on a frame older than the limit, so a
     backward command on ``/cmd_vel`` shows it was executed.
     """
 
     POISON_MPS = 0.05
     POISON = f"backward_{POISON_MPS}_1.0s"
-    STOP_WITHIN_M = 0.3
-    """Robot centre to target surface (m) at which it says ``stop``: inside the 0.35 m success
-    radius, 0.13 m from touching."""
+    STOP_WITHIN_M = 0.32
+    """Robot centre to target surface (m) where it plans to stop: inside the 0.35 m success
+    radius, 0.15 m from touching."""
+    APPROACH = (0.6, 0.1)
+    """Within this distance (m) it drives at most this fast (m/s), as the operator slows
+    down near the target: every timing error then costs half the distance."""
 
     def __init__(self, limits) -> None:
         import threading
@@ -74,7 +78,8 @@ class SlowOracle:
         self.limits = limits
         self.latency_s = float(os.environ["LITEVLA_TEST_LATENCY_S"])
         self.target = make_arena(int(os.environ["LITEVLA_TEST_ARENA"]), SimConfig()).target
-        self.state: tuple[float, float, float, float, float] | None = None
+        self.state: tuple[float, float, float] | None = None
+        self.running = (0.0, 0.0)  # linear m/s, angular rad/s of the previous answer
         self.calls = 0
         self.node = rclpy.create_node("litevla_test_oracle")
         self.node.create_subscription(Odometry, "/odom", self.on_odom, 10)
@@ -85,8 +90,8 @@ class SlowOracle:
     def on_odom(self, msg) -> None:
         import math
 
-        p, q, twist = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
-        self.state = p.x, p.y, 2 * math.atan2(q.z, q.w), twist.linear.x, twist.angular.z
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        self.state = p.x, p.y, 2 * math.atan2(q.z, q.w)
 
     def plan(self) -> str:
         import math
@@ -96,7 +101,8 @@ class SlowOracle:
 
         if self.state is None:
             return "stop"
-        x, y, yaw, linear_mps, angular_radps = self.state
+        x, y, yaw = self.state
+        linear_mps, angular_radps = self.running
         gap_m = math.hypot(self.target.x - x, self.target.y - y) - self.target.radius
         bearing = wrap_angle(math.atan2(self.target.y - y, self.target.x - x) - yaw)
         gap_m -= linear_mps * self.latency_s  # where the running chunk takes it meanwhile
@@ -108,16 +114,21 @@ class SlowOracle:
         if abs(bearing) > 0.1:
             verb, rate = ("turn_left" if bearing > 0 else "turn_right"), abs(bearing) / run_s
         else:
-            verb, rate = "forward", min((gap_m - self.STOP_WITHIN_M) / run_s, 0.2)
+            top_mps = self.APPROACH[1] if gap_m < self.APPROACH[0] else 0.2
+            verb, rate = "forward", min((gap_m - self.STOP_WITHIN_M) / run_s, top_mps)
         rate = round(rate, 2)
         return format_action(Action(verb, rate, duration_s)) if rate > 0 else "stop"
 
     def predict(self, image, instruction):
+        from litevla.actions import parse_action
+
         self.calls += 1
-        text = self.plan()
         slow = self.calls > 1 and self.calls % 5 == 0
+        text = self.POISON if slow else self.plan()
+        if not slow:
+            action = parse_action(text, self.limits)
+            self.running = action.linear_x, action.angular_z
         time.sleep(self.latency_s * (2 if slow else 1))
-        text = self.POISON if slow else text
         return prediction_from_text(text, {"total": self.latency_s}, self.limits)
 
 
