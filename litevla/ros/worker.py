@@ -155,6 +155,8 @@ class NewestFrameWorker:
             self._count("policy_errors", f"policy failed, stopping: {error!r}")
             return None
         with self._changed:  # not between an operator's disable and its fault
+            if not self._running:  # stopped while the query ran: the node may be gone
+                return None
             if not self._enabled:
                 self.counts["dropped_disabled"] += 1
                 return None
