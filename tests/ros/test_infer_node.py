@@ -214,7 +214,8 @@ def test_on_sim_time_timer_executor_and_stamps_follow_the_bridges_clock(ros):
     start_infer(ros, use_sim_time=True)
     ros.wait_for(TIMING_TOPIC, 5, timeout_s=60)
     timings = [json.loads(m.data) for _, m in ros.messages(TIMING_TOPIC)]
-    assert all(0.0 < t["frame_age_s"] < 1.0 and t["executed"] for t in timings), timings
+    # sim time advances in /clock steps, so a 50 ms query may see none pass: age >= 0
+    assert all(0.0 <= t["frame_age_s"] < 1.0 and t["executed"] for t in timings), timings
     assert all(t["frame_stamp_ns"] < 3600e9 for t in timings), "sim time starts at 0, not 1970"
     assert "sim time" in ros.log("infer")
     arrivals = [t for t, m in ros.messages("/cmd_vel")[-40:]]
