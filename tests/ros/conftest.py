@@ -7,6 +7,7 @@ import subprocess
 import threading
 import time
 from pathlib import Path
+from typing import IO
 
 import pytest
 
@@ -14,9 +15,26 @@ from litevla.ros import loopback_environment
 from litevla.ros.up import node_command
 
 REPO = Path(__file__).resolve().parents[2]
-DOMAINS = itertools.count(10 + os.getpid() % 40)
-"""A fresh ROS_DOMAIN_ID per test (Fast DDS allows 0-232 on Linux), offset by pid so that two
-test runs on one host do not share one."""
+DOMAINS = (100 + n % 133 for n in itertools.count(os.getpid()))
+"""Candidate ROS_DOMAIN_IDs (Fast DDS allows 0-232 on Linux), one per test, offset by pid."""
+
+
+def claim_domain() -> tuple[int, IO[str]]:
+    """The next domain no other test process on this host holds, and the lock that holds it.
+
+    Two test runs side by side (several sessions share a host) otherwise hear each other's
+    nodes: a listener then counts another run's commands or timing messages."""
+    import fcntl
+
+    for domain in DOMAINS:
+        lock = open(f"/tmp/litevla-ros-domain-{domain}.lock", "w")  # noqa: SIM115
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.close()
+            continue
+        return domain, lock
+    raise AssertionError("unreachable: DOMAINS is endless")
 
 
 class Harness:
@@ -103,9 +121,10 @@ class Harness:
 
 @pytest.fixture
 def ros(tmp_path, monkeypatch):
-    domain = next(DOMAINS)
+    domain, lock = claim_domain()
     for name, value in loopback_environment(domain, {}).items():
         monkeypatch.setenv(name, value)  # this process's listener: loopback only, too
     harness = Harness(domain, tmp_path)
     yield harness
     harness.close()
+    lock.close()

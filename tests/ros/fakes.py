@@ -45,16 +45,18 @@ def forward_then_stall(config):
 class SlowOracle:
     """Plans from the robot's true state and answers ``LITEVLA_TEST_LATENCY_S`` later.
 
-    A stand-in for a slow model that drives well under ``latency_aware`` execution: it reads
-    ``/odom`` of the sim bridge (in the inference process, on a node of its own) and aims at
-    the target of arena ``LITEVLA_TEST_ARENA`` with a chunk of ``2 * latency + 1`` s. The
-    executor skips the chunk's first ``latency`` s (the robot spends them on the running
-    chunk, its previous answer), so the oracle plans from where that answer will have taken
-    the robot by then (from its commanded velocity: the measured one lags behind a chunk that
-    has just begun), and picks the speed that closes the remaining gap, never more, in the rest
-    of the chunk. Every fifth query after the warm-up takes twice as long and answers ``backward``:
-    a chunk that the executor must discard as computed on a frame older than the limit, so a
-    backward command on ``/cmd_vel`` shows it was executed.
+    A stand-in for a slow model that drives well: it reads ``/odom`` of the sim bridge (in the
+    inference process, on a node of its own) and aims at the target of arena
+    ``LITEVLA_TEST_ARENA`` with a chunk of ``2 * latency + 1`` s. While it thinks, the robot
+    runs its previous answer (it stands still under ``stop_and_wait``, named by
+    ``LITEVLA_TEST_EXECUTION``), so it plans from where that answer will have taken the robot
+    by the time this one arrives (from the commanded velocity: the measured one lags behind a
+    chunk that has just begun), and picks the speed that closes the remaining gap, never more,
+    if the chunk runs in full from its arrival. Every execution policy runs a chunk at most
+    that long from its arrival, so it never plans past the target. Every fifth query after the
+    warm-up takes twice as long and answers ``backward``: a chunk that the executor must
+    discard as computed on a frame older than the limit, so a backward command on
+    ``/cmd_vel`` shows it was executed.
     """
 
     POISON_MPS = 0.05
@@ -108,14 +110,14 @@ class SlowOracle:
         gap_m -= linear_mps * self.latency_s  # where the running chunk takes it meanwhile
         bearing -= angular_radps * self.latency_s
         duration_s = round(2 * self.latency_s + 1.0, 1)
-        run_s = duration_s - self.latency_s  # the part of the chunk that is executed
         if gap_m <= self.STOP_WITHIN_M + 0.02:
             return "stop"
         if abs(bearing) > 0.1:
-            verb, rate = ("turn_left" if bearing > 0 else "turn_right"), abs(bearing) / run_s
+            verb = "turn_left" if bearing > 0 else "turn_right"
+            rate = abs(bearing) / duration_s
         else:
             top_mps = self.APPROACH[1] if gap_m < self.APPROACH[0] else 0.2
-            verb, rate = "forward", min((gap_m - self.STOP_WITHIN_M) / run_s, top_mps)
+            verb, rate = "forward", min((gap_m - self.STOP_WITHIN_M) / duration_s, top_mps)
         rate = round(rate, 2)
         return format_action(Action(verb, rate, duration_s)) if rate > 0 else "stop"
 
@@ -125,7 +127,7 @@ class SlowOracle:
         self.calls += 1
         slow = self.calls > 1 and self.calls % 5 == 0
         text = self.POISON if slow else self.plan()
-        if not slow:
+        if not slow and os.environ.get("LITEVLA_TEST_EXECUTION") != "stop_and_wait":
             action = parse_action(text, self.limits)
             self.running = action.linear_x, action.angular_z
         time.sleep(self.latency_s * (2 if slow else 1))

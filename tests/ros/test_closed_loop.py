@@ -10,6 +10,8 @@ reached; this test asks only that it gets there and stays).
 """
 
 import json
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -108,6 +110,16 @@ def arena_gguf(arena_policy, tmp_path_factory):
     return out
 
 
+@pytest.fixture
+def busy_core():
+    """A second CPU-bound process beside the loop for the whole drive, as on a robot whose
+    other software keeps one core busy."""
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    yield hog
+    hog.kill()
+    hog.wait()
+
+
 def drive_to_the_target(ros, backend, checkpoint):
     from geometry_msgs.msg import Twist
     from std_msgs.msg import String
@@ -137,9 +149,13 @@ def drive_to_the_target(ros, backend, checkpoint):
     assert {a.split("_")[0] for a in actions} >= {"turn", "forward"}, actions[-40:]
 
 
-def test_a_trained_policy_drives_to_the_target_through_ros(ros, arena_policy):
+def test_a_trained_policy_drives_to_the_target_through_ros_beside_a_busy_core(
+    ros, arena_policy, busy_core
+):
     drive_to_the_target(ros, "torch", arena_policy)
 
 
-def test_its_gguf_export_drives_to_the_target_through_ros(ros, arena_gguf):
+def test_its_gguf_export_drives_to_the_target_through_ros_beside_a_busy_core(
+    ros, arena_gguf, busy_core
+):
     drive_to_the_target(ros, "gguf", arena_gguf)

@@ -2,8 +2,8 @@
 
 The fake (``tests.ros.fakes:slow_oracle``) plans from the true pose and sleeps 1.0 s or 2.5 s
 per query; every fifth query takes twice as long and answers a ``backward`` chunk that must be
-discarded as computed on a frame older than ``max_frame_age_s``. The node runs its default
-execution policy on its own clock. Rates and jitter come from the ``TwistStamped`` stamps the
+discarded as computed on a frame older than ``max_frame_age_s``. Each execution policy runs on
+the node's own clock. Rates and jitter come from the ``TwistStamped`` stamps the
 node sets when it publishes, so they measure the node, not this listener. The rate is asserted
 everywhere; the p99 jitter bar (< 5 ms) only on a host with idle cores, since on a shared host
 at full load a niced process waits tens of ms for a core whatever it does (the test prints
@@ -19,6 +19,7 @@ import pytest
 from geometry_msgs.msg import TwistStamped
 from std_msgs.msg import String
 
+from litevla.control import EXECUTION_POLICIES
 from litevla.ros.convert import stamp_ns
 from litevla.ros.parameters import STATUS_TOPIC, TIMING_TOPIC
 
@@ -30,9 +31,16 @@ CONTACT_M = 0.17
 """Robot centre to target surface (m) at which the bumper touches (the base radius)."""
 
 
+@pytest.mark.parametrize("execution", EXECUTION_POLICIES)
 @pytest.mark.parametrize("latency_s", [1.0, 2.5])
-def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(ros, latency_s):
-    ros.env |= {"LITEVLA_TEST_LATENCY_S": str(latency_s), "LITEVLA_TEST_ARENA": str(ARENA)}
+def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(
+    ros, latency_s, execution
+):
+    ros.env |= {
+        "LITEVLA_TEST_LATENCY_S": str(latency_s),
+        "LITEVLA_TEST_ARENA": str(ARENA),
+        "LITEVLA_TEST_EXECUTION": execution,
+    }
     max_frame_age_s = 1.6 * latency_s
     for topic, kind in (("/cmd_vel", TwistStamped), (TIMING_TOPIC, String), (STATUS_TOPIC, String)):
         ros.listen(topic, kind)
@@ -42,6 +50,7 @@ def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(r
         "infer_node",
         backend="tests.ros.fakes:slow_oracle",
         stamped=True,
+        execution=execution,
         max_frame_age_s=max_frame_age_s,
         max_duration_s=2 * latency_s + 1.0,
     )
@@ -62,7 +71,7 @@ def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(r
     publish_ms = np.diff([stamp_ns(m.header.stamp) for m in commands]) / 1e6
     jitter_ms = np.abs(publish_ms - 50.0)
     print(
-        f"latency {latency_s} s: {len(commands)} commands, median period "
+        f"{execution}, latency {latency_s} s: {len(commands)} commands, median period "
         f"{np.median(publish_ms):.2f} ms, jitter p99 {np.percentile(jitter_ms, 99):.2f} ms, "
         f"max {jitter_ms.max():.2f} ms; {len(timings)} queries; final {statuses[-1]}"
     )
@@ -77,7 +86,7 @@ def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(r
     assert stale, "the fake's slow answers arrived on frames older than the limit"
     assert not any(t["executed"] for t in stale), "a stale chunk was executed"
     assert all(t["executed"] for t in timings if t["frame_age_s"] <= max_frame_age_s)
-    assert all(t["execution"] == "latency_aware" for t in timings)
+    assert all(t["execution"] == execution for t in timings)
     assert not any(m.twist.linear.x == -SlowOracle.POISON_MPS for m in commands), log
 
     assert all(s["collision_steps"] == 0 for s in statuses), statuses[-1]

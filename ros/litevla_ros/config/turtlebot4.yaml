@@ -9,7 +9,7 @@ litevla_infer:
     cmd_topic: /cmd_vel
     stamped: true
     control_rate_hz: 20.0
-    execution: latency_aware
+    # execution: the executor's default unless set (see litevla/control.py, experiments/latency)
     # 0: derived at start from the warm-up query's latency (seconds on a Raspberry Pi 4);
     # a fixed value at or below that latency is refused at start. See docs/ros_node.md.
     stale_timeout_s: 0.0
