@@ -92,7 +92,7 @@ def run_demo(out: Path) -> Path:
     from litevla.data.prepare import prepare_dataset
     from litevla.edge.export import ExportConfig, export_gguf, gguf_bytes
     from litevla.recipe import default_policy, ensure_default_dataset
-    from litevla.ros.bench import run_loop, summarize
+    from litevla.ros.loop import run_loop, summarize
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import compare_with_operator, evaluate
     from litevla.training.card import EVAL_DIR, write_model_card
@@ -175,7 +175,7 @@ def run_demo(out: Path) -> Path:
         f"{'reached' if status.get('reached_target') else 'not reached'} in "
         f"{loop['wall_s']:.0f} s; "
         f"{ros['queries_per_s']:.1f} queries/s; camera to /cmd_vel "
-        f"{ros['to_cmd_ms_median']:.0f} ms median; control {ros['control_hz']:.2f} Hz, "
+        f"{ros['to_cmd_ms_median']:.0f} ms median; control {ros['control_rate_hz']:.2f} Hz, "
         f"p99 jitter {ros['jitter_ms_p99']:.2f} ms |",
         "",
         "## Stages",

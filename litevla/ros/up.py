@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from litevla.ros import loopback_environment, sim_instruction
+from litevla.runs import EDGE_EXPORT
 
 
 def node_command(module: str, parameters: dict[str, object]) -> list[str]:
@@ -44,7 +45,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="litevla-ros-up", description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1000, help="simulated arena")
     parser.add_argument("--backend", default="gguf")
-    parser.add_argument("--checkpoint", type=Path, default=Path("runs/edge/tiny_sim"))
+    parser.add_argument("--checkpoint", type=Path, default=EDGE_EXPORT)
     parser.add_argument("--capture", type=Path, help="record operator teleop into this dataset")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", 42)))
     parser.add_argument("--seconds", type=float, default=0.0, help="stop after this; 0 = never")

@@ -10,6 +10,8 @@ reached; this test asks only that it gets there and stays).
 """
 
 import json
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -24,7 +26,7 @@ from litevla.data.prepare import prepare_dataset
 from litevla.model.prompt import action_question
 from litevla.policy import Prediction
 from litevla.ros import sim_instruction
-from litevla.ros.sim_bridge import STATUS_TOPIC
+from litevla.ros.parameters import STATUS_TOPIC
 from litevla.runtime import PolicyConfig, load_policy
 from litevla.sim.evaluate import EvalConfig, OraclePolicy, evaluate_episode
 from litevla.sim.record import RecordConfig, record_dataset
@@ -110,6 +112,16 @@ def arena_gguf(arena_policy, tmp_path_factory):
     return out
 
 
+@pytest.fixture
+def busy_core():
+    """A second CPU-bound process beside the loop for the whole drive, as on a robot whose
+    other software keeps one core busy."""
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    yield hog
+    hog.kill()
+    hog.wait()
+
+
 def drive_to_the_target(ros, backend, checkpoint):
     from geometry_msgs.msg import Twist
     from std_msgs.msg import String
@@ -139,9 +151,13 @@ def drive_to_the_target(ros, backend, checkpoint):
     assert {a.split("_")[0] for a in actions} >= {"turn", "forward"}, actions[-40:]
 
 
-def test_a_trained_policy_drives_to_the_target_through_ros(ros, arena_policy):
+def test_a_trained_policy_drives_to_the_target_through_ros_beside_a_busy_core(
+    ros, arena_policy, busy_core
+):
     drive_to_the_target(ros, "torch", arena_policy)
 
 
-def test_its_gguf_export_drives_to_the_target_through_ros(ros, arena_gguf):
+def test_its_gguf_export_drives_to_the_target_through_ros_beside_a_busy_core(
+    ros, arena_gguf, busy_core
+):
     drive_to_the_target(ros, "gguf", arena_gguf)
