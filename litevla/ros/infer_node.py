@@ -15,7 +15,7 @@ The operator's override is ``/litevla/enable`` (``std_msgs/Bool``, reliable, tra
 ``false`` gives zero velocity from the next control tick and no motion until ``true``; the
 state at start is ``enabled_at_start`` (default true; a latched ``false`` published earlier
 wins). Behind twist_mux, publish on a topic of its own at a priority below teleop (see
-``docs/ros_node.md``). Parameters: :class:`~litevla.ros.parameters.InferParameters`.
+``docs/ros.md``). Parameters: :class:`~litevla.ros.parameters.InferParameters`.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ litevla_infer:
     control_rate_hz: 20.0
     # execution: the executor's default unless set (see litevla/control.py, experiments/latency)
     # 0: derived at start from the warm-up query's latency (seconds on a Raspberry Pi 4);
-    # a fixed value at or below that latency is refused at start. See docs/ros_node.md.
+    # a fixed value at or below that latency is refused at start. See docs/ros.md.
     stale_timeout_s: 0.0
     max_frame_age_s: 0.0
     enabled_at_start: true  # /litevla/enable (std_msgs/Bool, transient local) overrides
