@@ -58,6 +58,9 @@ ENABLE_QOS = QoSProfile(
 )
 CLOCK_WAIT_S = 10.0
 """How long a node with ``use_sim_time`` waits for a first ``/clock`` message at start."""
+ENABLE_WAIT_S = 2.0
+"""How long the node listens for a latched ``/litevla/enable`` before it takes any frame: DDS
+discovery takes a moment, and an earlier ``false`` must win before a first query can move."""
 
 
 class InferNode(Node):
@@ -93,6 +96,7 @@ class InferNode(Node):
         self.timing_pub = self.create_publisher(String, TIMING_TOPIC, 10)
         self.diagnostics_pub = self.create_publisher(String, DIAGNOSTICS_TOPIC, 10)
         self.create_subscription(Bool, ENABLE_TOPIC, self.on_enable, ENABLE_QOS)
+        self._receive_latched_enable()
         subscribe_frames(self, self.p.image_topic, self.p.compressed, self.on_frame)
         watch_parameters(self, lambda: self.p, self.apply_parameters, read_only=["use_sim_time"])
         self.thread = threading.Thread(target=self.worker.run, daemon=True)
@@ -124,10 +128,19 @@ class InferNode(Node):
                 )
             rclpy.spin_once(self, timeout_sec=0.1)
 
+    def _receive_latched_enable(self) -> None:
+        import rclpy
+
+        self.enable_received = False
+        deadline = time.monotonic() + ENABLE_WAIT_S
+        while not self.enable_received and time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=0.1)
+
     def on_frame(self, msg: Any) -> None:
         self.worker.offer(msg, stamp_ns(msg.header.stamp) / 1e9)
 
     def on_enable(self, msg: Bool) -> None:
+        self.enable_received = True
         if msg.data != self.worker.enabled:
             self.worker.set_enabled(msg.data)
             state = "enabled: moving again" if msg.data else "DISABLED by the operator: stopped"

@@ -136,7 +136,9 @@ def drive_to_the_target(ros, backend, checkpoint):
         checkpoint=checkpoint,
         instruction=sim_instruction(ARENA),
     )
-    ros.wait_for("/litevla/action", 3, timeout_s=60)
+    # a deadline, not a speed bar: before its first answer the node imports torch and runs a
+    # warm-up query, which beside a busy core on a loaded host took over a minute
+    ros.wait_for("/litevla/action", 3, timeout_s=240)
     ros.wait_for(STATUS_TOPIC, 2, timeout_s=30)
     deadline, reached_at = time.time() + 40, None
     while time.time() < deadline and (reached_at is None or time.time() < reached_at + 3):

@@ -18,6 +18,13 @@ from pathlib import Path
 import pytest
 import yaml
 
+from litevla.ros.parameters import (
+    CaptureParameters,
+    InferParameters,
+    SimBridgeParameters,
+    defaults,
+)
+
 REPO = Path(__file__).resolve().parents[2]
 PACKAGE = REPO / "ros/litevla_ros"
 LAUNCH_FILE = PACKAGE / "launch/litevla.launch.py"
@@ -76,6 +83,14 @@ def console_scripts() -> dict[str, str]:
     return dict(line.replace(" ", "").split("=") for line in entry_points["console_scripts"])
 
 
+NODE_PARAMETERS = {
+    "litevla-infer": InferParameters,
+    "litevla-capture": CaptureParameters,
+    "litevla-sim-bridge": SimBridgeParameters,
+}
+"""Each executable's parameters, as its node declares them."""
+
+
 def node_module(executable: str) -> types.ModuleType:
     return importlib.import_module(console_scripts()[executable].split(":")[0])
 
@@ -125,7 +140,7 @@ def test_every_parameter_it_sets_is_declared_by_its_node_with_that_type(launch):
     by_name = {node.kwargs["name"]: node for node in nodes(launch)}
     assert set(sections) <= set(by_name), "a section for a node the launch file does not start"
     for name, section in sections.items():
-        declared = node_module(by_name[name].kwargs["executable"]).PARAMETERS
+        declared = defaults(NODE_PARAMETERS[by_name[name].kwargs["executable"]])
         for key, value in section["ros__parameters"].items():
             assert key in declared, f"{params_file.name}: {name}.{key} is not a parameter"
             # ROS refuses a value whose type differs from the declared default's (int vs float)
