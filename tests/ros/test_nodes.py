@@ -131,10 +131,14 @@ def test_capture_in_sim_survives_sigkill_and_prepares(ros, tmp_path):
     deadline = time.time() + 60
     while time.time() < deadline and not (episode / "frames.jsonl").exists():
         time.sleep(0.1)  # the node starts (on a loaded host, seconds)
+    began = time.time()
     time.sleep(6.0)
     ros.stop("capture", signal.SIGKILL)
+    killed = time.time()
     listed = [json.loads(line) for line in (episode / "frames.jsonl").read_text().splitlines()]
-    assert len(listed) >= 40, "about 10 Hz for the 6 s it ran"
+    # the camera's own rate, not 10 Hz: a loaded host renders the simulator slower
+    published = [t for t, _ in ros.messages("/camera/image_raw") if began <= t <= killed]
+    assert len(listed) >= 20 and len(listed) >= 0.8 * len(published), (len(listed), len(published))
     on_disk = {path.name for path in (episode / "frames").iterdir()}
     assert {row["file"].split("/")[1] for row in listed} <= on_disk
     assert len(on_disk) - len(listed) <= 1, "a SIGKILL loses at most the frame being written"
