@@ -135,6 +135,7 @@ def drive_to_the_target(ros, backend, checkpoint):
         backend=backend,
         checkpoint=checkpoint,
         instruction=sim_instruction(ARENA),
+        threads=1,  # the core left free: two threads with one core busy stalled torch's start
     )
     # a deadline, not a speed bar: before its first answer the node imports torch and runs a
     # warm-up query, which beside a busy core on a loaded host took over a minute
