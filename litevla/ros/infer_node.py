@@ -70,8 +70,11 @@ class InferNode(Node):
         self.use_sim_time = self.get_parameter("use_sim_time").value
         if self.use_sim_time:
             self._wait_for_clock()
+        log = self.get_logger()
+        log.info(f"loading the {self.p.backend} policy from {self.p.checkpoint}")
         self.policy = make_policy(self.p.backend, self.p.policy_config())
         self.loaded_limits = self.p.limits()
+        log.info("warm-up query (it measures the latency the limits must exceed)")
         self.latency_s = warm_up(self.policy, self.p.instruction)
         try:
             config = self.p.executor_config(self.latency_s)

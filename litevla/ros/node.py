@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import signal
 import sys
 import time
@@ -40,9 +41,11 @@ def run_node(make_node: Callable[[], N], argv: Sequence[str] | None) -> None:
     rclpy's own signal handlers would shut the context down first, so that ``shutdown`` could
     not publish anymore (no last zero velocity); here SIGINT and SIGTERM only stop the spin.
     Parameters that fail validation and other :class:`StartError` end the process with one
-    line that names the problem, not a traceback.
+    line that names the problem, not a traceback. ``kill -USR1 PID`` prints every thread's
+    Python stack to stderr, for a node that seems stuck (at start, a model load or warm-up).
     """
     keep_discovery_local()
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     for signum in (signal.SIGINT, signal.SIGTERM):  # SIGINT too: a shell may start us ignoring it
         signal.signal(signum, _interrupt)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

@@ -112,7 +112,10 @@ class Harness:
                     code, log = process.returncode, self.log(name)[-3000:]
                     pytest.fail(f"{name} exited with {code}:\n{log}")
             time.sleep(0.05)
-        logs = "\n".join(f"--- {n}\n{self.log(n)[-1500:]}" for n in self.processes)
+        for process in self.processes.values():
+            process.send_signal(signal.SIGUSR1)  # each node prints its threads' stacks
+        time.sleep(1.0)
+        logs = "\n".join(f"--- {n}\n{self.log(n)[-3000:]}" for n in self.processes)
         pytest.fail(f"{len(self.messages(topic))} < {count} messages on {topic}\n{logs}")
 
     def stop(self, name: str, sig: int = signal.SIGINT) -> None:

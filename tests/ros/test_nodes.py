@@ -12,7 +12,7 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
 from litevla.data.prepare import prepare_dataset
-from litevla.ros.convert import image_to_rgb
+from litevla.ros.convert import image_to_rgb, stamp_ns
 from litevla.ros.parameters import STATUS_TOPIC
 
 CONTROL_PERIOD_S = 0.05
@@ -128,17 +128,20 @@ def test_capture_in_sim_survives_sigkill_and_prepares(ros, tmp_path):
     ros.wait_for("/camera/image_raw", 5, timeout_s=60)
     ros.start("capture", "capture_node", dataset=str(dataset), instruction="drive to the target")
     episode = dataset / "episodes" / "episode_000000"
+    frames_log = episode / "frames.jsonl"
     deadline = time.time() + 60
-    while time.time() < deadline and not (episode / "frames.jsonl").exists():
-        time.sleep(0.1)  # the node starts (on a loaded host, seconds)
-    began = time.time()
+    while time.time() < deadline and not (frames_log.exists() and frames_log.read_text()):
+        time.sleep(0.1)  # the node starts and discovers the camera (on a loaded host, seconds)
     time.sleep(6.0)
     ros.stop("capture", signal.SIGKILL)
     killed = time.time()
-    listed = [json.loads(line) for line in (episode / "frames.jsonl").read_text().splitlines()]
-    # the camera's own rate, not 10 Hz: a loaded host renders the simulator slower
-    published = [t for t, _ in ros.messages("/camera/image_raw") if began <= t <= killed]
-    assert len(listed) >= 20 and len(listed) >= 0.8 * len(published), (len(listed), len(published))
+    listed = [json.loads(line) for line in frames_log.read_text().splitlines()]
+    # against the frames the camera published from the first one recorded on, not a fixed
+    # 10 Hz: a loaded host renders the simulator slower
+    first = listed[0]["stamp_ns"]
+    camera = ros.messages("/camera/image_raw")
+    published = [t for t, msg in camera if stamp_ns(msg.header.stamp) >= first and t <= killed]
+    assert len(listed) >= 20 and len(listed) >= 0.9 * len(published), (len(listed), len(published))
     on_disk = {path.name for path in (episode / "frames").iterdir()}
     assert {row["file"].split("/")[1] for row in listed} <= on_disk
     assert len(on_disk) - len(listed) <= 1, "a SIGKILL loses at most the frame being written"
