@@ -449,9 +449,16 @@ def _info(
 
 
 class _VideoWriter:
-    """Every exported frame, in order, into the camera's one mp4 (pts = frame number)."""
+    """Every exported frame, in order, into the camera's one mp4 (pts = frame number).
+
+    SVT-AV1 run as root switches the thread that starts the encoder to SCHED_FIFO at priority
+    99, which every thread and child process started from it afterwards inherits: a busy one
+    then owns a core. The writer puts the calling thread's scheduling back after every call
+    into the encoder.
+    """
 
     def __init__(self, root: Path, fps: int, height: int, width: int) -> None:
+        self.scheduling = os.sched_getscheduler(0), os.sched_getparam(0)
         av = _av()
         path = root / VIDEO_PATH.format(video_key=CAMERA, chunk_index=0, file_index=0)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -466,10 +473,17 @@ class _VideoWriter:
         frame.pts = self.count
         self.count += 1
         self.container.mux(self.stream.encode(frame))
+        self._restore_scheduling()
 
     def close(self) -> None:
         self.container.mux(self.stream.encode())
         self.container.close()
+        self._restore_scheduling()
+
+    def _restore_scheduling(self) -> None:
+        policy, param = self.scheduling
+        if (os.sched_getscheduler(0), os.sched_getparam(0)) != (policy, param):
+            os.sched_setscheduler(0, policy, param)
 
 
 def _video_frames(path: Path) -> Iterator[tuple[float, np.ndarray]]:

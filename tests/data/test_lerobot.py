@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -173,7 +174,10 @@ def test_a_video_export_has_one_frame_per_row_and_imports_back_to_the_same_label
     av = pytest.importorskip("av")
     root, recorded = prepared
     out = tmp_path / "lerobot"
+    scheduling = os.sched_getscheduler(0), os.sched_getparam(0)
     export_lerobot(root, out, video=True)
+    # SVT-AV1 run as root makes its caller SCHED_FIFO 99; the export must undo that
+    assert (os.sched_getscheduler(0), os.sched_getparam(0)) == scheduling
     info = json.loads((out / "meta" / "info.json").read_text())
     assert info["features"][CAMERA]["dtype"] == "video"
     video = out / info["video_path"].format(video_key=CAMERA, chunk_index=0, file_index=0)

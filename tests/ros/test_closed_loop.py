@@ -135,10 +135,10 @@ def drive_to_the_target(ros, backend, checkpoint):
         backend=backend,
         checkpoint=checkpoint,
         instruction=sim_instruction(ARENA),
-        threads=1,  # the core left free: two threads with one core busy stalled torch's start
+        threads=1,  # the core the busy process leaves
     )
     # a deadline, not a speed bar: before its first answer the node imports torch and runs a
-    # warm-up query, which beside a busy core on a loaded host took over a minute
+    # warm-up query beside a busy core
     ros.wait_for("/litevla/action", 3, timeout_s=240)
     ros.wait_for(STATUS_TOPIC, 2, timeout_s=30)
     deadline, reached_at = time.time() + 40, None
