@@ -3,12 +3,20 @@
 Every string the policy emits, every dataset label and every GBNF grammar handed to llama.cpp
 derives from the definitions in this module::
 
+    plan      := action (" " action){0,3}      (``stop`` only as the last action)
     action    := "stop" | verb "_" speed "_" duration "s"
     verb      := "forward" | "backward" | "turn_left" | "turn_right"
     speed     := decimal with 1 or 2 fractional digits, > 0
     duration  := decimal with exactly 1 fractional digit, > 0 (seconds)
 
 Examples: ``forward_0.2_3.0s``, ``turn_left_0.1_2.5s``, ``backward_0.05_1.0s``, ``stop``.
+
+A policy answers a *plan*: one action, as in the paper, or a short sequence executed one after
+the other (``turn_left_0.5_1.0s forward_0.2_2.5s stop``). A model that needs seconds per query
+must say what to do for longer than one constant motion lasts, or the robot stands still while
+it reasons; one action per answer is the plan of length one. Actions are separated by one
+space, which every byte-level pre-tokenizer splits at, so a plan's tokens are its actions'
+tokens in a row (see ``litevla.runtime.constrained``).
 
 Units and signs follow REP 103 (x forward, z up, yaw counter-clockwise positive): ``forward``
 and ``backward`` speeds are m/s along +x and -x (``linear.x``); ``turn_left`` and ``turn_right``
@@ -17,7 +25,8 @@ speeds are rad/s about +z and -z (``angular.z``), so ``turn_left`` is a positive
 ``stop`` is always bare: it means zero velocity, held until the next action arrives, so its
 speed and duration are both 0.
 
-Strings are ASCII, canonical and whole: no whitespace, no leading zeros (``0.2``, not
+Strings are ASCII, canonical and whole: no whitespace but the single spaces between a plan's
+actions, no leading zeros (``0.2``, not
 ``00.2``), no redundant trailing zero (``0.2``, not ``0.20``; ``1.0`` is fine), nothing before
 or after. Canonical form makes ``format_action(parse_action(s)) == s`` for every accepted ``s``.
 
@@ -40,6 +49,10 @@ VERBS: tuple[Verb, ...] = get_args(Verb)
 LINEAR_VERBS: tuple[Verb, ...] = ("forward", "backward")
 ANGULAR_VERBS: tuple[Verb, ...] = ("turn_left", "turn_right")
 
+MAX_PLAN_ACTIONS = 4
+"""Most actions in one answer: at up to 5 s each, more than the 11 s a Raspberry Pi 4 query
+takes, and few enough that a token-level decoder bounds the answer's length."""
+PLAN_SEPARATOR = " "
 SPEED_DECIMALS = 2
 """Speeds resolve to 0.01 m/s or 0.01 rad/s."""
 DURATION_DECIMALS = 1
@@ -221,6 +234,55 @@ def parse_action(text: str, limits: SafetyLimits = DEFAULT_LIMITS) -> Action:
     return limits.check(action)
 
 
+Plan = tuple[Action, ...]
+"""A policy's answer: actions executed one after the other (``stop`` only last)."""
+
+
+def format_plan(plan: Plan) -> str:
+    """The canonical string for ``plan``; ``parse_plan`` inverts it."""
+    check_plan(plan)
+    return PLAN_SEPARATOR.join(format_action(action) for action in plan)
+
+
+def check_plan(plan: Plan) -> Plan:
+    """``plan`` unchanged if it has 1 to MAX_PLAN_ACTIONS actions and ``stop`` only last."""
+    if not 1 <= len(plan) <= MAX_PLAN_ACTIONS:
+        raise ActionParseError(f"a plan has 1 to {MAX_PLAN_ACTIONS} actions, not {len(plan)}")
+    if any(action.verb == "stop" for action in plan[:-1]):
+        raise ActionParseError("'stop' ends a plan: nothing may follow it")
+    return plan
+
+
+def parse_plan(text: str, limits: SafetyLimits = DEFAULT_LIMITS) -> Plan:
+    """Parse a canonical plan (actions separated by single spaces), rejecting anything else.
+
+    The error names the action that failed and its position in the plan."""
+    if not isinstance(text, str):
+        raise ActionParseError(f"expected a string, got {type(text).__name__}")
+    parts = text.split(PLAN_SEPARATOR)
+    if len(parts) > MAX_PLAN_ACTIONS:
+        raise ActionParseError(
+            f"invalid plan {text[:80]!r}: {len(parts)} actions, at most {MAX_PLAN_ACTIONS}"
+        )
+    plan = []
+    for position, part in enumerate(parts, 1):
+        try:
+            plan.append(parse_action(part, limits))
+        except ActionParseError as error:
+            if len(parts) == 1:
+                raise
+            raise ActionParseError(f"action {position} of {len(parts)}: {error}") from error
+    try:
+        return check_plan(tuple(plan))
+    except ActionParseError as error:
+        raise ActionParseError(f"invalid plan {text[:80]!r}: {error}") from error
+
+
+def mirrored_plan(plan: Plan) -> Plan:
+    """``plan`` seen in a horizontally flipped image: each action mirrored."""
+    return tuple(action.mirrored() for action in plan)
+
+
 def grid_strings(maximum: float, decimals: int) -> list[str]:
     """Every canonical decimal string in (0, maximum] on the grammar's grid."""
     steps = math.floor(maximum * 10**decimals + 1e-6)
@@ -245,17 +307,23 @@ def action_language(limits: SafetyLimits = DEFAULT_LIMITS) -> list[str]:
     return strings
 
 
-def action_grammar_gbnf(limits: SafetyLimits = DEFAULT_LIMITS, prefix: str = "") -> str:
-    """A llama.cpp GBNF grammar admitting exactly the strings ``parse_action`` accepts.
+def plan_grammar_gbnf(limits: SafetyLimits = DEFAULT_LIMITS, prefix: str = "") -> str:
+    """A llama.cpp GBNF grammar admitting exactly the strings ``parse_plan`` accepts.
 
     Numbers are enumerated on the grammar's grid up to the limits, so constrained decoding can
-    only produce in-range, canonical actions. ``prefix`` (e.g. the chat template's space
-    before an answer) is required before the action.
+    only produce in-range, canonical plans. ``prefix`` (e.g. the chat template's space
+    before an answer) is required before the plan.
     """
     lead = f'"{prefix}" ' if prefix else ""
+    sep = f'"{PLAN_SEPARATOR}"'
+    # then-k: what may follow a motion when k more actions are allowed
     rules = {
-        "root": f"{lead}action",
-        "action": 'stop | linear-verb "_" linear-speed "_" duration "s" '
+        "root": f"{lead}(stop | motion then-{MAX_PLAN_ACTIONS - 1})",
+        **{
+            f"then-{k}": f"({sep} (stop | motion{f' then-{k - 1}' if k > 1 else ''}))?"
+            for k in range(MAX_PLAN_ACTIONS - 1, 0, -1)
+        },
+        "motion": 'linear-verb "_" linear-speed "_" duration "s" '
         '| angular-verb "_" angular-speed "_" duration "s"',
         "stop": '"stop"',
         "linear-verb": _gbnf_choice(list(LINEAR_VERBS)),

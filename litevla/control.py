@@ -1,7 +1,8 @@
 """Action-chunk execution: steady velocity commands while the next query runs elsewhere.
 
-The policy answers one action per query (``forward_0.2_3.0s``): a *chunk* of constant velocity
-for its duration. A control loop calls :meth:`ChunkExecutor.command` at ``control_rate_hz``
+The policy answers a plan per query (``forward_0.2_3.0s``, or ``turn_left_0.5_1.0s
+forward_0.2_2.5s``): a *chunk* of constant velocities, one action after the other, each for its
+duration. A control loop calls :meth:`ChunkExecutor.command` at ``control_rate_hz``
 and publishes what it returns; inference runs asynchronously, asks :meth:`ChunkExecutor.wants_frame`
 whether a frame may be queried, and hands each prediction to :meth:`ChunkExecutor.submit` with
 the time its frame was taken. The simulator's closed loop and the ROS 2 node both execute
@@ -18,16 +19,17 @@ Three execution policies (``ExecutorConfig.execution``), for a model that needs 
   runs in full from then on; queries run back to back on the newest frame. The robot keeps
   moving, but every chunk starts (and ends) one latency late: it overshoots by the distance
   covered during the query.
-- ``latency_aware``: a chunk counts what the robot has already done of it. When it continues
-  the motion that has been running since its frame was taken (same verb and speed), that part
-  is skipped, as if the chunk had started with its frame: a drive or turn computed on an old
-  frame ends when it should have, not one latency late. A chunk that changes the motion runs
-  in full from its arrival, since the robot has done none of it (skipping would turn a
-  correction shorter than the latency into nothing, for ever). The next query waits for a
+- ``latency_aware``: a chunk counts what the robot has already done of it. Its actions are
+  matched, in order, against the motions the robot executed since the chunk's frame was taken
+  (standing still counts for nothing); what agrees (same verbs and speeds) is skipped, as if
+  the chunk had started with its frame: a drive or turn computed on an old frame ends when it
+  should have, not one latency late. From the first disagreement on it runs from its arrival,
+  since the robot has done none of that (skipping by the clock alone would turn a correction
+  shorter than the latency into nothing, for ever). The next query waits for a
   frame taken after the running chunk took effect, so each decision sees the motion of the one
   before. (LeRobot's asynchronous client time-stamps every action of a chunk and drops those
-  whose time has passed, and asks for the next chunk before its queue runs out; with one
-  action per answer there is nothing to blend.)
+  whose time has passed, whether or not the robot did them, and asks for the next chunk before
+  its queue runs out; here a skipped action is one the robot did.)
 
 For every policy a prediction whose frame is older than ``max_frame_age_s`` on arrival is
 discarded and counted (:attr:`ChunkExecutor.discarded`): it never moves the robot.
@@ -35,7 +37,7 @@ discarded and counted (:attr:`ChunkExecutor.discarded`): it never moves the robo
 Zero velocity, always, when:
 
 - the chunk has run for its duration and nothing newer has arrived;
-- the action is ``stop`` (held until the next prediction);
+- the chunk has reached ``stop`` (held until the next prediction);
 - a prediction did not parse (it replaces the chunk, so a garbled answer stops the robot and
   never moves it);
 - the policy raised (:meth:`ChunkExecutor.fault`);
@@ -56,7 +58,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
-from litevla.actions import STOP, ActionParseError, SafetyLimits
+from litevla.actions import STOP, ActionParseError, Plan, SafetyLimits
 from litevla.policy import Prediction
 
 TIME_TOLERANCE_S = 1e-6
@@ -133,6 +135,42 @@ class Command:
     ``closed``."""
 
 
+Motion = tuple[str, float] | None
+"""What the robot does at an instant: (verb, speed), or None when it stands still."""
+
+
+def motion_at(plan: Plan, elapsed_s: float) -> Motion:
+    """The motion ``plan`` commands ``elapsed_s`` after it started (None: stopped or done)."""
+    for action in plan:
+        if action.verb == "stop":
+            return None
+        if elapsed_s < action.duration_s - TIME_TOLERANCE_S:
+            return action.verb, action.speed
+        elapsed_s -= action.duration_s
+    return None
+
+
+def plan_boundaries(plan: Plan) -> list[float]:
+    """Seconds after its start at which ``plan`` changes motion."""
+    ends, total = [], 0.0
+    for action in plan:
+        if action.verb == "stop":
+            break
+        total += action.duration_s
+        ends.append(total)
+    return ends
+
+
+@dataclass(frozen=True)
+class _Executed:
+    """A prediction as it ran: from ``arrived`` until ``ended``, its plan's clock at ``started``."""
+
+    prediction: Prediction
+    started: float
+    arrived: float
+    ended: float
+
+
 class ChunkExecutor:
     """Holds the running chunk and turns it into a velocity command at any instant."""
 
@@ -143,11 +181,11 @@ class ChunkExecutor:
         self.clock = clock
         self._prediction: Prediction | None = None
         self._started = 0.0
-        """When the running chunk counts as started; its duration runs from here."""
+        """When the running chunk counts as started; its plan's times run from here."""
         self._arrived = -float("inf")
         """When the running chunk took effect."""
-        self._motion_since = 0.0
-        """Since when the running chunk's motion has been executed without a break."""
+        self._history: list[_Executed] = []
+        """Chunks that ran before the current one, newest last, for ``latency_aware``."""
         self._fault = ""
         self._closed = False
         self.discarded = 0
@@ -161,36 +199,78 @@ class ChunkExecutor:
         """
         if prediction.parsed:
             try:
-                self.config.limits.check(prediction.action)
+                for action in prediction.plan:
+                    self.config.limits.check(action)
             except ActionParseError as error:
                 prediction = Prediction(
-                    STOP, prediction.text, False, str(error), prediction.latency_s
+                    (STOP,), prediction.text, False, str(error), prediction.latency_s
                 )
         now = self.clock()
         with self._lock:
             if now - frame_time_s > self.config.max_frame_age_s:
                 self.discarded += 1
                 return False
+            self._end_running(now)
             done = 0.0
-            if self.config.execution == "latency_aware":
-                done = self._already_done(prediction, frame_time_s, now)
-            self._motion_since = self._motion_since if done > 0 else now
+            if self.config.execution == "latency_aware" and prediction.parsed:
+                done = self._already_done(prediction.plan, frame_time_s, now)
             self._prediction = prediction
             self._arrived = now
             self._started = now - done
             self._fault = ""
         return True
 
-    def _already_done(self, prediction: Prediction, frame_time_s: float, now: float) -> float:
-        """Seconds of ``prediction``'s motion the robot has executed since its frame was taken."""
-        running = self._prediction
-        if running is None or not (running.parsed and prediction.parsed):
-            return 0.0
-        new, old = prediction.action, running.action
-        if new.verb == "stop" or (new.verb, new.speed) != (old.verb, old.speed):
-            return 0.0
-        end = self._started + old.duration_s
-        return max(0.0, min(now, end) - max(frame_time_s, self._motion_since))
+    def _end_running(self, now: float) -> None:
+        """Move the running chunk into the history, which keeps what a frame may still see."""
+        if self._prediction is not None:
+            self._history.append(_Executed(self._prediction, self._started, self._arrived, now))
+        horizon = now - self.config.max_frame_age_s
+        self._history = [run for run in self._history if run.ended > horizon]
+
+    def _executed_at(self, instant: float) -> Motion:
+        """The motion the robot executed at ``instant`` (a past time), from the history."""
+        for run in reversed(self._history):
+            if run.arrived <= instant < run.ended:
+                if not run.prediction.parsed or instant - run.arrived > self.config.stale_timeout_s:
+                    return None
+                return motion_at(run.prediction.plan, instant - run.started)
+        return None
+
+    def _already_done(self, plan: Plan, frame_time_s: float, now: float) -> float:
+        """Seconds of ``plan`` the robot has executed since ``frame_time_s``: its motions since
+        then, in order, matched against the plan's actions from the start, standing still
+        counting for nothing; the match ends where the robot did something else."""
+        done, position, segments = 0.0, 0, [(a.verb, a.speed, a.duration_s) for a in plan]
+        for motion, seconds in self._executed_since(frame_time_s, now):
+            while seconds > TIME_TOLERANCE_S:
+                if position == len(segments) or segments[position][:2] != motion:
+                    return done
+                verb, speed, left = segments[position]
+                used = min(seconds, left)
+                done, seconds = done + used, seconds - used
+                if used >= left - TIME_TOLERANCE_S:
+                    position += 1
+                else:
+                    segments[position] = (verb, speed, left - used)
+        return done
+
+    def _executed_since(self, begin: float, now: float) -> list[tuple[Motion, float]]:
+        """The motions the robot executed from ``begin`` to ``now``, with their seconds, in
+        order, equal neighbours merged and standing still left out."""
+        cuts = {now}
+        for run in self._history:
+            cuts |= {run.arrived, run.ended, run.arrived + self.config.stale_timeout_s}
+            cuts |= {run.started + t for t in plan_boundaries(run.prediction.plan)}
+        runs: list[tuple[Motion, float]] = []
+        for end in sorted(t for t in cuts if begin < t <= now):
+            motion = self._executed_at((begin + end) / 2)
+            if motion is not None:
+                if runs and runs[-1][0] == motion:
+                    runs[-1] = (motion, runs[-1][1] + end - begin)
+                else:
+                    runs.append((motion, end - begin))
+            begin = end
+        return runs
 
     def wants_frame(self, frame_time_s: float) -> bool:
         """Whether a frame taken at ``frame_time_s`` may be sent to the policy now."""
@@ -206,13 +286,14 @@ class ChunkExecutor:
     @staticmethod
     def _chunk_end(prediction: Prediction, started: float, arrived: float) -> float:
         """When the chunk stops moving the robot (its arrival for stop and unparsed answers)."""
-        if not prediction.parsed or prediction.action.verb == "stop":
+        if not prediction.parsed:
             return arrived
-        return started + prediction.action.duration_s
+        return max(arrived, started + sum(action.duration_s for action in prediction.plan))
 
     def fault(self, reason: str) -> None:
         """The policy failed: stop until the next prediction arrives."""
         with self._lock:
+            self._end_running(self.clock())
             self._fault = reason
             self._prediction = None
 
@@ -240,9 +321,11 @@ class ChunkExecutor:
             return Command(0.0, 0.0, "stale")
         if not prediction.parsed:
             return Command(0.0, 0.0, "unparsed")
-        action = prediction.action
-        if action.verb == "stop":
-            return Command(0.0, 0.0, "stop")
-        if now - started >= action.duration_s - TIME_TOLERANCE_S:
-            return Command(0.0, 0.0, "chunk_done")
-        return Command(action.linear_x, action.angular_z, "executing")
+        elapsed = now - started
+        for action in prediction.plan:
+            if action.verb == "stop":
+                return Command(0.0, 0.0, "stop")
+            if elapsed < action.duration_s - TIME_TOLERANCE_S:
+                return Command(action.linear_x, action.angular_z, "executing")
+            elapsed -= action.duration_s
+        return Command(0.0, 0.0, "chunk_done")

@@ -1,4 +1,5 @@
-"""The action language: parsing is strict, formatting round-trips, the GBNF admits the same set."""
+"""The action language: parsing is strict, formatting round-trips, the GBNF admits the same set
+(of single actions and of plans)."""
 
 import itertools
 import math
@@ -13,17 +14,21 @@ from hypothesis import strategies as st
 
 from litevla.actions import (
     DEFAULT_LIMITS,
+    MAX_PLAN_ACTIONS,
     STOP,
     VERBS,
     Action,
     ActionParseError,
     LabelThresholds,
     SafetyLimits,
-    action_grammar_gbnf,
     action_language,
     format_action,
+    format_plan,
     label_from_velocity,
+    mirrored_plan,
     parse_action,
+    parse_plan,
+    plan_grammar_gbnf,
 )
 
 
@@ -224,35 +229,91 @@ def test_fuzz_100k_random_and_mutated_strings_agree_with_the_enumerated_language
     assert accepted > 100, "the mutations should sometimes land on valid actions"
 
 
-def gbnf_language(grammar: str) -> set[str]:
-    """Expand a finite GBNF of literals, rule references and '|' into the set it admits."""
-    rules = {}
-    for line in grammar.strip().splitlines():
-        name, body = line.split(" ::= ")
-        rules[name] = [
-            re.findall(r'"[^"]*"|[a-z][a-z0-9-]*', alternative) for alternative in body.split(" | ")
-        ]
+def gbnf_regex(grammar: str, rule: str = "root") -> str:
+    """A Python regex for ``rule`` of a GBNF of literals, rule references, '|', '()' and '?'
+    (no recursion), written independently of the grammar's generator."""
+    rules = dict(line.split(" ::= ") for line in grammar.strip().splitlines())
 
-    def expand(name: str) -> set[str]:
-        results = set()
-        for sequence in rules[name]:
-            parts = [{item[1:-1]} if item.startswith('"') else expand(item) for item in sequence]
-            results |= {"".join(combo) for combo in itertools.product(*parts)}
-        return results
+    def translate(name: str) -> str:
+        def item(match: re.Match) -> str:
+            token = match.group(0)
+            if token.startswith('"'):
+                return re.escape(token[1:-1])
+            if token.isspace():
+                return ""
+            return f"(?:{translate(token)})" if token[0].isalpha() else token
 
-    return expand("root")
+        return re.sub(r'"[^"]*"|[a-z][a-z0-9-]*|[()|?]|\s+', item, rules[name])
+
+    return translate(rule)
+
+
+def literal_alternatives(grammar: str, rule: str) -> set[str]:
+    """Every string a finite ``rule`` admits, by brute force over its regex."""
+    pattern = re.compile(gbnf_regex(grammar, rule))
+    return {text for text in enumerate_valid_strings(DEFAULT_LIMITS) if pattern.fullmatch(text)}
 
 
 @pytest.mark.parametrize(
     "limits", [DEFAULT_LIMITS, SafetyLimits(max_linear_mps=0.26, max_angular_radps=1.9)]
 )
 def test_gbnf_admits_exactly_the_parser_language(limits):
-    language = gbnf_language(action_grammar_gbnf(limits))
+    grammar = plan_grammar_gbnf(limits)
+    single = re.compile(f"(?:{gbnf_regex(grammar, 'stop')})|(?:{gbnf_regex(grammar, 'motion')})")
+    language = {text for text in enumerate_valid_strings(limits) if single.fullmatch(text)}
     assert language == enumerate_valid_strings(limits)
-    assert all(format_action(parse_action(text, limits)) == text for text in language)
     assert sorted(action_language(limits)) == sorted(language)
-    prefixed = gbnf_language(action_grammar_gbnf(limits, prefix=" "))
-    assert prefixed == {" " + text for text in language}
+    # no single action outside the limits gets in
+    beyond = enumerate_valid_strings(SafetyLimits(1.0, 2.0, 9.0)) - language
+    assert beyond and not any(single.fullmatch(text) for text in beyond)
+    plan = re.compile(gbnf_regex(grammar))
+    prefixed = re.compile(gbnf_regex(plan_grammar_gbnf(limits, prefix=" ")))
+    rng = random.Random(0)
+    words = sorted(language)
+    for _ in range(5000):
+        text = " ".join(rng.choice(words) for _ in range(rng.randint(1, MAX_PLAN_ACTIONS + 1)))
+        try:
+            parse_plan(text, limits)
+            valid = True
+        except ActionParseError:
+            valid = False
+        assert bool(plan.fullmatch(text)) == valid, text
+        assert bool(prefixed.fullmatch(" " + text)) == valid, text
+        assert not prefixed.fullmatch(text)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "forward_0.2_3.0s",
+        "turn_left_0.5_1.0s forward_0.2_2.5s",
+        "turn_right_0.25_0.5s forward_0.3_5.0s turn_left_1.0_0.5s stop",
+        "forward_0.1_1.0s stop",
+        "stop",
+    ],
+)
+def test_plans_round_trip_and_mirror(text):
+    plan = parse_plan(text)
+    assert format_plan(plan) == text
+    assert mirrored_plan(mirrored_plan(plan)) == plan
+    assert format_plan(mirrored_plan(plan)).count("turn_left") == text.count("turn_right")
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        ("stop forward_0.2_1.0s", "'stop' ends a plan"),
+        ("forward_0.2_1.0s  forward_0.2_1.0s", "action 2 of 3: invalid action '': empty"),
+        (" forward_0.2_1.0s", "action 1 of 2"),
+        ("forward_0.2_1.0s ", "action 2 of 2"),
+        (" ".join(["forward_0.2_1.0s"] * (MAX_PLAN_ACTIONS + 1)), "at most 4"),
+        ("forward_0.2_1.0s forward_0.4_1.0s", "action 2 of 2: 'forward_0.4_1.0s': speed 0.4"),
+        ("forward_0.2_1.0s\tstop", "whitespace"),
+    ],
+)
+def test_invalid_plans_raise_naming_the_action(text, reason):
+    with pytest.raises(ActionParseError, match=re.escape(reason)):
+        parse_plan(text)
 
 
 @pytest.mark.parametrize(

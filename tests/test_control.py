@@ -248,3 +248,69 @@ def test_covering_raises_only_the_limits_that_leave_no_room_for_the_latency():
     assert (config.stale_timeout_s, config.max_frame_age_s) == (3.5, 9.0)
     config.check_latency(2.0)
     assert ExecutorConfig().covering(0.01) == ExecutorConfig()
+
+
+def test_a_plan_runs_its_actions_one_after_the_other_then_holds_its_stop(run):
+    clock, executor = run
+    executor = ChunkExecutor(ExecutorConfig(stale_timeout_s=5.0), clock)
+    executor.submit(predict("turn_left_0.5_1.0s forward_0.2_1.5s stop"), clock.now)
+    expected = {0.0: (0.0, 0.5), 0.95: (0.0, 0.5), 1.0: (0.2, 0.0), 2.45: (0.2, 0.0)}
+    for t, (linear, angular) in expected.items():
+        clock.now = 100.0 + t
+        assert executor.command() == Command(linear, angular, "executing"), t
+    clock.now = 102.5
+    assert executor.command() == Command(0.0, 0.0, "stop")
+    executor.submit(predict("forward_0.1_0.5s turn_right_0.2_0.5s"), clock.now)
+    clock.now += 0.75
+    assert executor.command() == Command(0.0, -0.2, "executing")
+    clock.now += 0.25
+    assert executor.command() == Command(0.0, 0.0, "chunk_done")
+
+
+def test_one_action_beyond_the_limits_stops_the_whole_plan(run):
+    clock, executor = run
+    executor.config = ExecutorConfig(limits=SafetyLimits(max_duration_s=2.0))
+    executor.submit(predict("forward_0.2_1.0s forward_0.2_3.0s"), clock.now)
+    assert executor.command() == Command(0.0, 0.0, "unparsed")
+
+
+def test_stop_and_wait_waits_for_the_whole_plan():
+    clock = Clock()
+    executor = ChunkExecutor(ExecutorConfig(execution="stop_and_wait"), clock)
+    executor.submit(predict("turn_left_0.5_1.0s forward_0.2_1.5s"), clock.now)
+    clock.now += 2.0
+    assert not executor.wants_frame(clock.now)
+    clock.now += 0.5
+    assert executor.wants_frame(clock.now)
+
+
+def test_latency_aware_skips_the_part_of_a_plan_the_robot_already_did_action_by_action():
+    """The new plan, laid out from its frame, agrees with the turn and the first 0.5 s of the
+    drive the robot executed since then: it goes on 1.0 s into the plan, not from its start."""
+    clock = Clock()
+    executor = ChunkExecutor(ExecutorConfig(execution="latency_aware"), clock)
+    executor.submit(predict("turn_left_0.5_0.5s forward_0.2_2.0s"), clock.now)
+    frame = clock.now  # the next query's frame, taken as the first plan took effect
+    clock.now += 1.0
+    executor.submit(predict("turn_left_0.5_0.5s forward_0.2_1.0s turn_right_0.5_1.0s"), frame)
+    assert executor.command() == Command(0.2, 0.0, "executing")
+    clock.now += 0.45
+    assert executor.command() == Command(0.2, 0.0, "executing")
+    clock.now += 0.1
+    assert executor.command() == Command(0.0, -0.5, "executing")
+
+
+def test_latency_aware_runs_a_plan_from_where_it_parts_from_what_the_robot_did():
+    """The robot turned 1.0 s where the new plan turns 0.5 s: the plan's turn is done, and its
+    drive runs in full from the arrival (the robot has driven none of it)."""
+    clock = Clock()
+    executor = ChunkExecutor(ExecutorConfig(execution="latency_aware"), clock)
+    executor.submit(predict("turn_left_0.5_1.0s forward_0.2_1.0s"), clock.now)
+    frame = clock.now
+    clock.now += 1.0
+    executor.submit(predict("turn_left_0.5_0.5s forward_0.2_1.0s"), frame)
+    assert executor.command() == Command(0.2, 0.0, "executing")
+    clock.now += 0.95
+    assert executor.command() == Command(0.2, 0.0, "executing")
+    clock.now += 0.1
+    assert executor.command() == Command(0.0, 0.0, "chunk_done")

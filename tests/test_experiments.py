@@ -97,7 +97,7 @@ def latency_results(cells):
     for (execution, latency), (success, collision, time_s) in cells.items():
         rows.append(
             {
-                "horizon_s": 2.0,
+                "policy": "h2",
                 "execution": execution,
                 "latency_s": latency,
                 "success_rate": success,
@@ -120,7 +120,14 @@ def test_latency_recommends_the_execution_that_succeeds_most_then_collides_least
             ("latency_aware", 5): (1.0, 0.0, 20.0),
         }
     )
-    assert latency.recommended(results, 2.0) == "stop_and_wait"
+    assert latency.recommended(results, "h2") == "stop_and_wait"
+
+
+def test_latency_policy_names_and_descriptions_tell_chunks_from_plans():
+    latency = load("latency")
+    assert latency.policy_name({"chunk_horizon_s": 0.5}) == "h0.5"
+    assert latency.policy_name({"chunk_horizon_s": 3.0, "plan_actions": 4}) == "h3_plan4"
+    assert "plans of up to 4" in latency.describe({"chunk_horizon_s": 3.0, "plan_actions": 4})
 
 
 def test_latency_bars_compare_with_no_latency_and_with_the_operator():
@@ -130,8 +137,8 @@ def test_latency_bars_compare_with_no_latency_and_with_the_operator():
         ("latency_aware", 1.0): (0.85, 0.05, 5.9),
         ("latency_aware", 2.5): (0.5, 0.05, 9.0),
     }
-    checks = dict(latency.bars(latency_results(cells), 2.0, "latency_aware"))
+    checks = dict(latency.bars(latency_results(cells), "h2", "latency_aware"))
     assert all(checks.values())
     cells[("latency_aware", 1.0)] = (0.85, 0.1, 6.1)
-    checks = dict(latency.bars(latency_results(cells), 2.0, "latency_aware"))
+    checks = dict(latency.bars(latency_results(cells), "h2", "latency_aware"))
     assert [holds for holds in checks.values()] == [True, False, False, True]

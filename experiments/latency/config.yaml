@@ -4,8 +4,13 @@ first_seed: 2000          # held-out arenas (the default dataset is recorded in 
 episodes: 20
 latencies_s: [0, 0.1, 0.25, 0.5, 1, 2, 2.5, 5, 11]  # 11 s: the paper's Pi 4
 executions: [stop_and_wait, replace_on_arrival, latency_aware]
-# One tiny policy per chunk horizon (PrepareConfig.chunk_horizon_s): the default recipe at its
-# own horizon, the others on the default dataset's episodes relabelled at that horizon.
-chunk_horizons_s: [0.5, 1.0, 2.0]
+# One tiny policy per label setting (PrepareConfig fields): the default recipe with its own
+# labels, the others on the default dataset's episodes relabelled. plan_actions > 1 answers a
+# plan: the operator's next runs within the horizon, one action each.
+policies:
+  - {chunk_horizon_s: 0.5}
+  - {chunk_horizon_s: 1.0}
+  - {chunk_horizon_s: 2.0}
+  - {chunk_horizon_s: 3.0, plan_actions: 4}
 eval:                     # EvalConfig fields shared by every cell
   time_limit_s: 60.0

@@ -1,11 +1,12 @@
 """Moving while reasoning: closed-loop success against query latency, per execution policy.
 
-``python -m experiments.latency.run`` trains the tiny policy of every chunk horizon in
-``config.yaml`` that ``runs/`` lacks, drives each in the held-out arenas at every latency under
-every execution policy (answers arrive ``latency_s`` sim seconds after their frame, while the
-physics runs on), drives the scripted operator in the same arenas as the baseline, saves
-``runs/experiments/latency/results.json`` and writes ``RESULTS.md`` and ``latency.png`` here.
-``--render-only`` rewrites those two from the saved results.
+``python -m experiments.latency.run`` trains the tiny policy of every label setting in
+``config.yaml`` (chunk horizon, actions per answer) that ``runs/`` lacks, drives each in the
+held-out arenas at every latency under every execution policy (answers arrive ``latency_s`` sim
+seconds after their frame, while the physics runs on), drives the scripted operator in the same
+arenas as the baseline, saves ``runs/experiments/latency/results.json`` and writes
+``RESULTS.md`` and ``latency.png`` here. ``--render-only`` rewrites those two from the saved
+results.
 """
 
 from __future__ import annotations
@@ -34,27 +35,39 @@ SLOW_LATENCY_S = 2.5
 """The latency at which it must still collide no more often than with none."""
 
 
-def default_horizon_s() -> float:
-    """The chunk horizon of the default recipe's labels."""
+def policy_name(labels: dict[str, Any]) -> str:
+    """A label setting's short name: ``h0.5`` (0.5 s chunks), ``h3_plan4`` (plans of up to 4
+    actions within 3 s)."""
+    plan_actions = labels.get("plan_actions", 1)
+    name = f"h{labels['chunk_horizon_s']:g}"
+    return name if plan_actions == 1 else f"{name}_plan{plan_actions}"
+
+
+def default_policy_name() -> str:
+    """The name of the default recipe's labels (one action per answer)."""
     from litevla.data.prepare import PrepareConfig
 
-    return PrepareConfig().chunk_horizon_s
+    return policy_name({"chunk_horizon_s": PrepareConfig().chunk_horizon_s})
 
 
-def horizon_policy(horizon_s: float) -> Path:
-    """The default recipe's merged policy at chunk horizon ``horizon_s``, trained when missing.
+def label_policy(labels: dict[str, Any]) -> Path:
+    """The default recipe's merged policy with dataset labels ``labels`` (``PrepareConfig``
+    fields), trained when missing.
 
-    The default horizon is the default policy itself; another relabels the default dataset's
-    episodes at that horizon (a copy beside it) and fine-tunes the same pre-trained base.
+    The default labels give the default policy itself; others relabel the default dataset's
+    episodes (a copy beside it) and fine-tune the same pre-trained base.
     """
+    from litevla.config import from_mapping
     from litevla.data.prepare import PrepareConfig, prepare_dataset
     from litevla.recipe import default_policy, ensure_default_dataset, train_policy
     from litevla.training.config import TrainConfig
 
-    if horizon_s == default_horizon_s():
+    prepare = from_mapping(PrepareConfig(), labels)
+    if prepare == PrepareConfig():
         return default_policy() / "merged"
     default = TrainConfig()
-    suffix = f"_horizon_{horizon_s:g}s"
+    horizon_s, plan_actions = prepare.chunk_horizon_s, prepare.plan_actions
+    suffix = f"_horizon_{horizon_s:g}s" + (f"_plan{plan_actions}" if plan_actions > 1 else "")
     dataset = default.dataset.with_name(default.dataset.name + suffix)
     out = default.out.with_name(default.out.name + suffix)
     if not (out / "merged" / "config.json").exists():
@@ -62,7 +75,7 @@ def horizon_policy(horizon_s: float) -> Path:
             ensure_default_dataset(default.dataset)
             shutil.rmtree(dataset, ignore_errors=True)
             shutil.copytree(default.dataset / "episodes", dataset / "episodes")
-            print(prepare_dataset(dataset, PrepareConfig(chunk_horizon_s=horizon_s)).summary())
+            print(prepare_dataset(dataset, prepare).summary())
         train_policy(replace(default, dataset=dataset, out=out))
     return out / "merged"
 
@@ -78,9 +91,9 @@ def _cell(report: Any) -> dict[str, Any]:
     }
 
 
-def run(config_path: Path, horizons_s: list[float] | None = None) -> dict[str, Any]:
+def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
     """Every cell of the sweep; cells already in ``runs/`` for the same settings are reused, so
-    processes given different ``horizons_s`` can share the work."""
+    processes given different policy ``names`` can share the work."""
     from litevla.config import from_mapping, to_json
     from litevla.control import ExecutorConfig
     from litevla.hardware import cpu_name
@@ -94,10 +107,14 @@ def run(config_path: Path, horizons_s: list[float] | None = None) -> dict[str, A
     key = {"eval": to_json(at_once), "seeds": list(seeds)}
     operator = _cached("operator", key, partial(_drive, OraclePolicy, seeds, at_once, "operator"))
     results: dict[str, Any] = {"operator": operator, "policies": {}, "cells": []}
-    for horizon_s in horizons_s or config["chunk_horizons_s"]:
-        checkpoint = horizon_policy(horizon_s)
+    for labels in config["policies"]:
+        policy_id = policy_name(labels)
+        if names and policy_id not in names:
+            continue
+        checkpoint = label_policy(labels)
         final = json.loads((checkpoint.parent / "metadata.json").read_text())["final"]
-        results["policies"][str(horizon_s)] = {
+        results["policies"][policy_id] = {
+            "labels": labels,
             "checkpoint": str(checkpoint),
             "exact_match": final["accuracy"],
             "verb_accuracy": final["verb_accuracy"],
@@ -108,10 +125,10 @@ def run(config_path: Path, horizons_s: list[float] | None = None) -> dict[str, A
                 executor = ExecutorConfig(execution=execution).covering(latency_s)
                 cell_config = replace(shared, executor=executor, latency_s=(float(latency_s),))
                 key = {"eval": to_json(cell_config), "seeds": list(seeds), "policy": final}
-                name = f"h{horizon_s:g}_{execution}_{latency_s:g}"
+                name = f"{policy_id}_{execution}_{latency_s:g}"
                 drive = partial(_drive, lambda sim, p=policy: p, seeds, cell_config, name)
                 cell = _cached(name, key, drive)
-                cell.update(horizon_s=horizon_s, execution=execution, latency_s=latency_s)
+                cell.update(policy=policy_id, execution=execution, latency_s=latency_s)
                 results["cells"].append(cell)
     results["environment"] = {
         "cpu": cpu_name(),
@@ -120,7 +137,7 @@ def run(config_path: Path, horizons_s: list[float] | None = None) -> dict[str, A
         "arenas": f"{seeds.start}-{seeds.stop - 1}",
         "default_execution": ExecutorConfig().execution,
     }
-    if horizons_s is None:
+    if names is None:
         RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     return results
 
@@ -145,20 +162,16 @@ def _cached(name: str, key: dict[str, Any], measure: Any) -> dict[str, Any]:
     return cell
 
 
-def _cells(results: dict[str, Any], horizon_s: float, execution: str) -> list[dict[str, Any]]:
-    return [
-        c for c in results["cells"] if c["horizon_s"] == horizon_s and c["execution"] == execution
-    ]
+def _cells(results: dict[str, Any], policy: str, execution: str) -> list[dict[str, Any]]:
+    return [c for c in results["cells"] if c["policy"] == policy and c["execution"] == execution]
 
 
-def recommended(results: dict[str, Any], horizon_s: float) -> str:
+def recommended(results: dict[str, Any], policy: str) -> str:
     """The execution policy with the most successes up to ``SLOW_LATENCY_S``, then the fewest
     collisions, then the shortest time to target."""
 
     def score(execution: str) -> tuple[float, float, float]:
-        cells = [
-            c for c in _cells(results, horizon_s, execution) if c["latency_s"] <= SLOW_LATENCY_S
-        ]
+        cells = [c for c in _cells(results, policy, execution) if c["latency_s"] <= SLOW_LATENCY_S]
         times = [c["mean_time_to_target_s"] or 60.0 for c in cells]
         return (
             -sum(c["success_rate"] for c in cells),
@@ -170,9 +183,9 @@ def recommended(results: dict[str, Any], horizon_s: float) -> str:
     return min(executions, key=score)
 
 
-def bars(results: dict[str, Any], horizon_s: float, execution: str) -> list[tuple[str, bool]]:
+def bars(results: dict[str, Any], policy: str, execution: str) -> list[tuple[str, bool]]:
     """The checks of the moving-while-reasoning claim on one policy and execution policy."""
-    by_latency = {c["latency_s"]: c for c in _cells(results, horizon_s, execution)}
+    by_latency = {c["latency_s"]: c for c in _cells(results, policy, execution)}
     at_zero, checked = by_latency[0], by_latency[CHECKED_LATENCY_S]
     operator = results["operator"]
     zero_time, checked_time = at_zero["mean_time_to_target_s"], checked["mean_time_to_target_s"]
@@ -195,7 +208,7 @@ def bars(results: dict[str, Any], horizon_s: float, execution: str) -> list[tupl
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
-    horizons = list(results["policies"])
+    policies = list(results["policies"])
     executions = sorted({c["execution"] for c in results["cells"]})
     rows = (
         ("success_rate", "success"),
@@ -203,15 +216,15 @@ def plot(results: dict[str, Any], path: Path) -> None:
         ("mean_time_to_target_s", "time to target (s)"),
     )
     operator = results["operator"]
-    size = (4 * len(horizons), 9)
+    size = (4 * len(policies), 9)
     with saved_figure(
-        path, dpi=100, nrows=3, ncols=len(horizons), figsize=size, sharex=True, squeeze=False
+        path, dpi=100, nrows=3, ncols=len(policies), figsize=size, sharex=True, squeeze=False
     ) as (_, axes):
-        for column, horizon in enumerate(horizons):
+        for column, policy in enumerate(policies):
             for row, (key, label) in enumerate(rows):
                 axis = axes[row][column]
                 for execution in executions:
-                    cells = _cells(results, float(horizon), execution)
+                    cells = _cells(results, policy, execution)
                     x = [max(c["latency_s"], 0.05) for c in cells]
                     axis.plot(x, [c[key] for c in cells], marker="o", label=execution)
                 if operator[key] is not None:
@@ -219,10 +232,18 @@ def plot(results: dict[str, Any], path: Path) -> None:
                 axis.set_xscale("log")
                 axis.set_ylabel(label)
                 if row == 0:
-                    axis.set_title(f"chunk horizon {float(horizon):g} s")
+                    axis.set_title(describe(results["policies"][policy]["labels"]), fontsize=9)
                 if row == len(rows) - 1:
                     axis.set_xlabel("latency (s; 0 drawn at 0.05)")
         axes[0][0].legend(fontsize=8)
+
+
+def describe(labels: dict[str, Any]) -> str:
+    """A label setting in words."""
+    horizon_s, plan_actions = labels["chunk_horizon_s"], labels.get("plan_actions", 1)
+    if plan_actions == 1:
+        return f"one action per answer, chunk horizon {horizon_s:g} s"
+    return f"plans of up to {plan_actions} actions, horizon {horizon_s:g} s"
 
 
 def _fmt(cell: dict[str, Any]) -> str:
@@ -244,11 +265,10 @@ def render(results: dict[str, Any]) -> Path:
         f"once, in the same arenas: {_fmt(operator)}.",
         "",
     ]
-    for horizon, policy in results["policies"].items():
-        horizon_s = float(horizon)
-        best = recommended(results, horizon_s)
+    for name, policy in results["policies"].items():
+        best = recommended(results, name)
         lines += [
-            f"## Chunk horizon {horizon_s:g} s",
+            f"## {describe(policy['labels']).capitalize()} (`{name}`)",
             "",
             f"`{policy['checkpoint']}`: {policy['exact_match']:.1%} exact-match, "
             f"{policy['verb_accuracy']:.1%} verb accuracy on its validation frames. "
@@ -262,11 +282,11 @@ def render(results: dict[str, Any]) -> Path:
             row = {
                 c["execution"]: c
                 for c in results["cells"]
-                if c["horizon_s"] == horizon_s and c["latency_s"] == latency
+                if c["policy"] == name and c["latency_s"] == latency
             }
             cells = " | ".join(_fmt(row[e]) if e in row else "-" for e in executions)
             lines.append(f"| {latency:g} s | {cells} |")
-        checks = bars(results, horizon_s, best)
+        checks = bars(results, name, best)
         lines += [
             "",
             "Checks on `"
@@ -288,15 +308,14 @@ def main() -> None:
     parser.add_argument("--config", type=Path, default=HERE / "config.yaml")
     parser.add_argument("--render-only", action="store_true")
     parser.add_argument(
-        "--horizons-s",
-        type=float,
+        "--policies",
         nargs="+",
-        help="measure these only (to share the sweep "
+        help="measure these policies only (names such as h0.5 or h3_plan4, to share the sweep "
         "between processes); a run without it collects every cell and writes the results",
     )
     args = parser.parse_args()
-    if args.horizons_s:
-        run(args.config, args.horizons_s)
+    if args.policies:
+        run(args.config, args.policies)
         return
     results = json.loads(RESULTS.read_text()) if args.render_only else run(args.config)
     print(f"wrote {render(results)}")

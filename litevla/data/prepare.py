@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 from PIL import Image, UnidentifiedImageError
 
+from litevla.actions import MAX_PLAN_ACTIONS
 from litevla.data.recorder import FORMAT_VERSION, PNG_COMPRESS_LEVEL, write_json_atomic
 from litevla.data.split import split_episodes
 from litevla.data.sync import SyncReport, label_commands, match_frames
@@ -64,6 +65,11 @@ class PrepareConfig:
     times within it. A policy answering every few seconds, like SmolVLM-256M on a Raspberry
     Pi 4, needs a longer horizon (e.g. 3.0), whose durations are then learned too.
     """
+    plan_actions: int = 1
+    """Most actions a label lists (1 to ``MAX_PLAN_ACTIONS``): with more than one, a label is
+    the plan of the operator's next runs within ``chunk_horizon_s`` (``turn_left_0.5_1.0s
+    forward_0.2_2.0s``), so a policy that needs seconds per query keeps the robot moving
+    through the turn and the drive after it while the next query runs."""
     image_size: tuple[int, int] = IMAGE_SIZE
     """(height, width) of training images; other sizes get a resized copy."""
     mean: tuple[float, float, float] = SIGLIP_MEAN
@@ -78,6 +84,11 @@ class PrepareConfig:
         if not (self.tolerance_ms > 0 and self.command_timeout_ms > 0 and self.chunk_horizon_s > 0):
             raise ValueError(
                 "PrepareConfig tolerance_ms, command_timeout_ms and chunk_horizon_s must be > 0"
+            )
+        if not 1 <= self.plan_actions <= MAX_PLAN_ACTIONS:
+            raise ValueError(
+                f"PrepareConfig.plan_actions must be 1 to {MAX_PLAN_ACTIONS}, got "
+                f"{self.plan_actions}"
             )
         if len(self.image_size) != 2 or min(self.image_size) < 1:
             raise ValueError(
@@ -329,7 +340,10 @@ def process_episode(
     check_stamps(commands["stamp_ns"], f"{rel}/commands.jsonl", "command", problems)
     frames = check_frames(episode_dir, rel, frames, config.image_size, problems)
     labelled = label_commands(
-        commands, round(config.command_timeout_ms * 1e6), config.chunk_horizon_s
+        commands,
+        round(config.command_timeout_ms * 1e6),
+        config.chunk_horizon_s,
+        config.plan_actions,
     )
     invalid = labelled["label_error"].dropna().tolist()
     if invalid:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image
 
-from litevla.actions import Action
+from litevla.actions import Plan, mirrored_plan
 
 IMAGE_SIZE = (224, 224)
 """(height, width) in pixels."""
@@ -37,15 +37,15 @@ def normalize(
     return (scaled - np.asarray(mean, dtype=np.float32)) / np.asarray(std, dtype=np.float32)
 
 
-def hflip(image: np.ndarray, action: Action) -> tuple[np.ndarray, Action]:
-    """Mirror the image left-right and the action with it (turn_left <-> turn_right)."""
-    return image[:, ::-1], action.mirrored()
+def hflip(image: np.ndarray, plan: Plan) -> tuple[np.ndarray, Plan]:
+    """Mirror the image left-right and the plan with it (turn_left <-> turn_right)."""
+    return image[:, ::-1], mirrored_plan(plan)
 
 
 def random_hflip(
-    image: np.ndarray, action: Action, rng: np.random.Generator, p: float = 0.5
-) -> tuple[np.ndarray, Action]:
+    image: np.ndarray, plan: Plan, rng: np.random.Generator, p: float = 0.5
+) -> tuple[np.ndarray, Plan]:
     """``hflip`` with probability ``p``; draw from ``rng`` each epoch for fresh flips."""
     if rng.random() < p:
-        return hflip(image, action)
-    return image, action
+        return hflip(image, plan)
+    return image, plan

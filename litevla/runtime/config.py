@@ -31,7 +31,7 @@ class PolicyConfig:
     """Square side (px) fed to the vision tower; 0 keeps the checkpoint's processor size."""
     threads: int = 0
     """CPU threads for inference; 0 uses every core (torch's default; set for llama.cpp)."""
-    max_new_tokens: int = 24
+    max_new_tokens: int = 64
     """Cap for unconstrained decoding (constrained answers end by themselves)."""
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     bnb_bf16_repack: bool = False

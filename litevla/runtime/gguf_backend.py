@@ -1,4 +1,4 @@
-"""The llama-cpp-python backend: a GGUF text model + mmproj, decoding under the action GBNF.
+"""The llama-cpp-python backend: a GGUF text model + mmproj, decoding under the plan GBNF.
 
 llama-cpp-python's stock ``MTMDChatHandler`` does not reproduce SmolVLM's inputs: it renders
 the template with an extra token and mtmd lays a one-tile image out as tile + overview, where
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from litevla.actions import action_grammar_gbnf
+from litevla.actions import plan_grammar_gbnf
 from litevla.edge.export import MANIFEST_FILE, MMPROJ_FILE, TEXT_FILE
 from litevla.model.prompt import (
     ANSWER_SEPARATOR,
@@ -104,10 +104,10 @@ class GgufPolicy:
         chain = c.llama_sampler_chain_init(c.llama_sampler_chain_default_params())
         self.llama._stack.callback(c.llama_sampler_free, chain)
         if constrained:
-            gbnf = action_grammar_gbnf(self.config.limits, prefix=ANSWER_SEPARATOR)
+            gbnf = plan_grammar_gbnf(self.config.limits, prefix=ANSWER_SEPARATOR)
             grammar = c.llama_sampler_init_grammar(self.llama._model.vocab, gbnf.encode(), b"root")
             if not grammar:
-                raise ValueError("llama.cpp rejected the action grammar")
+                raise ValueError("llama.cpp rejected the plan grammar")
             c.llama_sampler_chain_add(chain, grammar)
         c.llama_sampler_chain_add(chain, c.llama_sampler_init_greedy())
         return chain

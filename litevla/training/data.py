@@ -16,7 +16,7 @@ import pandas as pd
 import torch
 from PIL import Image
 
-from litevla.actions import format_action, parse_action
+from litevla.actions import format_plan, parse_plan
 from litevla.data.transforms import hflip
 from litevla.model.prompt import action_question, answer_text, generation_prompt
 
@@ -69,8 +69,8 @@ def load_image(sample: Sample, flip: bool) -> tuple[np.ndarray, str]:
         image = np.asarray(file.convert("RGB"))
     if not flip:
         return image, sample.answer
-    flipped, action = hflip(image, parse_action(sample.answer))
-    return flipped, format_action(action)
+    flipped, plan = hflip(image, parse_plan(sample.answer))
+    return flipped, format_plan(plan)
 
 
 def draw_flips(samples: list[Sample], rng: np.random.Generator, flip_prob: float) -> list[bool]:

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from litevla.actions import VERBS, ActionParseError, parse_action
+from litevla.actions import VERBS, ActionParseError, parse_plan
 from litevla.config import to_json
 from litevla.model.prompt import END_OF_UTTERANCE, generation_prompt, strip_answer
 from litevla.training.card import write_model_card
@@ -36,8 +36,9 @@ from litevla.training.data import (
 
 INVALID = "invalid"
 """Confusion-matrix column for outputs that do not parse as an action."""
-MAX_NEW_TOKENS = 24
-"""Enough for the longest action string plus ``<end_of_utterance>`` in any tokenizer here."""
+MAX_NEW_TOKENS = 64
+"""Enough for the longest plan plus ``<end_of_utterance>`` in any tokenizer here (SmolLM2
+spends one token per digit)."""
 
 
 def _git_revision() -> str:
@@ -110,7 +111,7 @@ def score(
     metrics: dict[str, Any] = {"samples": len(samples), "accuracy": float(np.mean(hits))}
     if not actions:
         return metrics
-    truth = [parse_action(sample.answer).verb for sample in samples]
+    truth = [parse_plan(sample.answer)[0].verb for sample in samples]  # a plan's first verb
     predicted = list(truth)
     misses = [i for i, hit in enumerate(hits) if not hit]
     for start in range(0, len(misses), batch_size):
@@ -123,7 +124,7 @@ def score(
         )
         for i, answer in zip(chunk, answers, strict=True):
             try:
-                predicted[i] = parse_action(answer).verb
+                predicted[i] = parse_plan(answer)[0].verb
             except ActionParseError:
                 predicted[i] = INVALID
     pairs = Counter(zip(truth, predicted, strict=True))

@@ -102,3 +102,40 @@ def test_run_ends_at_watchdog_gap_and_invalid_commands() -> None:
 def test_run_ends_short_streams(count: int) -> None:
     stamps = np.arange(count, dtype=np.int64) * 100 * MS
     assert len(run_ends_ns(stamps, ["a"] * count, TIMEOUT_NS)) == count
+
+
+def plan_labels(velocities, horizon_s, plan_actions, stamps_ms=None):
+    stamps_ms = stamps_ms or [i * 100 for i in range(len(velocities))]
+    table = commands_table(stamps_ms, velocities)
+    return label_commands(table, TIMEOUT_NS, horizon_s=horizon_s, plan_actions=plan_actions)
+
+
+def test_a_plan_label_lists_the_operators_next_runs_within_the_horizon() -> None:
+    # 1.5 s turning left, 2 s forward at 0.2, 1 s at 0.1, then stop: commands at 10 Hz.
+    velocities = [(0.0, 0.5)] * 15 + [(0.2, 0.0)] * 20 + [(0.1, 0.0)] * 10 + [(0.0, 0.0)] * 5
+    commands = plan_labels(velocities, horizon_s=3.0, plan_actions=4)
+    assert commands.loc[0, "action"] == "turn_left_0.5_1.5s forward_0.2_1.5s"  # cut at 3 s
+    assert commands.loc[10, "action"] == "turn_left_0.5_0.5s forward_0.2_2.0s forward_0.1_0.5s"
+    assert commands.loc[35, "action"] == "forward_0.1_1.0s stop"
+    assert commands.loc[45, "action"] == "stop"
+    # the first action's columns, as for single actions
+    assert commands.loc[10, ["verb", "speed", "duration_s"]].tolist() == ["turn_left", 0.5, 0.5]
+
+
+def test_a_plan_stops_at_a_watchdog_gap_and_at_its_action_cap() -> None:
+    stamps = [0, 100, 200, 1500, 1600, 1700]
+    velocities = [(0.2, 0.0)] * 3 + [(0.0, 0.5)] * 3
+    commands = plan_labels(velocities, 5.0, 4, stamps)
+    assert commands.loc[0, "action"] == "forward_0.2_0.5s stop"  # the robot stood still
+    zigzag = [(0.2, 0.0), (0.0, 0.5)] * 3 * 5
+    zigzag = [v for v in zigzag for _ in range(5)]  # 0.5 s runs, alternating
+    assert len(plan_labels(zigzag, 5.0, 2).loc[0, "action"].split()) == 2
+    assert len(plan_labels(zigzag, 5.0, 4).loc[0, "action"].split()) == 4
+
+
+def test_one_action_labels_are_the_plans_of_length_one() -> None:
+    velocities = [(0.0, 0.5)] * 15 + [(0.2, 0.0)] * 20
+    single = label_commands(commands_table([i * 100 for i in range(35)], velocities), TIMEOUT_NS)
+    assert single["action"].tolist() == plan_labels(velocities, np.inf, 1)["action"].tolist()
+    with pytest.raises(ValueError, match="plan_actions"):
+        plan_labels(velocities, 3.0, 5)

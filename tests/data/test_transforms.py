@@ -6,7 +6,7 @@ import pytest
 from litevla.actions import Action
 from litevla.data.transforms import hflip, normalize, random_hflip, resize
 
-LEFT = Action("turn_left", 0.5, 1.0)
+LEFT = (Action("turn_left", 0.5, 1.0),)
 
 
 def asymmetric_image() -> np.ndarray:
@@ -23,14 +23,24 @@ def test_flip_twice_is_identity() -> None:
 def test_flip_mirrors_image_and_turn() -> None:
     image = asymmetric_image()
     flipped, action = hflip(image, LEFT)
-    assert action == Action("turn_right", 0.5, 1.0)
+    assert action == (Action("turn_right", 0.5, 1.0),)
     assert np.array_equal(flipped[:, 0], image[:, -1])
     assert not np.array_equal(flipped, image)
 
 
 @pytest.mark.parametrize("action", [Action("forward", 0.2, 3.0), Action("stop")])
 def test_flip_keeps_straight_actions(action: Action) -> None:
-    assert hflip(asymmetric_image(), action)[1] == action
+    assert hflip(asymmetric_image(), (action,))[1] == (action,)
+
+
+def test_flip_mirrors_every_action_of_a_plan() -> None:
+    plan = (Action("turn_right", 0.2, 0.5), Action("forward", 0.2, 1.0), *LEFT)
+    mirrored = (
+        Action("turn_left", 0.2, 0.5),
+        Action("forward", 0.2, 1.0),
+        Action("turn_right", 0.5, 1.0),
+    )
+    assert hflip(asymmetric_image(), plan)[1] == mirrored
 
 
 def test_random_hflip_flips_image_and_label_together() -> None:
@@ -39,7 +49,7 @@ def test_random_hflip_flips_image_and_label_together() -> None:
     outcomes = [random_hflip(image, LEFT, rng) for _ in range(50)]
     for out_image, out_action in outcomes:
         assert np.array_equal(out_image, image) == (out_action == LEFT)
-    assert {a.verb for _, a in outcomes} == {"turn_left", "turn_right"}
+    assert {plan[0].verb for _, plan in outcomes} == {"turn_left", "turn_right"}
 
 
 def test_normalize_defaults_map_to_unit_range() -> None:

@@ -19,6 +19,7 @@ from litevla.model.smollm2 import (
     smollm2_gguf,
     smollm2_tokenizer,
 )
+from litevla.runtime.constrained import TokenTrie
 from litevla.sim.world import TARGET_COLOURS
 
 ADVERSARIAL = (
@@ -75,6 +76,18 @@ def test_the_tokenizer_gives_llama_cpp_ids_on_every_allowed_answer(tokenizer, re
     ]
     assert mismatched == []
     assert tokenizer.tokenize(" forward_0.25_3.0s")[2:7] == ["0", ".", "2", "5", "_"]
+
+
+def test_plans_tokenise_as_their_actions_in_a_row_for_the_trie_and_for_llama_cpp(
+    tokenizer, reference
+):
+    def encode(texts):
+        return tokenizer(texts, add_special_tokens=False)["input_ids"]
+
+    trie = TokenTrie.for_actions(encode)  # raises if a plan does not split between actions
+    plan = " turn_left_0.25_1.5s forward_0.2_1.0s stop"
+    assert encode([plan])[0] == llama_ids(reference, plan)
+    assert trie.stop_path == llama_ids(reference, " stop")
 
 
 def test_the_tokenizer_gives_llama_cpp_ids_on_prompts_and_adversarial_text(tokenizer, reference):

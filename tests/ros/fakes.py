@@ -42,6 +42,14 @@ def forward_then_stall(config):
     return Scripted("forward_0.1_5.0s", healthy=10, then="stall")
 
 
+def plan_then_stall(config):
+    """A plan on the first query after the warm-up, then a query that never returns."""
+    return Scripted(PLAN, healthy=2, then="stall")
+
+
+PLAN = "turn_left_0.5_1.0s forward_0.1_1.0s stop"
+
+
 class SlowOracle:
     """Plans from the robot's true state and answers ``LITEVLA_TEST_LATENCY_S`` later.
 

@@ -95,6 +95,20 @@ def test_a_policy_exception_stops_the_robot_within_two_control_periods(ros, tmp_
     assert "policy failed, stopping" in ros.log("infer")
 
 
+def test_a_plan_runs_its_actions_in_order_at_the_control_rate(ros):
+    ros.listen("/cmd_vel", Twist)
+    ros.listen("/litevla/action", String)
+    ros.start("bridge", "sim_bridge", seed=OPEN_ARENA)
+    ros.start("infer", "infer_node", backend="tests.ros.fakes:plan_then_stall", stale_timeout_s=5.0)
+    ros.wait_for("/litevla/action", 1, timeout_s=60)  # the plan; the next query never returns
+    time.sleep(3.0)  # 1 s of turning, 1 s of driving, then the plan's stop
+    commands = [(msg.linear.x, msg.angular.z) for _, msg in ros.messages("/cmd_vel")]
+    moving = [c for c in commands if c != (0.0, 0.0)]
+    assert moving and moving == sorted(moving, key=lambda c: c[0]), "the turn, then the drive"
+    assert abs(moving.count((0.0, 0.5)) - 20) <= 2 and abs(moving.count((0.1, 0.0)) - 20) <= 2
+    assert commands[-10:] == [(0.0, 0.0)] * 10, "and it holds the plan's stop"
+
+
 def test_a_stalled_policy_stops_the_robot_when_the_watchdog_expires(ros, tmp_path):
     mark = tmp_path / "stall"
     ros.env["LITEVLA_TEST_FAULT_FILE"] = str(mark)

@@ -1,10 +1,10 @@
-"""Constrained greedy decoding over the action trie: always a valid answer, forced runs batched."""
+"""Constrained greedy decoding over the action trie: always a valid plan, forced runs batched."""
 
 import numpy as np
 import pytest
 
-from litevla.actions import SafetyLimits, action_language, parse_action
-from litevla.model.prompt import END_OF_UTTERANCE, answer_text, strip_answer
+from litevla.actions import MAX_PLAN_ACTIONS, SafetyLimits, action_language, parse_plan
+from litevla.model.prompt import END_OF_UTTERANCE, strip_answer
 from litevla.runtime.constrained import TokenTrie, greedy_decode
 
 VOCAB = [END_OF_UTTERANCE, *sorted(set("".join(action_language())) | {" "}), "x"]
@@ -12,8 +12,8 @@ EOS = 0
 
 
 def encode(texts):
-    """Character tokens; ``<end_of_utterance>`` is one token."""
-    return [[VOCAB.index(c) for c in text.removesuffix(END_OF_UTTERANCE)] + [EOS] for text in texts]
+    """Character tokens."""
+    return [[VOCAB.index(c) for c in text] for text in texts]
 
 
 def decode(tokens):
@@ -59,7 +59,7 @@ def test_decoding_follows_the_model_where_the_grammar_allows(trie, wanted):
 def test_an_invalid_preference_still_yields_a_valid_action(trie, wanted):
     model = ScriptedModel(wanted)
     tokens, _ = greedy_decode(model.logits(), model.step, trie, EOS, 24)
-    parse_action(strip_answer(decode(tokens)))
+    parse_plan(strip_answer(decode(tokens)))
 
 
 def test_the_trie_holds_exactly_the_language_within_the_limits():
@@ -72,7 +72,7 @@ def test_the_trie_holds_exactly_the_language_within_the_limits():
         for token, child in node.items():
             yield from walk(child, [*prefix, token])
 
-    expected = {answer_text(text) for text in action_language(limits)}
+    expected = {" " + text for text in action_language(limits)}
     assert set(walk(trie.root, [])) == expected
 
 
@@ -91,3 +91,28 @@ def test_an_answer_that_prefixes_another_is_refused():
     for sequences in ([[1, 2], [1, 2, 3]], [[1, 2, 3], [1, 2]]):
         with pytest.raises(ValueError, match="prefix"):
             TokenTrie(sequences)
+
+
+@pytest.mark.parametrize(
+    ("wanted", "answer"),
+    [
+        (" turn_left_0.5_1.0s forward_0.2_2.5s", " turn_left_0.5_1.0s forward_0.2_2.5s"),
+        (" forward_0.1_0.5s stop", " forward_0.1_0.5s stop"),
+        (" stop forward_0.2_1.0s", " stop"),  # stop ends a plan
+        (" " + " ".join(["forward_0.1_0.5s"] * 6), " " + " ".join(["forward_0.1_0.5s"] * 4)),
+    ],
+)
+def test_plans_decode_action_by_action_within_the_grammar(trie, wanted, answer):
+    model = ScriptedModel(wanted)
+    tokens, _ = greedy_decode(model.logits(), model.step, trie, EOS, 24)
+    assert decode(tokens) == answer + END_OF_UTTERANCE
+    assert len(parse_plan(strip_answer(decode(tokens)))) <= MAX_PLAN_ACTIONS
+    assert [t for chunk in model.fed for t in chunk] == tokens[: sum(map(len, model.fed))]
+
+
+def test_a_tokenizer_that_merges_across_the_space_between_actions_is_refused():
+    def merging(texts):
+        return [[VOCAB.index(c) for c in text.replace("s f", "x")] for text in texts]
+
+    with pytest.raises(ValueError, match="does not split"):
+        TokenTrie.for_actions(merging)

@@ -4,6 +4,7 @@ import bitsandbytes as bnb
 import pytest
 import torch
 
+from litevla.actions import STOP
 from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question
 from litevla.runtime import PolicyConfig, load_policy
 from litevla.runtime.quantize import quantize, saved_mode, weight_bytes
@@ -41,7 +42,7 @@ def test_an_untrained_model_fails_to_parse_unless_constrained(tiny_policy):
     raw = load_policy(PolicyConfig(checkpoint=base, constrained=False)).predict(
         scene("red"), DEFAULT_INSTRUCTION
     )
-    assert not raw.parsed and raw.action.verb == "stop" and raw.error
+    assert not raw.parsed and raw.plan == (STOP,) and raw.error
     constrained = load_policy(PolicyConfig(checkpoint=base)).predict(
         scene("red"), DEFAULT_INSTRUCTION
     )
