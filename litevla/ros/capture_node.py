@@ -5,7 +5,9 @@ Each frame and command goes straight to the crash-safe
 command's arrival time (a plain ``Twist`` has no stamp; a ``TwistStamped`` uses its own), both
 on the ROS clock. A zero stamp (a driver that does not stamp) falls back to the arrival time,
 with a warning. A SIGKILL loses at most the frame being written; ``litevla data prepare
-DATASET`` synchronises and labels afterwards.
+DATASET`` synchronises and labels afterwards. A write that fails (a full disk) ends the
+recording with one error that names the episode and what it keeps; the node stays up, records
+nothing more and says so, so that nothing else on the robot goes down with it.
 
 Recording nothing is the silent failure of a capture: a topic name, message type or QoS that
 does not match the publisher's. A topic silent for ``silence_warning_s`` is warned about with
@@ -21,7 +23,7 @@ from typing import Any
 
 from rclpy.node import Node
 
-from litevla.data.recorder import EpisodeRecorder, next_episode_dir
+from litevla.data.recorder import EpisodeRecorder, RecordingError, next_episode_dir
 from litevla.ros.convert import FrameError, stamp_ns, velocity_of
 from litevla.ros.node import (
     Throttle,
@@ -83,16 +85,25 @@ class CaptureNode(Node):
         except FrameError as error:
             self.warn("frame", f"skipping a frame on {self.p.image_topic}: {error}")
             return
-        self.recorder.add_frame(frame, self.stamp_or_arrival(msg, self.p.image_topic))
+        if self.recorder.failed:
+            return
+        try:
+            self.recorder.add_frame(frame, self.stamp_or_arrival(msg, self.p.image_topic))
+        except RecordingError as error:
+            self.get_logger().error(f"{error}; nothing more is recorded")
 
     def on_cmd(self, msg: Any) -> None:
         self.last_arrival[self.p.cmd_topic] = self.now_s()
+        if self.recorder.failed:
+            return
         if self.p.stamped:
             stamp = self.stamp_or_arrival(msg, self.p.cmd_topic)
         else:
             stamp = self.get_clock().now().nanoseconds
         try:
             self.recorder.add_command(*velocity_of(msg), stamp)
+        except RecordingError as error:
+            self.get_logger().error(f"{error}; nothing more is recorded")
         except ValueError as error:
             self.warn("command", f"skipping a command on {self.p.cmd_topic}: {error}")
 
@@ -108,7 +119,14 @@ class CaptureNode(Node):
                 )
 
     def shutdown(self) -> None:
-        self.recorder.close()
+        if self.recorder.failed:
+            self.get_logger().error(f"{self.recorder.episode_dir} stays complete=false")
+            return
+        try:
+            self.recorder.close()
+        except RecordingError as error:
+            self.get_logger().error(str(error))
+            return
         self.get_logger().info(f"closed {self.recorder.episode_dir}")
 
 
