@@ -148,7 +148,8 @@ def pi4_estimate(key: str) -> Measured:
 
 def latency(key: str) -> Measured:
     """The default policy's figures; the verdict of the policy that supports the claim best
-    (the bars held at 1 s, then the most success at the slowest latency), named."""
+    (the bars held at 1 s, then the most success at the slowest latency, then the fewest
+    collisions there), named."""
     if not LATENCY_RESULTS.exists():
         return "not run", "not run yet", "`python -m experiments.latency.run`"
     results = json.loads(LATENCY_RESULTS.read_text())
@@ -156,11 +157,11 @@ def latency(key: str) -> Measured:
     def cells(name: str, execution: str) -> dict[float, dict]:
         return {c["latency_s"]: c for c in latency_run._cells(results, name, execution)}
 
-    def support(name: str) -> tuple[bool, float, str]:
+    def support(name: str) -> tuple[bool, float, float, str]:
         execution = latency_run.recommended(results, name)
         holds = all(ok for _, ok in latency_run.bars(results, name, execution))
-        by_latency = cells(name, execution)
-        return holds, by_latency[max(by_latency)]["success_rate"], execution
+        slowest = cells(name, execution)[max(cells(name, execution))]
+        return holds, slowest["success_rate"], -slowest["collision_rate"], execution
 
     default = latency_run.default_policy_name()
     default_execution = results["environment"]["default_execution"]
@@ -169,8 +170,8 @@ def latency(key: str) -> Measured:
         + ("" if (time_s := cell["mean_time_to_target_s"]) is None else f" in {time_s:.1f} s")
         for latency, cell in sorted(cells(default, default_execution).items())
     )
-    best = max(results["policies"], key=lambda name: support(name)[:2])
-    holds, slowest_success, execution = support(best)
+    best = max(results["policies"], key=lambda name: support(name)[:3])
+    holds, slowest_success, _, execution = support(best)
     slowest = max(cells(best, execution))
     verdict = (
         (

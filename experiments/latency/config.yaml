@@ -11,6 +11,9 @@ policies:
   - {chunk_horizon_s: 0.5}
   - {chunk_horizon_s: 1.0}
   - {chunk_horizon_s: 2.0}
+  - {chunk_horizon_s: 1.5, plan_actions: 2}
+  - {chunk_horizon_s: 2.5, plan_actions: 2}
+  - {chunk_horizon_s: 3.0, plan_actions: 2}
   - {chunk_horizon_s: 3.0, plan_actions: 4}
 eval:                     # EvalConfig fields shared by every cell
   time_limit_s: 60.0

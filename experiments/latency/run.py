@@ -216,7 +216,7 @@ def plot(results: dict[str, Any], path: Path) -> None:
         ("mean_time_to_target_s", "time to target (s)"),
     )
     operator = results["operator"]
-    size = (4 * len(policies), 9)
+    size = (3.2 * len(policies), 9)
     with saved_figure(
         path, dpi=100, nrows=3, ncols=len(policies), figsize=size, sharex=True, squeeze=False
     ) as (_, axes):
