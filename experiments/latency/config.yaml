@@ -12,8 +12,7 @@ policies:
   - {chunk_horizon_s: 1.0}
   - {chunk_horizon_s: 2.0}
   - {chunk_horizon_s: 1.5, plan_actions: 2}
-  - {chunk_horizon_s: 2.5, plan_actions: 2}
-  - {chunk_horizon_s: 3.0, plan_actions: 2}
-  - {chunk_horizon_s: 3.0, plan_actions: 4}
+# Tried and left out, since the tiny policy collided already at 0 s (README.md): two actions
+# within 2.5 s or 3.0 s, four within 3.0 s.
 eval:                     # EvalConfig fields shared by every cell
   time_limit_s: 60.0
