@@ -58,7 +58,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
-from litevla.actions import STOP, ActionParseError, Plan, SafetyLimits
+from litevla.actions import STOP, Action, ActionParseError, Plan, SafetyLimits
 from litevla.policy import Prediction
 
 TIME_TOLERANCE_S = 1e-6
@@ -139,15 +139,20 @@ Motion = tuple[str, float] | None
 """What the robot does at an instant: (verb, speed), or None when it stands still."""
 
 
-def motion_at(plan: Plan, elapsed_s: float) -> Motion:
-    """The motion ``plan`` commands ``elapsed_s`` after it started (None: stopped or done)."""
+def action_at(plan: Plan, elapsed_s: float) -> Action | None:
+    """The action of ``plan`` in effect ``elapsed_s`` after it started: its ``stop`` once
+    reached (held), None once its last motion has run out."""
     for action in plan:
-        if action.verb == "stop":
-            return None
-        if elapsed_s < action.duration_s - TIME_TOLERANCE_S:
-            return action.verb, action.speed
+        if action.verb == "stop" or elapsed_s < action.duration_s - TIME_TOLERANCE_S:
+            return action
         elapsed_s -= action.duration_s
     return None
+
+
+def motion_at(plan: Plan, elapsed_s: float) -> Motion:
+    """The motion ``plan`` commands ``elapsed_s`` after it started (None: stopped or done)."""
+    action = action_at(plan, elapsed_s)
+    return None if action is None or action.verb == "stop" else (action.verb, action.speed)
 
 
 def plan_boundaries(plan: Plan) -> list[float]:
@@ -321,11 +326,9 @@ class ChunkExecutor:
             return Command(0.0, 0.0, "stale")
         if not prediction.parsed:
             return Command(0.0, 0.0, "unparsed")
-        elapsed = now - started
-        for action in prediction.plan:
-            if action.verb == "stop":
-                return Command(0.0, 0.0, "stop")
-            if elapsed < action.duration_s - TIME_TOLERANCE_S:
-                return Command(action.linear_x, action.angular_z, "executing")
-            elapsed -= action.duration_s
-        return Command(0.0, 0.0, "chunk_done")
+        action = action_at(prediction.plan, now - started)
+        if action is None:
+            return Command(0.0, 0.0, "chunk_done")
+        if action.verb == "stop":
+            return Command(0.0, 0.0, "stop")
+        return Command(action.linear_x, action.angular_z, "executing")

@@ -160,7 +160,8 @@ def latency(key: str) -> Measured:
     def support(name: str) -> tuple[bool, float, float, str]:
         execution = latency_run.recommended(results, name)
         holds = all(ok for _, ok in latency_run.bars(results, name, execution))
-        slowest = cells(name, execution)[max(cells(name, execution))]
+        by_latency = cells(name, execution)
+        slowest = by_latency[max(by_latency)]
         return holds, slowest["success_rate"], -slowest["collision_rate"], execution
 
     default = latency_run.default_policy_name()
@@ -170,8 +171,9 @@ def latency(key: str) -> Measured:
         + ("" if (time_s := cell["mean_time_to_target_s"]) is None else f" in {time_s:.1f} s")
         for latency, cell in sorted(cells(default, default_execution).items())
     )
-    best = max(results["policies"], key=lambda name: support(name)[:3])
-    holds, slowest_success, _, execution = support(best)
+    supports = {name: support(name) for name in results["policies"]}
+    best = max(supports, key=lambda name: supports[name][:3])
+    holds, slowest_success, _, execution = supports[best]
     slowest = max(cells(best, execution))
     verdict = (
         (
