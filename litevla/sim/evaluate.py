@@ -11,7 +11,8 @@ measured distribution, e.g. the per-query times of ``litevla bench latency --jso
 
 Success rule: the episode succeeds once the executor holds a predicted ``stop`` (a parsed stop,
 not a parse failure) with the robot within the success radius for ``success_hold_s`` of
-consecutive control ticks. Reaching the target without stopping, or stopping short, is a timeout.
+consecutive control ticks. Reaching the target without stopping, or stopping short, is a timeout
+(or, with ``stall_s``, ends early as stalled).
 
 Policies are built per episode by a ``PolicyFactory`` that receives the episode's sim. A learned
 policy ignores it (``lambda sim: policy``); the privileged ``OraclePolicy`` needs it to plan.
@@ -60,6 +61,11 @@ class EvalConfig:
     """Sim seconds after which an episode ends as a timeout; a running action is cut short."""
     success_hold_s: float = 0.5
     """Sim seconds the robot must stay within the success radius under a predicted ``stop``."""
+    stall_s: float = 0.0
+    """End an episode as a failure once the robot has stood still under a predicted ``stop``
+    for this many sim seconds outside the success radius; 0 never does. The frame no longer
+    changes, so a deterministic policy answering at once would only repeat its ``stop`` until
+    the time limit (at the cost of a query per control period)."""
 
     def __post_init__(self) -> None:
         steps = 1.0 / (self.executor.control_rate_hz * self.sim.timestep_s)
@@ -102,6 +108,8 @@ class EpisodeEval:
     """Robot centre to target surface at the end, in metres."""
     policy_wall_s: float
     """Wall-clock seconds spent inside ``policy.predict``."""
+    stalled: bool = False
+    """Ended early, stopped short of the target (:attr:`EvalConfig.stall_s`)."""
 
     @property
     def collided(self) -> bool:
@@ -109,7 +117,7 @@ class EpisodeEval:
 
     @property
     def outcome(self) -> str:
-        return "success" if self.success else "timeout"
+        return "success" if self.success else "stalled" if self.stalled else "timeout"
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -237,9 +245,10 @@ def evaluate_episode(make_policy: PolicyFactory, seed: int, config: EvalConfig) 
         trajectory = [(start.x, start.y, start.yaw)]
         texts: list[str] = []
         in_flight: tuple[float, float, Prediction] | None = None  # arrival, frame time, answer
-        collision_ticks = parse_failures = held_ticks = 0
+        collision_ticks = parse_failures = held_ticks = still_ticks = 0
+        stall_ticks = config.ticks(config.stall_s) if config.stall_s > 0 else None
         policy_wall_s = 0.0
-        success = False
+        success = stalled = False
         for _ in range(limit_ticks):
             now = sim.time_s
             if in_flight is not None and in_flight[0] <= now + 1e-9:
@@ -260,12 +269,18 @@ def evaluate_episode(make_policy: PolicyFactory, seed: int, config: EvalConfig) 
             command = executor.command()
             sim.step(command.linear_x, command.angular_z, period_s)
             pose = sim.pose()
+            moved = np.abs(np.subtract((pose.x, pose.y, pose.yaw), trajectory[-1])).max()
             trajectory.append((pose.x, pose.y, pose.yaw))
             collision_ticks += sim.in_collision()
-            stopped_there = command.reason == "stop" and sim.reached_target()
-            held_ticks = held_ticks + 1 if stopped_there else 0
+            stopped = command.reason == "stop"
+            at_target = sim.reached_target()
+            held_ticks = held_ticks + 1 if stopped and at_target else 0
             if held_ticks >= success_ticks:
                 success = True
+                break
+            still_ticks = still_ticks + 1 if stopped and not at_target and moved < 1e-4 else 0
+            if stall_ticks is not None and still_ticks >= stall_ticks:
+                stalled = True
                 break
         return EpisodeEval(
             seed=seed,
@@ -281,6 +296,7 @@ def evaluate_episode(make_policy: PolicyFactory, seed: int, config: EvalConfig) 
             trajectory=tuple(trajectory),
             final_distance_m=sim.distance_to_target(),
             policy_wall_s=policy_wall_s,
+            stalled=stalled,
         )
 
 

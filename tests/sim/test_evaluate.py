@@ -49,6 +49,17 @@ class OracleWithoutStop:
         return prediction_from_text("halt" if prediction.text == "stop" else prediction.text, {})
 
 
+class DriveThenStop:
+    """Drives for half a second at the first query, then says stop."""
+
+    def __init__(self) -> None:
+        self.queries = 0
+
+    def predict(self, image: np.ndarray, instruction: str) -> Prediction:
+        self.queries += 1
+        return prediction_from_text("forward_0.2_0.5s" if self.queries == 1 else "stop", {})
+
+
 def test_oracle_reaches_held_out_targets_without_collisions() -> None:
     report = evaluate(OraclePolicy, range(1000, 1005), EvalConfig(sim=SMALL), progress=False)
     assert sum(e.success for e in report.episodes) >= 4
@@ -67,6 +78,17 @@ def test_stop_never_moves_the_robot_and_fails() -> None:
     assert not episode.success and episode.time_to_target_s is None
     assert episode.queries == 60, "after a stop the executor asks again at the next tick"
     assert episode.parse_failures == 0
+
+
+def test_a_stop_short_of_the_target_ends_the_episode_once_stalled_but_not_before() -> None:
+    stalling = replace(SHORT, executor=WHOLE_CHUNKS, stall_s=1.0)
+    episode = evaluate_episode(constant("stop"), 1000, stalling)
+    assert episode.stalled and episode.outcome == "stalled" and not episode.success
+    assert episode.queries == 20, "one second of ticks standing still, then it ends"
+    episode = evaluate_episode(lambda sim: DriveThenStop(), 1000, stalling)
+    assert 1.5 <= episode.sim_time_s < 2.0, "driving and slowing down are not standing still"
+    assert episode.stalled
+    assert not evaluate_episode(constant("stop"), 1000, SHORT).stalled
 
 
 @pytest.mark.parametrize("text", ["forward_0.2", "go!"])
