@@ -161,7 +161,8 @@ def _prepare(checkpoint: Path, backends: list[str], work: Path, export: Any) -> 
                 quantize(checkpoint, mode, target)
             folders[backend] = target
         if backend == "gguf":
-            target = work / f"gguf-{export.quant}-mmproj-{export.mmproj_type}"
+            output = "" if export.hybrid else "-full"
+            target = work / f"gguf-{export.quant}{output}-mmproj-{export.mmproj_type}"
             if _older_than(target / "export.json", checkpoint):
                 print(f"exporting {checkpoint} -> GGUF {export.quant}", flush=True)
                 export_gguf(checkpoint, target, export)
@@ -209,6 +210,8 @@ class BenchConfig:
     warmup: int = 2
     repeats: int = 10
     gguf_quant: QuantType = "Q4_0"
+    gguf_hybrid: bool = True
+    """Keep the GGUF's output tensor at F32 (the hybrid); False quantizes it too (full)."""
     mmproj_type: Literal["f16", "f32"] = "f16"
     bnb_bf16_repack: bool = False
     dataset: Path | None = None
@@ -239,7 +242,9 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         checkpoint = work / "random-weights"
         if not (checkpoint / "config.json").exists():
             init_smolvlm_256m(checkpoint)
-    export = ExportConfig(quant=config.gguf_quant, mmproj_type=config.mmproj_type)
+    export = ExportConfig(
+        quant=config.gguf_quant, hybrid=config.gguf_hybrid, mmproj_type=config.mmproj_type
+    )
     folders = _prepare(checkpoint, backends, work, export)
     processor = json.loads((checkpoint / "processor_config.json").read_text())
     side = config.image_size or processor["image_processor"]["max_image_size"]["longest_edge"]
@@ -283,7 +288,8 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         "repeats": config.repeats,
         "peaks_gflops": peaks,
         "gflop_per_query": flops / 1e9,
-        "gguf": f"{config.gguf_quant} hybrid, mmproj {config.mmproj_type}",
+        "gguf": f"{config.gguf_quant} {'hybrid' if config.gguf_hybrid else 'full'}, "
+        f"mmproj {config.mmproj_type}",
         "bnb_bf16_repack": config.bnb_bf16_repack,
         "frames": config.frames if config.dataset else 0,
     }

@@ -30,3 +30,27 @@ def test_query_flops_counts_every_linear_of_a_forward_pass(tiny_policy):
     expected = counted["rest"] + lm_head_per_position  # one position's logits, no answer yet
     assert query_flops(tiny_policy, 224, positions, 0) == expected
     assert query_flops(tiny_policy, 112, positions, 0) < expected
+
+
+def test_the_hybrid_and_the_full_gguf_are_exported_to_folders_of_their_own(tmp_path, monkeypatch):
+    from litevla.edge.export import ExportConfig
+    from litevla.runtime import bench
+
+    checkpoint = tmp_path / "merged"
+    checkpoint.mkdir()
+    (checkpoint / "model.safetensors").write_bytes(b"")
+    exported = []
+
+    def export(source, target, config):
+        exported.append((target.name, config.hybrid))
+        target.mkdir(parents=True)
+        (target / "export.json").write_text("{}")
+
+    monkeypatch.setattr(bench, "export_gguf", export)
+    folders = [
+        bench._prepare(checkpoint, ["torch", "gguf"], tmp_path / "work", ExportConfig(hybrid=h))
+        for h in (True, False, True)
+    ]
+    assert exported == [("gguf-Q4_0-mmproj-f16", True), ("gguf-Q4_0-full-mmproj-f16", False)]
+    assert folders[0]["gguf"] == folders[2]["gguf"] != folders[1]["gguf"]
+    assert folders[0]["torch"] == checkpoint
