@@ -11,6 +11,9 @@ from litevla.runs import DEFAULT_DATASET, DEFAULT_RUN, TINY_BASE_DIR
 
 TINY_BASE = "tiny"
 """``TrainConfig.base`` value that builds and pre-trains the offline tiny SmolVLM here."""
+SMOLLM2_SIM_BASE = "smollm2-sim"
+"""``TrainConfig.base`` value for SmolLM2-135M-Instruct's released weights behind the tiny
+base's simulator-pretrained tower, built here (the tiny base first)."""
 
 VisionTower = Literal["lora", "full", "frozen"]
 
@@ -54,6 +57,9 @@ class OptimConfig:
     weight_decay: float = 0.0
     warmup_steps: int = 20
     grad_clip: float = 1.0
+    bf16_autocast: bool = False
+    """Forward and backward under bf16 autocast (weights, gradients and AdamW stay fp32): for
+    CPUs with bf16 matmuls (AMX, AVX-512 BF16), where the SmolLM2 policy trains much faster."""
 
 
 @dataclass(frozen=True)
@@ -105,8 +111,8 @@ class TrainConfig:
     """Algorithm 1 steps 5-6: LoRA fine-tuning of a SmolVLM base on a prepared dataset."""
 
     base: str = TINY_BASE
-    """``tiny`` (built and pre-trained offline), a hub id such as
-    ``HuggingFaceTB/SmolVLM-256M-Instruct``, or a local folder."""
+    """``tiny`` (built and pre-trained offline), ``smollm2-sim`` (built offline on SmolLM2's
+    released weights), a hub id such as ``HuggingFaceTB/SmolVLM-256M-Instruct``, or a folder."""
     dataset: Path = DEFAULT_DATASET
     """A prepared dataset; the default simulated one is recorded when missing."""
     out: Path = DEFAULT_RUN

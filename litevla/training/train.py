@@ -24,7 +24,13 @@ from litevla.actions import VERBS, ActionParseError, parse_plan
 from litevla.config import to_json
 from litevla.model.prompt import END_OF_UTTERANCE, generation_prompt, strip_answer
 from litevla.training.card import write_model_card
-from litevla.training.config import TINY_BASE, LoraConfig, OptimConfig, TrainConfig
+from litevla.training.config import (
+    SMOLLM2_SIM_BASE,
+    TINY_BASE,
+    LoraConfig,
+    OptimConfig,
+    TrainConfig,
+)
 from litevla.training.data import (
     IGNORE_INDEX,
     Sample,
@@ -204,7 +210,8 @@ def fit(
             batch = collate(processor, picked[rank::processes], flips[rank::processes])
             for group in optimizer.param_groups:
                 group["lr"] = _lr_at(step, total_steps, optim)
-            loss = wrapped(**{k: v.to(accelerator.device) for k, v in batch.items()}).loss
+            with torch.autocast(accelerator.device.type, torch.bfloat16, optim.bf16_autocast):
+                loss = wrapped(**{k: v.to(accelerator.device) for k, v in batch.items()}).loss
             accelerator.backward(loss)
             accelerator.clip_grad_norm_(params, optim.grad_clip)
             optimizer.step()
@@ -275,10 +282,10 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
     from litevla.model.loading import load_model, set_image_size
 
     base = base or config.base
-    if base == TINY_BASE:
+    if base in (TINY_BASE, SMOLLM2_SIM_BASE):
         raise ValueError(
-            "the tiny base is built and pre-trained by the recipe: run `litevla train` "
-            "(litevla.recipe.train_policy), or pass the folder of a pre-trained base"
+            f"the {base} base is built by the recipe: run `litevla train` "
+            "(litevla.recipe.train_policy), or pass the folder of a built base"
         )
     accelerator = accelerator or Accelerator(cpu=config.cpu)
     torch.manual_seed(config.seed)
