@@ -113,3 +113,29 @@ def test_score_counts_parse_failures_of_an_untrained_model(sim_dataset, tiny_bas
     metrics = score(model, processor, action_samples(sim_dataset, "val")[:8], 8, actions=True)
     assert metrics["accuracy"] == 0.0
     assert metrics["parse_failure_rate"] > 0.5, "a random model writes no valid actions"
+
+
+@pytest.mark.parametrize("autocast", [True, False])
+def test_bf16_autocast_computes_in_bf16_and_keeps_fp32_weights(tiny_base, tmp_path, autocast):
+    from PIL import Image
+
+    from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question
+    from litevla.training.data import Sample
+
+    model = add_lora(Idefics3ForConditionalGeneration.from_pretrained(tiny_base), LoraConfig())
+    processor = AutoProcessor.from_pretrained(tiny_base)
+    Image.new("RGB", (224, 224), (200, 40, 40)).save(tmp_path / "frame.png")
+    question = action_question(DEFAULT_INSTRUCTION)
+    samples = [Sample(tmp_path / "frame.png", question, "forward_0.2_0.5s", False)] * 2
+    seen: list[torch.dtype] = []
+    projection = next(
+        m for n, m in model.named_modules() if n.endswith("text_model.layers.0.mlp.up_proj")
+    )
+    projection.register_forward_hook(lambda module, args, output: seen.append(output.dtype))
+    trainable = {n: p.detach().clone() for n, p in model.named_parameters() if p.requires_grad}
+    optim = OptimConfig(epochs=1, batch_size=2, warmup_steps=1, bf16_autocast=autocast)
+    fit(model, processor, samples, optim, seed=0, flip_prob=0.0, desc="step", evaluate=lambda e: {})
+    assert seen == [torch.bfloat16 if autocast else torch.float32]
+    after = dict(model.named_parameters())
+    assert all(after[n].dtype == torch.float32 for n in trainable)
+    assert any(not torch.equal(after[n], before) for n, before in trainable.items())
