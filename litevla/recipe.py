@@ -6,7 +6,8 @@ with the same settings: the dataset is recorded again when its recipe changed, t
 pre-trained again when its stage config changed, the policy trained again when its config or
 dataset changed. The library functions they call do one job on what they are given:
 :func:`~litevla.sim.record.record_dataset`, :func:`~litevla.data.prepare.prepare_dataset`,
-:func:`~litevla.training.tiny_base.pretrain_tiny_base` and :func:`~litevla.training.train.train`.
+:func:`~litevla.training.tiny_base.pretrain_tiny_base`,
+:func:`~litevla.model.smolvlm.init_smollm2_sim` and :func:`~litevla.training.train.train`.
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from litevla.config import to_json
-from litevla.runs import DEFAULT_DATASET
-from litevla.training.config import TINY_BASE, TrainConfig
+from litevla.runs import DEFAULT_DATASET, SMOLLM2_SIM_BASE_DIR
+from litevla.training.config import SMOLLM2_SIM_BASE, TINY_BASE, TrainConfig
 
 DEFAULT_EPISODES = 80
 DEFAULT_SEED = 0
@@ -97,6 +98,27 @@ def ensure_tiny_base(config: TrainConfig, accelerator: Any) -> Path:
     return stage.out
 
 
+def ensure_smollm2_sim_base(config: TrainConfig, accelerator: Any) -> Path:
+    """The SmolLM2 policy's base in :data:`SMOLLM2_SIM_BASE_DIR`, built from the tiny base
+    (pre-trained first unless current) unless it was built from today's tiny base."""
+    from litevla.model.smolvlm import init_smollm2_sim
+
+    tiny_base = ensure_tiny_base(config, accelerator)
+    made_from = {"tiny_base": to_json(config.pretrain), "seed": config.seed}
+    stamp = SMOLLM2_SIM_BASE_DIR / "made_from.json"
+    if stamp.exists() and json.loads(stamp.read_text()) == made_from:
+        print(f"reusing the SmolLM2 base in {SMOLLM2_SIM_BASE_DIR}")
+        return SMOLLM2_SIM_BASE_DIR
+    if accelerator.num_processes > 1:
+        raise RuntimeError(
+            f"the SmolLM2 base in {SMOLLM2_SIM_BASE_DIR} is not built for this config; run "
+            "`litevla train` once in a single process (it builds the base first)"
+        )
+    init_smollm2_sim(SMOLLM2_SIM_BASE_DIR, tiny_base, config.seed)
+    stamp.write_text(json.dumps(made_from, indent=2) + "\n")
+    return SMOLLM2_SIM_BASE_DIR
+
+
 def train_policy(config: TrainConfig) -> dict[str, Any]:
     """``litevla train``: the dataset and base ``config`` names, made when they are the
     defaults and missing, then :func:`~litevla.training.train.train`. Returns its metadata."""
@@ -107,7 +129,8 @@ def train_policy(config: TrainConfig) -> dict[str, Any]:
     accelerator = Accelerator(cpu=config.cpu)
     with accelerator.main_process_first():
         ensure_default_dataset(config.dataset)
-    base = str(ensure_tiny_base(config, accelerator)) if config.base == TINY_BASE else None
+    made = {TINY_BASE: ensure_tiny_base, SMOLLM2_SIM_BASE: ensure_smollm2_sim_base}
+    base = str(made[config.base](config, accelerator)) if config.base in made else None
     return train(config, base, accelerator)
 
 

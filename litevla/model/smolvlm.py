@@ -18,14 +18,22 @@ project (processor, training, quantization, GGUF export) treats it as the releas
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from litevla.model.build import SMOLVLM_256M, SMOLVLM_256M_VOCAB, _processor, idefics3_config
+from litevla.model.build import (
+    SMOLVLM_256M,
+    SMOLVLM_256M_VOCAB,
+    ArchSpec,
+    _processor,
+    idefics3_config,
+)
 from litevla.model.prompt import END_OF_UTTERANCE, SMOLVLM_CHAT_TEMPLATE
 from litevla.model.smollm2 import NAME, WEIGHTS_NOTE, load_smollm2
 
 LABEL = "pretrained language model, random vision tower"
+SIM_LABEL = "pretrained language model, vision tower pre-trained on simulator captions"
 CARD_FILE = "litevla_weights.json"
 """What the folder's weights are, in words, for every report that uses it."""
 SMOLVLM_ADDED_TOKENS = (
@@ -62,8 +70,14 @@ def smolvlm_tokenizer(base: Any) -> Any:
     )
 
 
-def init_smolvlm_256m_smollm2(out: Path, seed: int = 0) -> Path:
-    """Write SmolVLM-256M with SmolLM2-135M-Instruct's weights and a random vision tower."""
+def _save_on_smollm2(
+    spec: ArchSpec, out: Path, seed: int, vision: dict[str, Any] | None, card: dict[str, Any]
+) -> Path:
+    """Write an Idefics3 model of ``spec`` whose text model is SmolLM2-135M-Instruct.
+
+    The vision tower loads ``vision`` (a ``vision_model`` state dict) or stays random (seeded);
+    the connector is always random, since it maps the tower into SmolLM2's 576 dimensions.
+    """
     import torch
     from transformers import Idefics3ForConditionalGeneration
 
@@ -73,7 +87,7 @@ def init_smolvlm_256m_smollm2(out: Path, seed: int = 0) -> Path:
         raise ValueError(f"SmolVLM has {SMOLVLM_256M_VOCAB} tokens, this one {len(tokenizer)}")
     image_token_id = tokenizer.convert_tokens_to_ids("<image>")
     pad_token_id = tokenizer.pad_token_id
-    config = idefics3_config(SMOLVLM_256M, SMOLVLM_256M_VOCAB, image_token_id, pad_token_id)
+    config = idefics3_config(spec, SMOLVLM_256M_VOCAB, image_token_id, pad_token_id)
     config.text_config.bos_token_id = tokenizer.bos_token_id
     config.text_config.eos_token_id = tokenizer.eos_token_id
     torch.manual_seed(seed)
@@ -85,10 +99,46 @@ def init_smolvlm_256m_smollm2(out: Path, seed: int = 0) -> Path:
     text.load_state_dict({**weights, "embed_tokens.weight": rows}, strict=True)
     with torch.no_grad():
         model.lm_head.weight.copy_(rows)
+    if vision is not None:
+        model.model.vision_model.load_state_dict(vision, strict=True)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model.save_pretrained(out)
-    _processor(tokenizer, SMOLVLM_256M).save_pretrained(out)
-    card = {"label": LABEL, "text": NAME, "language_model": WEIGHTS_NOTE, "vision_tower": "random"}
-    (out / CARD_FILE).write_text(json.dumps({**card, "seed": seed}, indent=2) + "\n")
+    _processor(tokenizer, spec).save_pretrained(out)
+    card = {"text": NAME, "language_model": WEIGHTS_NOTE, **card, "seed": seed}
+    (out / CARD_FILE).write_text(json.dumps(card, indent=2) + "\n")
     return out
+
+
+def init_smolvlm_256m_smollm2(out: Path, seed: int = 0) -> Path:
+    """Write SmolVLM-256M with SmolLM2-135M-Instruct's weights and a random vision tower."""
+    return _save_on_smollm2(
+        SMOLVLM_256M, out, seed, None, {"label": LABEL, "vision_tower": "random"}
+    )
+
+
+def smollm2_sim_spec(tiny: ArchSpec) -> ArchSpec:
+    """SmolLM2-135M's text shape behind the tiny base's vision tower and pixel shuffle."""
+    vision = ("image_size", "patch_size", "scale_factor")
+    vision += tuple(name for name in ArchSpec.__dataclass_fields__ if name.startswith("vision_"))
+    return replace(SMOLVLM_256M, **{name: getattr(tiny, name) for name in vision})
+
+
+def init_smollm2_sim(out: Path, tiny_base: Path, seed: int = 0) -> Path:
+    """Write the base of the SmolLM2 policy: SmolLM2-135M-Instruct behind the tiny base's tower.
+
+    SmolVLM-256M's own SigLIP tower (93 M parameters at 512 px) cannot be pretrained on this
+    CPU, and random it gives the language model nothing to read. The tiny base's tower
+    (:mod:`litevla.training.tiny_base`) was pre-trained on simulator captions that name where
+    each of the four colours is, which is what an instruction-conditioned policy must see;
+    at 224 px it costs 49 image tokens. The connector is new (random), trained in full with
+    the tower while LoRA adapts the language model. :data:`SIM_LABEL` says so wherever used.
+    """
+    from transformers import Idefics3ForConditionalGeneration
+
+    from litevla.training.tiny_base import TINY
+
+    tiny = Idefics3ForConditionalGeneration.from_pretrained(tiny_base)
+    vision = tiny.model.vision_model.state_dict()
+    card = {"label": SIM_LABEL, "vision_tower": f"the tiny base's, from {tiny_base}"}
+    return _save_on_smollm2(smollm2_sim_spec(TINY), out, seed, vision, card)

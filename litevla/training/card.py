@@ -8,6 +8,8 @@ from typing import Any
 
 from litevla.actions import VERBS
 from litevla.hardware import cpu_name
+from litevla.model.smolvlm import CARD_FILE
+from litevla.sim.world import TARGET_COLOURS
 from litevla.training.config import TINY_BASE
 
 EVAL_DIR = "eval_sim"
@@ -38,6 +40,8 @@ def write_model_card(run: Path) -> Path:
     }[lora["vision_tower"]]
     sha = metadata["dataset_samples_sha256"]
     substitute = config["base"] == TINY_BASE
+    weights = Path(metadata["base"]) / CARD_FILE
+    built = json.loads(weights.read_text()) if weights.exists() else None
     lines = [
         f"# Model card: {run.name}",
         "",
@@ -48,6 +52,12 @@ def write_model_card(run: Path) -> Path:
             "simulator captions because no pretrained SmolVLM can be downloaded offline; "
             "it stands in for SmolVLM-256M-Instruct and is not comparable to it)"
             if substitute
+            else ""
+        )
+        + (
+            f" ({built['label']}: the language model is {built['language_model']}; "
+            f"vision tower {built['vision_tower']})"
+            if built
             else ""
         ),
         f"- LoRA: r={lora['r']}, alpha={lora['alpha']}, dropout={lora['dropout']}, targets "
@@ -77,20 +87,24 @@ def write_model_card(run: Path) -> Path:
         *_confusion(final["confusion"]),
         "",
     ]
-    evaluation = run / EVAL_DIR / "eval.json"
-    baseline = run / EVAL_DIR / "operator" / "eval.json"
-    if evaluation.exists() and baseline.exists():
-        policy, operator = (json.loads(path.read_text()) for path in (evaluation, baseline))
+    folders = [run / EVAL_DIR, *(run / EVAL_DIR / colour for colour in TARGET_COLOURS)]
+    evaluated = [f for f in folders if (f / "eval.json").exists() and (f / "operator").is_dir()]
+    for folder in evaluated:
+        policy, operator = (
+            json.loads(path.read_text())
+            for path in (folder / "eval.json", folder / "operator" / "eval.json")
+        )
         seeds = [episode["seed"] for episode in policy["episodes"]]
+        target = "" if folder.name == EVAL_DIR else f", target {folder.name}"
         lines += [
-            f"## Closed loop in simulation (held-out arenas {seeds[0]}-{seeds[-1]})",
+            f"## Closed loop in simulation (held-out arenas {seeds[0]}-{seeds[-1]}{target})",
             "",
             f"- This policy: {policy['summary']}",
             f"- Scripted operator, same arenas: {operator['summary']}",
-            f"- Plot: `{EVAL_DIR}/trajectories.png`",
+            f"- Plot: `{folder.relative_to(run)}/trajectories.png`",
             "",
         ]
-    else:
+    if not evaluated:
         lines += [
             f"Closed-loop results appear here after `litevla eval sim --policy {run / 'merged'}`.",
             "",

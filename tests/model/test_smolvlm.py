@@ -106,3 +106,34 @@ def test_its_language_model_is_smollm2_and_its_prompt_is_smolvlms(smolvlm_dir):
     with torch.no_grad():
         output = model.generate(**inputs, max_new_tokens=2, do_sample=False)
     assert output.shape[1] == len(ids) + 2
+
+
+@pytest.mark.slow
+def test_the_sim_policy_base_is_smollm2_behind_the_tiny_bases_tower(tmp_path):
+    from transformers import Idefics3ForConditionalGeneration
+
+    from litevla.model.loading import load_model
+    from litevla.model.smolvlm import SIM_LABEL, init_smollm2_sim
+    from litevla.training.tiny_base import init_tiny
+
+    tiny = init_tiny(tmp_path / "tiny")
+    model, processor = load_model(init_smollm2_sim(tmp_path / "base", tiny))
+    tower = Idefics3ForConditionalGeneration.from_pretrained(tiny).model.vision_model
+    for name, weight in tower.state_dict().items():
+        torch.testing.assert_close(model.model.vision_model.state_dict()[name], weight)
+    smollm2, _ = load_smollm2()
+    torch.testing.assert_close(model.lm_head.weight[:49_152], smollm2.lm_head.weight)
+    assert model.config.text_config.num_hidden_layers == 30
+    assert model.model.connector.modality_projection.proj.in_features == 4 * 96
+
+    prompt = generation_prompt(processor, action_question("drive to the yellow cylinder"))
+    frame = np.zeros((224, 224, 3), dtype=np.uint8)
+    inputs = processor(text=[prompt], images=[[frame]], return_tensors="pt")
+    ids = inputs["input_ids"][0].tolist()
+    assert ids.count(model.config.image_token_id) == 49 == processor.image_seq_len
+    assert model.config.image_token_id == SMOLVLM_IDS["<image>"]
+    with torch.no_grad():
+        assert model(**inputs).logits.shape == (1, len(ids), 49_280)
+    card = json.loads((tmp_path / "base" / CARD_FILE).read_text())
+    assert card["label"] == SIM_LABEL and card["language_model"] == WEIGHTS_NOTE
+    assert str(tiny) in card["vision_tower"]
