@@ -11,7 +11,7 @@ DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0
 export CMAKE_ARGS ?= -DGGML_NATIVE=OFF
 export MUJOCO_GL ?= egl
 
-.PHONY: setup setup-jazzy debian-packages demo test lint data-cards train reproduce-table1 reproduce clean
+.PHONY: setup setup-jazzy debian-packages demo test lint data-cards train train-smollm2 reproduce-table1 reproduce clean
 
 setup: debian-packages $(VENV)/.installed
 
@@ -65,11 +65,20 @@ train: setup
 	$(VENV)/bin/litevla train --config configs/train/tiny_sim.yaml
 	$(VENV)/bin/litevla eval sim --policy runs/train/tiny_sim/merged
 
+# The paper's language model: SmolLM2-135M-Instruct's released weights behind the tiny base's
+# tower, LoRA-fine-tuned on the four-colour instruction task (recorded first), the tiny default
+# trained beside it on the same task, then both driven to each colour in 20 held-out arenas.
+# About an hour and a half on 2 cores; writes experiments/instruction/RESULTS.md.
+train-smollm2: setup
+	$(PY) -m experiments.instruction.run
+
 # Table 1: latency/memory on the SmolVLM-256M architecture (random weights), stability on the
 # trained tiny policy (trained first when missing), then stability on the released SmolLM2
-# weights inside SmolVLM-256M. Writes experiments/table1/RESULTS.md and RESULTS_real_weights.md.
+# weights inside SmolVLM-256M and on the SmolLM2 policy (trained first when missing). Writes
+# experiments/table1/RESULTS.md and RESULTS_real_weights.md.
 reproduce-table1: setup
 	test -f runs/train/tiny_sim/merged/config.json || $(MAKE) train
+	test -f runs/train/smollm2_sim/merged/config.json || $(MAKE) train-smollm2
 	$(PY) -m experiments.table1.run
 	$(PY) -m experiments.table1.real_weights
 

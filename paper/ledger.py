@@ -78,7 +78,8 @@ def real_weights(key: str, claim: dict[str, Any]) -> tuple[str, str]:
     """Table 1's figure for ``key`` on SmolVLM-256M with the released SmolLM2 (real_weights.py)."""
     if not TABLE1_REAL_RESULTS.exists():
         return "not run (`python -m experiments.table1.real_weights`)", "not run yet"
-    rows = {row["backend"]: row for row in json.loads(TABLE1_REAL_RESULTS.read_text())["rows"]}
+    results = json.loads(TABLE1_REAL_RESULTS.read_text())
+    rows = {row["backend"]: row for row in results["rows"]}
     if key == "hybrid_memory_saving":
         saving, full = (1 - rows[b]["size_ratio"] for b in ("bnb-hybrid", "bnb-nf4"))
         holds = abs(saving - claim["expected"]) <= claim["tolerance"]
@@ -91,6 +92,13 @@ def real_weights(key: str, claim: dict[str, Any]) -> tuple[str, str]:
         for h, f in pairs
     )
     gaps = [rows[h]["agreement"] - rows[f]["agreement"] for h, f in pairs]
+    if results.get("policy"):
+        actions = {row["backend"]: row for row in results["policy"]["rows"]}
+        text += "; the SmolLM2 policy's actions: " + ", ".join(
+            f"{h} {actions[h]['agreement']:.1%} / {f} {actions[f]['agreement']:.1%}"
+            for h, f in pairs
+        )
+        gaps += [actions[h]["agreement"] - actions[f]["agreement"] for h, f in pairs]
     return text, _verdict(max(gaps) >= claim["min_gap"])
 
 

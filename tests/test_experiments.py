@@ -142,3 +142,43 @@ def test_latency_bars_compare_with_no_latency_and_with_the_operator():
     cells[("latency_aware", 1.0)] = (0.85, 0.1, 6.1)
     checks = dict(latency.bars(latency_results(cells), "h2", "latency_aware"))
     assert [holds for holds in checks.values()] == [True, False, False, True]
+
+
+def test_instruction_results_give_every_colour_and_the_mean_over_colours(tmp_path, monkeypatch):
+    instruction = load("instruction")
+    monkeypatch.setattr(instruction, "HERE", tmp_path)
+
+    def cell(success, collision, time_s):
+        return {
+            "success_rate": success,
+            "collision_rate": collision,
+            "mean_time_to_target_s": time_s,
+            "queries": 10,
+            "policy_s_per_query": 0.25,
+        }
+
+    colours = {"red": cell(1.0, 0.0, 4.0), "blue": cell(0.5, 0.1, None)}
+    policy = {
+        "base": "runs/models/smollm2-sim",
+        "exact_match": 0.8,
+        "verb_accuracy": 0.9,
+        "val_samples": 565,
+        "train_seconds": 600.0,
+        "train_steps": 300,
+        "train_threads": 1,
+        "batch_size": 8,
+        "colours": colours,
+    }
+    results = {
+        "operator": {"red": cell(1.0, 0.0, 3.0), "blue": cell(1.0, 0.0, 3.5)},
+        "policies": {"smollm2_sim": policy},
+        "environment": {"date": "today", "cpu": "cpu", "cores": 2, "arenas": "3000-3019"}
+        | {"execution": "stop_and_wait"},
+    }
+    text = instruction.render(results).read_text()
+    assert "| `smollm2_sim` | 100% / 0% / 4.0 s | 50% / 10% / - | 75% / 5% |" in text
+    assert "| scripted operator | 100% / 0% / 3.0 s | 100% / 0% / 3.5 s | 100% / 0% |" in text
+    assert (
+        "80.0% (90.0%) on 565 frames | 10 min, 300 steps of 8 (2.00 s/step, 1 threads) | 0.250 |"
+        in text
+    )

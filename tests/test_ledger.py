@@ -68,3 +68,20 @@ def test_real_weight_figures_are_read_from_their_run_and_judged_on_their_own(tmp
         "hybrid_memory_saving", claims["claims"]["hybrid_memory_saving"]
     )
     assert text == "hybrid 64% (full NF4 76%)" and verdict == "not reproduced"
+
+
+def test_the_smollm2_policys_actions_join_the_real_weight_stability_row(tmp_path, monkeypatch):
+    claims = ledger.yaml.safe_load((ledger.ROOT / "experiments/table1/expected.yaml").read_text())
+    text_rows = [
+        {"backend": name, "agreement": 0.9, "perplexity": 3.0, "size_ratio": 0.3}
+        for name in ("torch", "bnb-hybrid", "bnb-nf4", "gguf-q4_0-hybrid", "gguf-q4_0-full")
+    ]
+    actions = {"bnb-hybrid": 0.99, "bnb-nf4": 0.80, "gguf-q4_0-hybrid": 0.98}
+    policy_rows = [{"backend": n, "agreement": a} for n, a in actions.items()]
+    policy_rows.append({"backend": "gguf-q4_0-full", "agreement": 0.97})
+    results = tmp_path / "real.json"
+    results.write_text(ledger.json.dumps({"rows": text_rows, "policy": {"rows": policy_rows}}))
+    monkeypatch.setattr(ledger, "TABLE1_REAL_RESULTS", results)
+    text, verdict = ledger.real_weights("nf4_unstable", claims["claims"]["nf4_unstable"])
+    assert "the SmolLM2 policy's actions: bnb-hybrid 99.0% / bnb-nf4 80.0%" in text
+    assert verdict == "reproduced", "no gap in the text, a 19-point gap in the actions"

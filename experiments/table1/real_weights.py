@@ -49,6 +49,10 @@ VARIANTS = (
     "gguf-q4_0-hybrid",
     "gguf-q4_0-full",
 )
+POLICY = RUNS / "train" / "smollm2_sim" / "merged"
+"""The instruction-conditioned policy on SmolLM2 (``make train-smollm2``)."""
+POLICY_DATASET = RUNS / "data" / "sim_colours"
+POLICY_BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4", "gguf")
 Scorer = Callable[[list[int]], np.ndarray]
 """Token ids -> next-token logits at every position (float32, positions x vocabulary)."""
 
@@ -175,9 +179,38 @@ def run(rescored: tuple[str, ...] = VARIANTS) -> dict[str, Any]:
             "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         },
     }
+    results["policy"] = policy_actions()
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     return results
+
+
+def policy_actions() -> dict[str, Any] | None:
+    """Each precision's actions against fp32's on the SmolLM2 policy's validation frames, with
+    the grammar (agreement) and without it (raw parse failures); None without the policy."""
+    from dataclasses import replace
+
+    from litevla.runtime.bench import BenchConfig, measure
+
+    if not (POLICY / "config.json").exists():
+        print(f"no {POLICY}: `make train-smollm2` trains it; its rows are left out")
+        return None
+    config = BenchConfig(
+        checkpoint=POLICY,
+        dataset=POLICY_DATASET,
+        backends=POLICY_BACKENDS,
+        threads=THREADS,
+        warmup=1,
+        repeats=3,
+    )
+    hybrid = measure(config)
+    full = measure(replace(config, backends=("torch", "gguf"), gguf_hybrid=False))
+    gguf_full = {**full["rows"][-1], "backend": "gguf-q4_0-full"}
+    rows = [
+        {**row, "backend": row["backend"].replace("gguf", "gguf-q4_0-hybrid")}
+        for row in hybrid["rows"]
+    ]
+    return {"meta": hybrid["meta"], "rows": [*rows, gguf_full]}
 
 
 def render(results: dict[str, Any]) -> Path:
@@ -208,9 +241,40 @@ def render(results: dict[str, Any]) -> Path:
         "`token_embd` is Q4_0 in both GGUF rows.",
         "",
     ]
+    lines += _policy_lines(results.get("policy"))
     out = HERE / "RESULTS_real_weights.md"
     out.write_text("\n".join(lines))
     return out
+
+
+def _policy_lines(policy: dict[str, Any] | None) -> list[str]:
+    if policy is None:
+        return [
+            "## The SmolLM2 policy's actions",
+            "",
+            f"Not run: `{POLICY}` was missing (`make train-smollm2` trains it).",
+            "",
+        ]
+    meta = policy["meta"]
+    return [
+        "## The SmolLM2 policy's actions",
+        "",
+        f"`{POLICY}` (`make train-smollm2`: SmolLM2-135M-Instruct behind the tiny base's "
+        f"simulator-pretrained tower, LoRA), {meta['frames']} validation frames of "
+        f"`{POLICY_DATASET}`, {meta['threads']} threads. Agreement: the grammar-constrained "
+        "action equals fp32's; raw parse failures: unconstrained outputs that do not parse.",
+        "",
+        "| backend | actions agreeing with fp32 | raw parse failures | median s per query | "
+        "weights / fp32 |",
+        "| --- | --- | --- | --- | --- |",
+        *(
+            f"| `{r['backend']}` | {r.get('agreement', 1.0):.1%} | "
+            f"{r.get('raw_parse_failures', 0.0):.1%} | {r['median_s']:.3f} | "
+            f"{r.get('size_ratio', 1.0):.0%} |"
+            for r in policy["rows"]
+        ),
+        "",
+    ]
 
 
 def main() -> None:

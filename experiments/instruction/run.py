@@ -1,0 +1,221 @@
+"""Instruction following: does the policy drive to the colour its instruction names?
+
+``python -m experiments.instruction.run`` (``make train-smollm2``) records the four-colour
+dataset in ``config.yaml`` unless it exists, trains every policy config listed there that
+``runs/`` lacks (the SmolLM2-135M-Instruct policy and the tiny default beside it), drives each
+policy and the scripted operator in the same held-out arenas once per target colour, saves
+``runs/experiments/instruction/results.json`` and writes ``RESULTS.md`` here. Every policy
+answers at once (physics paused while it thinks): this measures what it understands, not how
+fast; the wall seconds per query are reported beside it. ``--render-only`` rewrites
+``RESULTS.md`` from the saved results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from dataclasses import replace
+from datetime import UTC, datetime
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from litevla.runs import EXPERIMENTS
+
+HERE = Path(__file__).resolve().parent
+RESULTS = EXPERIMENTS / "instruction" / "results.json"
+
+
+def ensure_dataset(spec: dict[str, Any]) -> Path:
+    """The experiment's dataset, recorded and prepared with default labels when missing."""
+    from litevla.config import from_mapping
+    from litevla.data.prepare import prepare_dataset
+    from litevla.sim.record import RecordConfig, record_dataset
+
+    out = Path(spec["out"])
+    if not (out / "samples.parquet").exists():
+        record = from_mapping(RecordConfig(), spec["record"])
+        print(record_dataset(out, spec["episodes"], spec["seed"], record))
+        print(prepare_dataset(out).summary())
+    return out
+
+
+def ensure_policy(config_file: str) -> Any:
+    """The training config in ``config_file``, trained first unless its run is complete."""
+    from litevla.config import load_config
+    from litevla.recipe import train_policy
+    from litevla.training.config import TrainConfig
+
+    config = load_config(TrainConfig(), Path(config_file))
+    if not (config.out / "metadata.json").exists():
+        train_policy(config)
+    return config
+
+
+def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
+    """Every policy in ``config.yaml`` (or those ``names``, config file stems); measurements
+    already in ``runs/`` for the same policy and settings are reused, so processes given
+    different ``names`` share the work. Only a run of every policy writes the results."""
+    from litevla.config import from_mapping, to_json
+    from litevla.hardware import cpu_name
+    from litevla.runtime import PolicyConfig, load_policy
+    from litevla.sim.evaluate import EvalConfig
+    from litevla.training.card import EVAL_DIR, write_model_card
+
+    settings = yaml.safe_load(config_path.read_text())
+    ensure_dataset(settings["dataset"])
+    shared = from_mapping(EvalConfig(), settings["eval"])
+    seeds = range(settings["first_seed"], settings["first_seed"] + settings["episodes"])
+    results: dict[str, Any] = {"operator": {}, "policies": {}}
+    for config_file in settings["policies"]:
+        if names and Path(config_file).stem not in names:
+            continue
+        train = ensure_policy(config_file)
+        metadata = json.loads((train.out / "metadata.json").read_text())
+        final = metadata["final"]
+        policy = load_policy(PolicyConfig(backend="torch", checkpoint=train.out / "merged"))
+        entry: dict[str, Any] = {
+            "config": config_file,
+            "run": str(train.out),
+            "base": metadata["base"],
+            "exact_match": final["accuracy"],
+            "verb_accuracy": final["verb_accuracy"],
+            "val_samples": final["samples"],
+            "train_seconds": metadata["train_seconds"],
+            "train_steps": final["step"],
+            "train_threads": metadata["torch_threads"],
+            "batch_size": train.optim.batch_size,
+            "colours": {},
+        }
+        for colour in settings["colours"]:
+            config = replace(shared, sim=replace(shared.sim, target_colours=(colour,)))
+            key = {"eval": to_json(config), "seeds": list(seeds), "policy": final}
+            out = train.out / EVAL_DIR / colour
+            drive = partial(_drive, policy, seeds, out, config)
+            cells = _cached(f"{Path(config_file).stem}_{colour}", key, drive)
+            entry["colours"][colour], results["operator"][colour] = (
+                cells["policy"],
+                cells["operator"],
+            )
+        results["policies"][Path(config_file).stem] = entry
+        print(f"updated {write_model_card(train.out)}")
+    results["environment"] = {
+        "cpu": cpu_name(),
+        "cores": os.cpu_count(),
+        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "arenas": f"{seeds.start}-{seeds.stop - 1}",
+        "execution": shared.executor.execution,
+    }
+    if names is None:
+        RESULTS.write_text(json.dumps(results, indent=2) + "\n")
+    return results
+
+
+def _drive(policy: Any, seeds: range, out: Path, config: Any) -> dict[str, Any]:
+    from litevla.sim.evaluate import compare_with_operator
+
+    began = time.perf_counter()
+    report, operator = compare_with_operator(policy, seeds, out, config)
+    return {
+        "policy": {**_cell(report), "wall_s": time.perf_counter() - began},
+        "operator": _cell(operator),
+    }
+
+
+def _cached(name: str, key: dict[str, Any], measure: Any) -> dict[str, Any]:
+    """``measure()``, or its saved result when it was measured with the same ``key``."""
+    path = RESULTS.parent / "cells" / f"{name}.json"
+    if path.exists() and (saved := json.loads(path.read_text()))["key"] == key:
+        return saved["cells"]
+    cells = measure()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"key": key, "cells": cells}, indent=2) + "\n")
+    return cells
+
+
+def _cell(report: Any) -> dict[str, Any]:
+    queries = sum(e.queries for e in report.episodes)
+    return {
+        "success_rate": report.success_rate,
+        "collision_rate": report.collision_rate,
+        "mean_time_to_target_s": report.mean_time_to_target_s,
+        "queries": queries,
+        "policy_s_per_query": sum(e.policy_wall_s for e in report.episodes) / max(queries, 1),
+    }
+
+
+def _fmt(cell: dict[str, Any]) -> str:
+    time_s = cell["mean_time_to_target_s"]
+    time_text = "-" if time_s is None else f"{time_s:.1f} s"
+    return f"{cell['success_rate']:.0%} / {cell['collision_rate']:.0%} / {time_text}"
+
+
+def render(results: dict[str, Any]) -> Path:
+    env = results["environment"]
+    colours = list(results["operator"])
+    header = "| | " + " | ".join(colours) + " | all |"
+    rule = "| --- |" + " --- |" * (len(colours) + 1)
+
+    def overall(cells: dict[str, dict[str, Any]]) -> str:
+        rates = [cells[c]["success_rate"] for c in colours]
+        collisions = [cells[c]["collision_rate"] for c in colours]
+        return f"{sum(rates) / len(rates):.0%} / {sum(collisions) / len(collisions):.0%}"
+
+    lines = [
+        "# Instruction following on four colours (results)",
+        "",
+        f"Run on {env['date']}: {env['cpu']}, {env['cores']} cores; arenas {env['arenas']} "
+        "(held out), each colour the target in the same arenas; sim time, deterministic, "
+        f"`{env['execution']}`, every answer at once. Cells: success / episodes with a "
+        "collision / mean time to target over the successful episodes ('all': success / "
+        "collision over every colour).",
+        "",
+        header,
+        rule,
+        f"| scripted operator | {' | '.join(_fmt(results['operator'][c]) for c in colours)} "
+        f"| {overall(results['operator'])} |",
+    ]
+    for name, policy in results["policies"].items():
+        cells = " | ".join(_fmt(policy["colours"][c]) for c in colours)
+        lines.append(f"| `{name}` | {cells} | {overall(policy['colours'])} |")
+    lines += [
+        "",
+        "| policy | base | validation exact-match (verb) | training | s per query (torch "
+        "fp32, wall) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for name, policy in results["policies"].items():
+        queries = sum(c["queries"] for c in policy["colours"].values())
+        seconds = sum(c["policy_s_per_query"] * c["queries"] for c in policy["colours"].values())
+        step_s = policy["train_seconds"] / policy["train_steps"]
+        lines.append(
+            f"| `{name}` | `{policy['base']}` | {policy['exact_match']:.1%} "
+            f"({policy['verb_accuracy']:.1%}) on {policy['val_samples']} frames | "
+            f"{policy['train_seconds'] / 60:.0f} min, {policy['train_steps']} steps of "
+            f"{policy['batch_size']} ({step_s:.2f} s/step, {policy['train_threads']} threads) | "
+            f"{seconds / max(queries, 1):.3f} |"
+        )
+    out = HERE / "RESULTS.md"
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", type=Path, default=HERE / "config.yaml")
+    parser.add_argument("--render-only", action="store_true")
+    parser.add_argument("--policies", nargs="+", help="measure these config stems only")
+    args = parser.parse_args()
+    if args.policies:
+        run(args.config, args.policies)
+        return
+    results = json.loads(RESULTS.read_text()) if args.render_only else run(args.config)
+    print(f"wrote {render(results)}")
+
+
+if __name__ == "__main__":
+    main()
