@@ -38,6 +38,11 @@ class LoraConfig:
       to seed (docs/training.md);
     - ``frozen``: the tower does not train; adapters in the text model only.
     """
+    train_added_tokens: bool = False
+    """Train the embedding and lm_head rows of SmolVLM's tokens added to SmolLM2's vocabulary
+    (:data:`litevla.model.smolvlm.SMOLVLM_ADDED_TOKENS`, PEFT trainable tokens). A base built
+    on SmolLM2 starts them as the mean embedding, and no adapter can teach a frozen head to
+    end an answer with ``<end_of_utterance>``; the released SmolVLM learned them in training."""
 
     def __post_init__(self) -> None:
         check_choices(self)

@@ -250,20 +250,30 @@ def _headline(metrics: dict[str, Any]) -> dict[str, Any]:
     return {k: round(metrics[k], 4) for k in keys if k in metrics}
 
 
-def add_lora(model: Any, lora: LoraConfig) -> Any:
-    """Wrap ``model`` with PEFT LoRA adapters (and a trainable vision tower if asked)."""
+def add_lora(model: Any, lora: LoraConfig, tokenizer: Any = None) -> Any:
+    """Wrap ``model`` with PEFT LoRA adapters (and a trainable vision tower if asked);
+    ``tokenizer`` finds SmolVLM's added tokens for ``lora.train_added_tokens``."""
     from peft import LoraConfig as PeftLoraConfig
     from peft import get_peft_model
+
+    from litevla.model.smolvlm import SMOLVLM_ADDED_TOKENS
 
     targets: list[str] | str = list(lora.target_modules)
     if lora.vision_tower != "lora":
         targets = rf".*text_model\..*\.({'|'.join(lora.target_modules)})$"
+    added = None
+    if lora.train_added_tokens:
+        ids = tokenizer.convert_tokens_to_ids(list(SMOLVLM_ADDED_TOKENS))
+        if tokenizer.unk_token_id in ids:
+            raise ValueError("train_added_tokens: the tokenizer lacks SmolVLM's added tokens")
+        added = {"embed_tokens": ids, "lm_head": ids}
     peft_config = PeftLoraConfig(
         r=lora.r,
         lora_alpha=lora.alpha,
         lora_dropout=lora.dropout,
         target_modules=targets,
         modules_to_save=["vision_model", "connector"] if lora.vision_tower == "full" else None,
+        trainable_token_indices=added,
     )
     return get_peft_model(model, peft_config)
 
@@ -301,7 +311,7 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
         val_samples = [val_samples[i] for i in sorted(picks[: config.eval_max_samples])]
     torch.manual_seed(config.seed)  # adapters start the same whether or not the base was just made
     total = sum(p.numel() for p in model.parameters())  # before PEFT copies modules_to_save
-    model = add_lora(model, config.lora)
+    model = add_lora(model, config.lora, processor.tokenizer)
     trainable = sum(p.numel() for p in model.parameters() if p.requires_grad)
     print(f"trainable: {trainable:,} parameters; the model has {total:,}")
     state_path = config.out / "train_state.pt"

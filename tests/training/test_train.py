@@ -139,3 +139,35 @@ def test_bf16_autocast_computes_in_bf16_and_keeps_fp32_weights(tiny_base, tmp_pa
     after = dict(model.named_parameters())
     assert all(after[n].dtype == torch.float32 for n in trainable)
     assert any(not torch.equal(after[n], before) for n, before in trainable.items())
+
+
+def test_added_tokens_need_a_tokenizer_that_has_them(tiny_base):
+    processor = AutoProcessor.from_pretrained(tiny_base)
+    model = Idefics3ForConditionalGeneration.from_pretrained(tiny_base)
+    with pytest.raises(ValueError, match="lacks SmolVLM's added tokens"):
+        add_lora(model, LoraConfig(train_added_tokens=True), processor.tokenizer)
+
+
+@pytest.mark.slow
+def test_added_tokens_train_in_the_embedding_and_the_head_and_merge(smolvlm_smollm2):
+    from litevla.model.loading import load_model
+
+    model, processor = load_model(smolvlm_smollm2)
+    eou = processor.tokenizer.convert_tokens_to_ids("<end_of_utterance>")
+    head = model.lm_head.weight.detach().clone()
+    embedding = model.model.text_model.embed_tokens.weight.detach().clone()
+    model = add_lora(model, LoraConfig(train_added_tokens=True), processor.tokenizer)
+    names = [n for n, p in model.named_parameters() if p.requires_grad]
+    assert any("trainable_tokens" in n and "lm_head" in n for n in names)
+    assert any("trainable_tokens" in n and "embed_tokens" in n for n in names)
+    ids = torch.tensor([[eou, *processor.tokenizer(" stop")["input_ids"], eou]])
+    optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=1e-2)
+    model(input_ids=ids, labels=ids).loss.backward()
+    optimizer.step()
+    merged = model.merge_and_unload()
+    for before, after in (
+        (head, merged.lm_head),
+        (embedding, merged.model.text_model.embed_tokens),
+    ):
+        changed = (after.weight != before).any(1).nonzero().flatten().tolist()
+        assert eou in changed and min(changed) >= 49_152, "only SmolVLM's added rows train"
