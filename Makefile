@@ -7,8 +7,21 @@ VENV_JAZZY ?= .venv-jazzy
 PY_JAZZY := $(VENV_JAZZY)/bin/python
 # Headless MuJoCo rendering through EGL (Mesa) on Debian.
 DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0
-# llama.cpp's native build segfaults on Q4_0/Q8_0/Q4_K models on AMX CPUs: build portable.
-export CMAKE_ARGS ?= -DGGML_NATIVE=OFF
+# llama.cpp's kernels, chosen from this CPU's flags: AVX-512 (and its VBMI, VNNI and BF16
+# parts) where the CPU has it, since such a build dies with SIGILL on a CPU without. Never
+# native, and AMX off: native AMX builds segfault on Q4_0/Q8_0/Q4_K models.
+CPU_FLAGS := $(shell grep -m1 '^flags' /proc/cpuinfo 2>/dev/null)
+cpu_has = $(if $(strip $(foreach flag,$(1),$(if $(filter $(flag),$(CPU_FLAGS)),,no))),OFF,ON)
+AVX512 := $(call cpu_has,avx512f avx512cd avx512vl avx512dq avx512bw)
+avx512_and = $(if $(filter ON,$(AVX512)),$(call cpu_has,$(1)),OFF)
+export CMAKE_ARGS ?= -DGGML_NATIVE=OFF -DGGML_AVX512=$(AVX512) \
+  -DGGML_AVX512_VBMI=$(call avx512_and,avx512vbmi) -DGGML_AVX512_VNNI=$(call avx512_and,avx512_vnni) \
+  -DGGML_AVX512_BF16=$(call avx512_and,avx512_bf16) \
+  -DGGML_AMX_TILE=OFF -DGGML_AMX_INT8=OFF -DGGML_AMX_BF16=OFF
+# pip's wheel cache does not key on CMAKE_ARGS, so the llama-cpp-python wheel is built here,
+# once per setting, and installed from this folder.
+LLAMA_CPP := $(shell grep -o 'llama-cpp-python==[0-9.]*' pyproject.toml)
+LLAMA_WHEELS := .wheels/$(subst ==,-,$(LLAMA_CPP))-$(shell printf '%s' '$(CMAKE_ARGS)' | sha256sum | cut -c1-12)
 export MUJOCO_GL ?= egl
 
 .PHONY: setup setup-jazzy debian-packages demo test lint data-cards train train-smollm2 reproduce-table1 reproduce clean
@@ -24,11 +37,21 @@ debian-packages:
 	  fi; \
 	else echo "no dpkg: install EGL + Mesa (for MUJOCO_GL=egl) with your package manager"; fi
 
-# Reinstalls only when pyproject.toml changes; the first llama-cpp-python build takes ~14 min.
-$(VENV)/.installed: pyproject.toml
+# Reinstalls when pyproject.toml or the kernels change; a llama-cpp-python build takes ~14 min.
+# The last line is llama.cpp's own list of the kernels it was built with.
+$(VENV)/.installed: pyproject.toml $(LLAMA_WHEELS)/.built
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet --no-deps --force-reinstall $(LLAMA_WHEELS)/*.whl
 	$(PY) -m pip install --quiet --progress-bar off -e '.[all]'
+	$(PY) -c "import llama_cpp; print(llama_cpp.llama_print_system_info().decode())"
+	touch $@
+
+$(LLAMA_WHEELS)/.built:
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	@echo "building $(LLAMA_CPP) with CMAKE_ARGS=$(CMAKE_ARGS)"
+	$(PY) -m pip wheel --quiet --no-deps --no-cache-dir -w $(LLAMA_WHEELS) '$(LLAMA_CPP)'
 	touch $@
 
 # Jazzy's own venv, without torch: the robot's install (core, no `train`) plus the sim, data,

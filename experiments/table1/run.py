@@ -143,7 +143,12 @@ def render(results: dict[str, Any]) -> Path:
         "Stability: the trained tiny policy on "
         f"{results['stability']['meta']['frames']} validation frames. The paper's "
         "latencies are Raspberry Pi 4 figures; this is an x86_64 machine, so compare ratios, "
-        "not seconds.",
+        "not seconds."
+        + (
+            f" `gguf`: {meta['gguf']}, llama.cpp kernels {meta['llama_cpp_kernels']}."
+            if meta.get("llama_cpp_kernels")
+            else ""
+        ),
         "",
         "| paper row | precision | backend | paper latency | measured median (min) "
         "| paper / measured | weights | peak RSS | agreement with fp32 | raw parse failures |",

@@ -292,6 +292,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         f"mmproj {config.mmproj_type}",
         "bnb_bf16_repack": config.bnb_bf16_repack,
         "frames": config.frames if config.dataset else 0,
+        "llama_cpp_kernels": llama_cpp_kernels() if "gguf" in backends else None,
     }
     answers = {name: [r["answer"], r["answer_tokens"]] for name, r in results.items()}
     return {"meta": meta, "rows": rows, "answers": answers}
@@ -307,6 +308,16 @@ def _prompt_tokens(checkpoint: Path, side: int) -> int:
     image_tokens = (side // config["vision_config"]["patch_size"] // config["scale_factor"]) ** 2
     text = "".join(split_prompt(DEFAULT_INSTRUCTION))
     return len(tokenizer(text, add_special_tokens=False)["input_ids"]) + image_tokens
+
+
+def llama_cpp_kernels() -> str:
+    """llama.cpp's own list of the CPU kernels the installed wheel was built with (the
+    features set to 1 in its system-info line), so a figure says which build gave it."""
+    from llama_cpp import llama_print_system_info
+
+    features = llama_print_system_info().decode().split(":", 1)[-1].split("|")
+    pairs = (feature.partition("=") for feature in features)
+    return " ".join(name.strip() for name, _, value in pairs if value.strip() == "1")
 
 
 def print_table(measured: dict[str, Any]) -> None:
@@ -339,6 +350,8 @@ def print_table(measured: dict[str, Any]) -> None:
         "seconds per query; size = weights / torch fp32 weights; GF/s = matmul GFLOP per "
         "query / median; eff = GF/s / fp32 peak (bf16 and int8 kernels can exceed 100%)"
     )
+    if meta.get("llama_cpp_kernels"):
+        print(f"llama.cpp kernels (gguf): {meta['llama_cpp_kernels']}")
     for name, (answer, tokens) in measured["answers"].items():
         print(f"{name}: answer {answer!r} ({tokens} tokens)")
 

@@ -54,3 +54,15 @@ def test_the_hybrid_and_the_full_gguf_are_exported_to_folders_of_their_own(tmp_p
     assert exported == [("gguf-Q4_0-mmproj-f16", True), ("gguf-Q4_0-full-mmproj-f16", False)]
     assert folders[0]["gguf"] == folders[2]["gguf"] != folders[1]["gguf"]
     assert folders[0]["torch"] == checkpoint
+
+
+def test_the_llama_cpp_kernels_are_read_from_its_own_system_info(monkeypatch):
+    import llama_cpp
+
+    from litevla.runtime import bench
+
+    info = (
+        b"CPU : SSE3 = 1 | AVX2 = 1 | AVX512 = 1 | AVX512_VNNI = 0 | AMX_INT8 = 0 | OPENMP = 1 | "
+    )
+    monkeypatch.setattr(llama_cpp, "llama_print_system_info", lambda: info)
+    assert bench.llama_cpp_kernels() == "SSE3 AVX2 AVX512 OPENMP"
