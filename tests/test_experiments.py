@@ -168,6 +168,7 @@ def test_instruction_results_give_every_colour_and_the_mean_over_colours(tmp_pat
         "train_threads": 1,
         "batch_size": 8,
         "colours": colours,
+        "exact_match_by_colour": {"red": [0.9, 20], "blue": [0.7, 10]},
     }
     results = {
         "operator": {"red": cell(1.0, 0.0, 3.0), "blue": cell(1.0, 0.0, 3.5)},
@@ -179,6 +180,6 @@ def test_instruction_results_give_every_colour_and_the_mean_over_colours(tmp_pat
     assert "| `smollm2_sim` | 100% / 0% / 4.0 s | 50% / 10% / - | 75% / 5% |" in text
     assert "| scripted operator | 100% / 0% / 3.0 s | 100% / 0% / 3.5 s | 100% / 0% |" in text
     assert (
-        "80.0% (90.0%) on 565 frames | 10 min, 300 steps of 8 (2.00 s/step, 1 threads) | 0.250 |"
-        in text
+        "80.0% (90.0%) on 565 frames | red 90% (20), blue 70% (10) | 10 min, 300 steps of 8 "
+        "(2.00 s/step, 1 threads) | 0.250 |" in text
     )

@@ -91,6 +91,9 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
             "batch_size": train.optim.batch_size,
             "colours": {},
         }
+        key = {"policy": final, "dataset": str(train.dataset)}
+        measure = partial(exact_match_by_colour, train, settings["colours"])
+        entry["exact_match_by_colour"] = _cached(f"{Path(config_file).stem}_val", key, measure)
         for colour in settings["colours"]:
             config = replace(shared, sim=replace(shared.sim, target_colours=(colour,)))
             key = {"eval": to_json(config), "seeds": list(seeds), "policy": final}
@@ -113,6 +116,23 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
     if names is None:
         RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     return results
+
+
+def exact_match_by_colour(train: Any, colours: list[str]) -> dict[str, list[float]]:
+    """Teacher-forced exact-match and frame count on the validation frames whose instruction
+    names each colour (a colour no validation episode seeks is left out)."""
+    from litevla.model.loading import load_model
+    from litevla.training.data import action_samples
+    from litevla.training.train import score
+
+    model, processor = load_model(train.out / "merged")
+    samples = action_samples(train.dataset, "val")
+    named = {c: [s for s in samples if f" {c} " in s.question] for c in colours}
+    return {
+        colour: [score(model, processor, picked, 16, False)["accuracy"], len(picked)]
+        for colour, picked in named.items()
+        if picked
+    }
 
 
 def _drive(policy: Any, seeds: range, out: Path, config: Any) -> dict[str, Any]:
@@ -184,9 +204,9 @@ def render(results: dict[str, Any]) -> Path:
         lines.append(f"| `{name}` | {cells} | {overall(policy['colours'])} |")
     lines += [
         "",
-        "| policy | base | validation exact-match (verb) | training | s per query (torch "
-        "fp32, wall) |",
-        "| --- | --- | --- | --- | --- |",
+        "| policy | base | validation exact-match (verb) | per colour (frames) | training | s per "
+        "query (torch fp32, wall) |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     for name, policy in results["policies"].items():
         queries = sum(c["queries"] for c in policy["colours"].values())
@@ -195,6 +215,10 @@ def render(results: dict[str, Any]) -> Path:
         lines.append(
             f"| `{name}` | `{policy['base']}` | {policy['exact_match']:.1%} "
             f"({policy['verb_accuracy']:.1%}) on {policy['val_samples']} frames | "
+            + ", ".join(
+                f"{c} {a:.0%} ({n})" for c, (a, n) in policy["exact_match_by_colour"].items()
+            )
+            + " | "
             f"{policy['train_seconds'] / 60:.0f} min, {policy['train_steps']} steps of "
             f"{policy['batch_size']} ({step_s:.2f} s/step, {policy['train_threads']} threads) | "
             f"{seconds / max(queries, 1):.3f} |"
