@@ -12,7 +12,6 @@ fast; the wall seconds per query are reported beside it. ``--render-only`` rewri
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import time
@@ -24,10 +23,13 @@ from typing import Any
 
 import yaml
 
+from experiments import sweep
 from litevla.runs import EXPERIMENTS
 
 HERE = Path(__file__).resolve().parent
 RESULTS = EXPERIMENTS / "instruction" / "results.json"
+CELLS = RESULTS.parent / "cells"
+"""Each measurement, kept with the settings that made it."""
 
 
 def ensure_dataset(spec: dict[str, Any]) -> Path:
@@ -93,13 +95,19 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
         }
         key = {"policy": final, "dataset": str(train.dataset)}
         measure = partial(exact_match_by_colour, train, settings["colours"])
-        entry["exact_match_by_colour"] = _cached(f"{Path(config_file).stem}_val", key, measure)
+        entry["exact_match_by_colour"] = sweep.cached(
+            RESULTS.parent / "cells" / f"{f'{Path(config_file).stem}_val'}.json", key, measure
+        )
         for colour in settings["colours"]:
             config = replace(shared, sim=replace(shared.sim, target_colours=(colour,)))
             key = {"eval": to_json(config), "seeds": list(seeds), "policy": final}
             out = train.out / EVAL_DIR / colour
             drive = partial(_drive, policy, seeds, out, config)
-            cells = _cached(f"{Path(config_file).stem}_{colour}", key, drive)
+            cells = sweep.cached(
+                RESULTS.parent / "cells" / f"{f'{Path(config_file).stem}_{colour}'}.json",
+                key,
+                drive,
+            )
             entry["colours"][colour], results["operator"][colour] = (
                 cells["policy"],
                 cells["operator"],
@@ -144,17 +152,6 @@ def _drive(policy: Any, seeds: range, out: Path, config: Any) -> dict[str, Any]:
         "policy": {**_cell(report), "wall_s": time.perf_counter() - began},
         "operator": _cell(operator),
     }
-
-
-def _cached(name: str, key: dict[str, Any], measure: Any) -> dict[str, Any]:
-    """``measure()``, or its saved result when it was measured with the same ``key``."""
-    path = RESULTS.parent / "cells" / f"{name}.json"
-    if path.exists() and (saved := json.loads(path.read_text()))["key"] == key:
-        return saved["cells"]
-    cells = measure()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"key": key, "cells": cells}, indent=2) + "\n")
-    return cells
 
 
 def _cell(report: Any) -> dict[str, Any]:
@@ -229,16 +226,15 @@ def render(results: dict[str, Any]) -> Path:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--config", type=Path, default=HERE / "config.yaml")
-    parser.add_argument("--render-only", action="store_true")
-    parser.add_argument("--policies", nargs="+", help="measure these config stems only")
-    args = parser.parse_args()
-    if args.policies:
-        run(args.config, args.policies)
-        return
-    results = json.loads(RESULTS.read_text()) if args.render_only else run(args.config)
-    print(f"wrote {render(results)}")
+    sweep.main(
+        __doc__.splitlines()[0],
+        HERE / "config.yaml",
+        RESULTS,
+        run,
+        render,
+        "measure these policies only (config stems such as smollm2_sim, to share the work "
+        "between processes); a run without it measures them all and writes the results",
+    )
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ results.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -24,11 +23,14 @@ from typing import Any
 
 import yaml
 
+from experiments import sweep
 from litevla.figures import saved_figure
 from litevla.runs import EXPERIMENTS
 
 HERE = Path(__file__).resolve().parent
 RESULTS = EXPERIMENTS / "latency" / "results.json"
+CELLS = RESULTS.parent / "cells"
+"""Each measurement, kept with the settings that made it."""
 CHECKED_LATENCY_S = 1.0
 """The latency at which the recommended execution policy must keep the robot moving."""
 SLOW_LATENCY_S = 2.5
@@ -105,7 +107,11 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
     seeds = range(config["first_seed"], config["first_seed"] + config["episodes"])
     at_once = replace(shared, executor=ExecutorConfig(execution="replace_on_arrival"))
     key = {"eval": to_json(at_once), "seeds": list(seeds)}
-    operator = _cached("operator", key, partial(_drive, OraclePolicy, seeds, at_once, "operator"))
+    operator = sweep.cached(
+        RESULTS.parent / "cells" / f"{'operator'}.json",
+        key,
+        partial(_drive, OraclePolicy, seeds, at_once, "operator"),
+    )
     results: dict[str, Any] = {"operator": operator, "policies": {}, "cells": []}
     for labels in config["policies"]:
         policy_id = policy_name(labels)
@@ -127,7 +133,7 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
                 key = {"eval": to_json(cell_config), "seeds": list(seeds), "policy": final}
                 name = f"{policy_id}_{execution}_{latency_s:g}"
                 drive = partial(_drive, lambda sim, p=policy: p, seeds, cell_config, name)
-                cell = _cached(name, key, drive)
+                cell = sweep.cached(CELLS / f"{name}.json", key, drive)
                 cell.update(policy=policy_id, execution=execution, latency_s=latency_s)
                 results["cells"].append(cell)
     results["environment"] = {
@@ -149,17 +155,6 @@ def _drive(make_policy: Any, seeds: range, config: Any, name: str) -> dict[str, 
     report = evaluate(make_policy, seeds, config, progress=False)
     print(f"{name}: {report.summary()}", flush=True)
     return {**_cell(report), "wall_s": time.perf_counter() - began}
-
-
-def _cached(name: str, key: dict[str, Any], measure: Any) -> dict[str, Any]:
-    """``measure()``, or its saved result when it was measured with the same ``key``."""
-    path = RESULTS.parent / "cells" / f"{name}.json"
-    if path.exists() and (saved := json.loads(path.read_text()))["key"] == key:
-        return saved["cell"]
-    cell = measure()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"key": key, "cell": cell}, indent=2) + "\n")
-    return cell
 
 
 def _cells(results: dict[str, Any], policy: str, execution: str) -> list[dict[str, Any]]:
@@ -304,21 +299,15 @@ def render(results: dict[str, Any]) -> Path:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--config", type=Path, default=HERE / "config.yaml")
-    parser.add_argument("--render-only", action="store_true")
-    parser.add_argument(
-        "--policies",
-        nargs="+",
-        help="measure these policies only (names such as h0.5 or h3_plan4, to share the sweep "
+    sweep.main(
+        __doc__.splitlines()[0],
+        HERE / "config.yaml",
+        RESULTS,
+        run,
+        render,
+        "measure these policies only (names such as h0.5 or h3_plan4, to share the sweep "
         "between processes); a run without it collects every cell and writes the results",
     )
-    args = parser.parse_args()
-    if args.policies:
-        run(args.config, args.policies)
-        return
-    results = json.loads(RESULTS.read_text()) if args.render_only else run(args.config)
-    print(f"wrote {render(results)}")
 
 
 if __name__ == "__main__":
