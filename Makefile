@@ -76,11 +76,14 @@ lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-# The committed cards come from the demo's runs: the default dataset and the default policy.
+# The committed cards come from the demo's runs (the default dataset and the default policy)
+# and, once `make train-smollm2` has run, from the SmolLM2 policy's.
 data-cards: demo
 	cp runs/data/sim_default/card.md data_cards/sim_default.md
 	cp runs/data/sim_default/card.json data_cards/sim_default.json
 	cp runs/train/tiny_sim/MODEL_CARD.md data_cards/model_tiny_sim.md
+	test ! -f runs/train/smollm2_sim/MODEL_CARD.md || \
+	  cp runs/train/smollm2_sim/MODEL_CARD.md data_cards/model_smollm2_sim.md
 
 # The embedded default: tiny base pre-trained on sim captions, LoRA on the default dataset,
 # then closed-loop evaluation on 20 held-out arenas (results land in the model card).

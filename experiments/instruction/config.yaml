@@ -12,6 +12,6 @@ first_seed: 3000          # held-out arenas; every colour is the target in the s
 episodes: 20
 colours: [red, green, blue, yellow]
 eval:                     # EvalConfig fields: one query per chunk, answers at once
-  time_limit_s: 60.0
+  time_limit_s: 30.0      # nine times the operator's time to target
   stall_s: 2.0            # stopped short of the target for 2 s: a failure, ended early
   executor: {execution: stop_and_wait}

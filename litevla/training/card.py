@@ -62,7 +62,12 @@ def write_model_card(run: Path) -> Path:
         ),
         f"- LoRA: r={lora['r']}, alpha={lora['alpha']}, dropout={lora['dropout']}, targets "
         f"{', '.join(lora['target_modules'])}, vision tower {vision}"
-        f"; {metadata['trainable_parameters']:,} trainable parameters",
+        + (
+            ", and the embedding and head rows of SmolVLM's added tokens"
+            if lora.get("train_added_tokens")
+            else ""
+        )
+        + f"; {metadata['trainable_parameters']:,} trainable parameters",
         f"- Data: `{metadata['dataset']}` (samples sha256 `{sha}`), "
         f"{metadata['train_samples']} train / {metadata['val_samples']} validation frames, "
         "split by episode; horizontal flips mirror the action",

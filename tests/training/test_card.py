@@ -28,7 +28,7 @@ def test_card_names_the_base_weights_and_every_evaluated_colour(tmp_path):
     config = {
         "base": "smollm2-sim",
         "lora": {"r": 8, "alpha": 8, "dropout": 0.1, "target_modules": ["q_proj"]}
-        | {"vision_tower": "full"},
+        | {"vision_tower": "full", "train_added_tokens": True},
         "optim": {"epochs": 2.0, "batch_size": 8, "lr": 5e-4},
     }
     metadata = {
@@ -57,4 +57,5 @@ def test_card_names_the_base_weights_and_every_evaluated_colour(tmp_path):
     assert "held-out arenas 3000-3019, target red)" in card
     assert "- This policy: policy on blue" in card
     assert card.index("target red") < card.index("target blue")
+    assert "and the embedding and head rows of SmolVLM's added tokens;" in card
     assert "appear here after" not in card
