@@ -74,7 +74,8 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
     seeds = range(settings["first_seed"], settings["first_seed"] + settings["episodes"])
     results: dict[str, Any] = {"operator": {}, "policies": {}}
     for config_file in settings["policies"]:
-        if names and Path(config_file).stem not in names:
+        name = Path(config_file).stem
+        if names and name not in names:
             continue
         train = ensure_policy(config_file)
         metadata = json.loads((train.out / "metadata.json").read_text())
@@ -95,24 +96,18 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
         }
         key = {"policy": final, "dataset": str(train.dataset)}
         measure = partial(exact_match_by_colour, train, settings["colours"])
-        entry["exact_match_by_colour"] = sweep.cached(
-            RESULTS.parent / "cells" / f"{f'{Path(config_file).stem}_val'}.json", key, measure
-        )
+        entry["exact_match_by_colour"] = sweep.cached(CELLS / f"{name}_val.json", key, measure)
         for colour in settings["colours"]:
             config = replace(shared, sim=replace(shared.sim, target_colours=(colour,)))
             key = {"eval": to_json(config), "seeds": list(seeds), "policy": final}
             out = train.out / EVAL_DIR / colour
             drive = partial(_drive, policy, seeds, out, config)
-            cells = sweep.cached(
-                RESULTS.parent / "cells" / f"{f'{Path(config_file).stem}_{colour}'}.json",
-                key,
-                drive,
-            )
+            cells = sweep.cached(CELLS / f"{name}_{colour}.json", key, drive)
             entry["colours"][colour], results["operator"][colour] = (
                 cells["policy"],
                 cells["operator"],
             )
-        results["policies"][Path(config_file).stem] = entry
+        results["policies"][name] = entry
         print(f"updated {write_model_card(train.out)}")
     results["environment"] = {
         "cpu": cpu_name(),

@@ -108,7 +108,7 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
     at_once = replace(shared, executor=ExecutorConfig(execution="replace_on_arrival"))
     key = {"eval": to_json(at_once), "seeds": list(seeds)}
     operator = sweep.cached(
-        RESULTS.parent / "cells" / f"{'operator'}.json",
+        CELLS / "operator.json",
         key,
         partial(_drive, OraclePolicy, seeds, at_once, "operator"),
     )
