@@ -76,26 +76,38 @@ def ensure_default_dataset(root: Path) -> None:
     print(prepare_dataset(root).summary())
 
 
+def _built_once(
+    folder: Path, stamp: Path, made_from: Any, build: Any, accelerator: Any, what: str
+) -> Path:
+    """``folder``, made by ``build()`` unless ``stamp`` says it was made from ``made_from``.
+    Building runs in one process: a multi-process run needs ``folder`` to exist."""
+    if stamp.exists() and json.loads(stamp.read_text()) == made_from:
+        print(f"reusing {what} in {folder}")
+        return folder
+    if accelerator.num_processes > 1:
+        raise RuntimeError(
+            f"{what} in {folder} is not made for this config; run `litevla train` once in a "
+            "single process (it makes it first)"
+        )
+    build()
+    stamp.write_text(json.dumps(made_from, indent=2) + "\n")
+    return folder
+
+
 def ensure_tiny_base(config: TrainConfig, accelerator: Any) -> Path:
     """The pre-trained tiny base in ``config.pretrain.out``, built first unless it was built
-    with today's ``config.pretrain``. Pre-training runs in one process: a multi-process run
-    needs the base to exist."""
+    with today's ``config.pretrain``."""
     from litevla.training.tiny_base import pretrain_tiny_base
 
     stage = config.pretrain
-    fingerprint = to_json(stage)
-    stamp = stage.out / "pretrain_config.json"
-    if stamp.exists() and json.loads(stamp.read_text()) == fingerprint:
-        print(f"reusing the pre-trained tiny base in {stage.out}")
-        return stage.out
-    if accelerator.num_processes > 1:
-        raise RuntimeError(
-            f"the tiny base in {stage.out} is not pre-trained for this config; run "
-            "`litevla train` once in a single process (it pre-trains the base first)"
-        )
-    pretrain_tiny_base(config, accelerator)
-    stamp.write_text(json.dumps(fingerprint, indent=2) + "\n")
-    return stage.out
+    return _built_once(
+        stage.out,
+        stage.out / "pretrain_config.json",
+        to_json(stage),
+        lambda: pretrain_tiny_base(config, accelerator),
+        accelerator,
+        "the pre-trained tiny base",
+    )
 
 
 def ensure_smollm2_sim_base(config: TrainConfig, accelerator: Any) -> Path:
@@ -104,19 +116,14 @@ def ensure_smollm2_sim_base(config: TrainConfig, accelerator: Any) -> Path:
     from litevla.model.smolvlm import init_smollm2_sim
 
     tiny_base = ensure_tiny_base(config, accelerator)
-    made_from = {"tiny_base": to_json(config.pretrain), "seed": config.seed}
-    stamp = SMOLLM2_SIM_BASE_DIR / "made_from.json"
-    if stamp.exists() and json.loads(stamp.read_text()) == made_from:
-        print(f"reusing the SmolLM2 base in {SMOLLM2_SIM_BASE_DIR}")
-        return SMOLLM2_SIM_BASE_DIR
-    if accelerator.num_processes > 1:
-        raise RuntimeError(
-            f"the SmolLM2 base in {SMOLLM2_SIM_BASE_DIR} is not built for this config; run "
-            "`litevla train` once in a single process (it builds the base first)"
-        )
-    init_smollm2_sim(SMOLLM2_SIM_BASE_DIR, tiny_base, config.seed)
-    stamp.write_text(json.dumps(made_from, indent=2) + "\n")
-    return SMOLLM2_SIM_BASE_DIR
+    return _built_once(
+        SMOLLM2_SIM_BASE_DIR,
+        SMOLLM2_SIM_BASE_DIR / "made_from.json",
+        {"tiny_base": to_json(config.pretrain), "seed": config.seed},
+        lambda: init_smollm2_sim(SMOLLM2_SIM_BASE_DIR, tiny_base, config.seed),
+        accelerator,
+        "the SmolLM2 base",
+    )
 
 
 def train_policy(config: TrainConfig) -> dict[str, Any]:

@@ -93,7 +93,9 @@ def write_model_card(run: Path) -> Path:
         "",
     ]
     folders = [run / EVAL_DIR, *(run / EVAL_DIR / colour for colour in TARGET_COLOURS)]
-    evaluated = [f for f in folders if (f / "eval.json").exists() and (f / "operator").is_dir()]
+    evaluated = [
+        f for f in folders if (f / "eval.json").exists() and (f / "operator" / "eval.json").exists()
+    ]
     for folder in evaluated:
         policy, operator = (
             json.loads(path.read_text())
