@@ -5,6 +5,7 @@ from __future__ import annotations
 import faulthandler
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import fields
@@ -14,6 +15,7 @@ from typing import Any, TypeVar
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
@@ -25,6 +27,8 @@ from litevla.ros.parameters import apply_changes
 
 P = TypeVar("P")
 N = TypeVar("N", bound=Node)
+STOP_POLL_S = 0.1
+"""Longest a spinning node takes to notice SIGINT or SIGTERM (s)."""
 
 
 class StartError(RuntimeError):
@@ -40,6 +44,9 @@ def run_node(make_node: Callable[[], N], argv: Sequence[str] | None) -> None:
 
     rclpy's own signal handlers would shut the context down first, so that ``shutdown`` could
     not publish anymore (no last zero velocity); here SIGINT and SIGTERM only stop the spin.
+    While the node starts (a model load can take minutes) they interrupt it; once it spins they
+    only set a flag that the spin loop reads between callbacks, because an exception raised
+    inside rclpy's C++ (taking a message) comes out as a RuntimeError and a traceback instead.
     Parameters that fail validation and other :class:`StartError` end the process with one
     line that names the problem, not a traceback. ``kill -USR1 PID`` prints every thread's
     Python stack to stderr, for a node that seems stuck (at start, a model load or warm-up).
@@ -58,12 +65,17 @@ def run_node(make_node: Callable[[], N], argv: Sequence[str] | None) -> None:
     except KeyboardInterrupt:
         rclpy.try_shutdown()
         return
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda signum, frame: stop.set())
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=STOP_POLL_S)
     finally:
         node.shutdown()
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import os
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
@@ -72,6 +73,10 @@ class InferParameters:
     """Largest decoded frame (width x height) accepted; larger ones are rejected before they
     are decoded (a 100-byte JPEG header can claim 30000x30000)."""
     threads: int = 0
+    """Inference threads; 0 takes every core but one. llama.cpp's and OpenMP's threads spin
+    while they wait for each other, so on every core they fight the control timer, DDS and
+    the camera driver (or the simulator) for it: on 2 cores beside the sim bridge the tiny
+    GGUF policy's camera-to-decision time went from 30 ms (1 thread) to 118 ms (2)."""
     image_size: int = 0
 
     RUNTIME: ClassVar[frozenset[str]] = frozenset(
@@ -122,7 +127,7 @@ class InferParameters:
     def policy_config(self) -> PolicyConfig:
         return PolicyConfig(
             checkpoint=Path(self.checkpoint),
-            threads=self.threads,
+            threads=self.threads or max(1, (os.cpu_count() or 1) - 1),
             image_size=self.image_size,
             limits=self.limits(),
         )

@@ -70,6 +70,8 @@ def test_valid_actions_drive_the_robot_at_the_control_rate(ros):
     time.sleep(0.5)  # the listener thread takes what was delivered before the node exited
     last = ros.messages("/cmd_vel")[-1][1]
     assert (last.linear.x, last.angular.z) == (0.0, 0.0), ros.log("infer")[-1500:]
+    assert ros.processes["infer"].returncode == 0, ros.log("infer")[-1500:]
+    assert "Traceback" not in ros.log("infer"), ros.log("infer")[-1500:]
 
 
 def first_zero_after(ros, instant):

@@ -70,6 +70,15 @@ def test_runtime_changes_are_applied_only_to_runtime_fields_and_only_if_valid():
     assert same == SimBridgeParameters() and "restart it with -p seed:=VALUE" in reason
 
 
+@pytest.mark.parametrize(("cores", "threads"), [(1, 1), (2, 1), (4, 3)])
+def test_inference_threads_left_at_zero_leave_a_core_to_the_control_loop(
+    monkeypatch, cores, threads
+):
+    monkeypatch.setattr("os.cpu_count", lambda: cores)
+    assert InferParameters().policy_config().threads == threads
+    assert InferParameters(threads=4).policy_config().threads == 4
+
+
 def test_make_policy_takes_a_backend_name_or_module_callable():
     policy = make_policy("tests.ros.fakes:forward", PolicyConfig())
     assert policy.text == "forward_0.1_1.0s"
