@@ -24,6 +24,7 @@ from litevla.cache import cache_dir, pip_download
 from litevla.config import check_choices
 
 QuantType = Literal["Q4_0", "IQ4_NL", "Q4_K_M", "Q8_0", "F16", "F32"]
+MmprojType = Literal["f16", "f32", "q8_0"]
 QUANT_TYPES: dict[QuantType, tuple[int, int]] = {
     "Q4_0": (2, 2),
     "IQ4_NL": (25, 20),
@@ -55,8 +56,8 @@ class ExportConfig:
     quant: QuantType = "Q4_0"
     hybrid: bool = True
     """Keep the output tensor (lm_head) at F32; False quantizes it too ("full")."""
-    mmproj_type: Literal["f16", "f32"] = "f16"
-    """Vision tower + connector precision: ``f16`` or ``f32``."""
+    mmproj_type: MmprojType = "f16"
+    """Vision tower + connector precision: ``f16``, ``f32`` or ``q8_0`` (8-bit weights)."""
     threads: int = 0
 
     def __post_init__(self) -> None:

@@ -31,7 +31,7 @@ import numpy as np
 
 from litevla.config import ConfigError, add_config_arguments, check_choices, load_config
 from litevla.data.split import validation_frames
-from litevla.edge.export import ExportConfig, QuantType, export_gguf, gguf_bytes
+from litevla.edge.export import ExportConfig, MmprojType, QuantType, export_gguf, gguf_bytes
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
 from litevla.runs import LATENCY_WORK
 from litevla.runtime.config import BACKENDS, Backend, PolicyConfig
@@ -212,7 +212,7 @@ class BenchConfig:
     gguf_quant: QuantType = "Q4_0"
     gguf_hybrid: bool = True
     """Keep the GGUF's output tensor at F32 (the hybrid); False quantizes it too (full)."""
-    mmproj_type: Literal["f16", "f32"] = "f16"
+    mmproj_type: MmprojType = "f16"
     bnb_bf16_repack: bool = False
     dataset: Path | None = None
     """Score agreement and raw parse failures on this prepared dataset's val frames."""

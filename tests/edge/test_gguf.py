@@ -22,10 +22,10 @@ def exports(tiny_policy, tmp_path_factory):
     root = tmp_path_factory.mktemp("gguf")
     made = {}
 
-    def get(quant: str, hybrid: bool = True):
-        name = f"{quant}-{'hybrid' if hybrid else 'full'}"
+    def get(quant: str, hybrid: bool = True, mmproj: str = ""):
+        mmproj = mmproj or ("f32" if quant == "F32" else "f16")
+        name = f"{quant}-{'hybrid' if hybrid else 'full'}-{mmproj}"
         if name not in made:
-            mmproj = "f32" if quant == "F32" else "f16"
             config = ExportConfig(quant=quant, hybrid=hybrid, mmproj_type=mmproj)
             made[name] = export_gguf(tiny_policy, root / name, config)
         return made[name]
@@ -83,6 +83,16 @@ def test_hybrid_keeps_the_output_tensor_and_full_quantizes_it(exports):
     for folder in (hybrid, full):
         policy = load_policy(PolicyConfig(backend="gguf", checkpoint=folder))
         assert policy.predict(scene("green", 3), DEFAULT_INSTRUCTION).parsed
+
+
+def test_an_8_bit_vision_tower_answers_as_the_16_bit_one(exports):
+    q8, f16 = exports("Q4_0", mmproj="q8_0"), exports("Q4_0")
+    assert tensor_types(q8 / MMPROJ_FILE)["v.blk.0.attn_q.weight"] == "Q8_0"
+    policies = [load_policy(PolicyConfig(backend="gguf", checkpoint=f)) for f in (q8, f16)]
+    for name in SCENES:
+        for seed in (11, 12):
+            image = scene(name, seed)
+            assert len({p.predict(image, DEFAULT_INSTRUCTION).text for p in policies}) == 1
 
 
 @pytest.mark.parametrize("quant", ["Q8_0", "IQ4_NL", "Q4_K_M"])
