@@ -91,13 +91,13 @@ def test_figure3_lists_every_roadmap_phase(tmp_path, monkeypatch):
         assert f"| {phase.number} | {phase.name} | `{phase.package}` |" in text
 
 
-def latency_results(cells):
+def latency_results(cells, policy="h2"):
     operator = {"success_rate": 1.0, "collision_rate": 0.05, "mean_time_to_target_s": 4.0}
     rows = []
     for (execution, latency), (success, collision, time_s) in cells.items():
         rows.append(
             {
-                "policy": "h2",
+                "policy": policy,
                 "execution": execution,
                 "latency_s": latency,
                 "success_rate": success,
@@ -105,7 +105,8 @@ def latency_results(cells):
                 "mean_time_to_target_s": time_s,
             }
         )
-    return {"operator": operator, "cells": rows}
+    environment = {"default_execution": "replace_on_arrival"}
+    return {"operator": operator, "cells": rows, "environment": environment}
 
 
 def test_latency_recommends_the_execution_that_succeeds_most_then_collides_least():
@@ -127,21 +128,30 @@ def test_latency_policy_names_and_descriptions_tell_chunks_from_plans():
     latency = load("latency")
     assert latency.policy_name({"chunk_horizon_s": 0.5}) == "h0.5"
     assert latency.policy_name({"chunk_horizon_s": 3.0, "plan_actions": 4}) == "h3_plan4"
+    assert latency.policy_name({"chunk_horizon_s": 1.0, "lookahead_s": 1.0}) == "h1_ahead1"
+    assert "labelled 1 s after" in latency.describe({"chunk_horizon_s": 1, "lookahead_s": 1})
     assert "plans of up to 4" in latency.describe({"chunk_horizon_s": 3.0, "plan_actions": 4})
 
 
 def test_latency_bars_compare_with_no_latency_and_with_the_operator():
     latency = load("latency")
+    default = latency_results({("replace_on_arrival", 0): (1.0, 0.0, 4.0)}, "h0.5")["cells"]
     cells = {
-        ("latency_aware", 0): (1.0, 0.05, 4.0),
+        ("latency_aware", 0): (1.0, 0.05, 8.0),  # slow already at 0 s: time is not its own
         ("latency_aware", 1.0): (0.85, 0.05, 5.9),
         ("latency_aware", 2.5): (0.5, 0.05, 9.0),
     }
-    checks = dict(latency.bars(latency_results(cells), "h2", "latency_aware"))
-    assert all(checks.values())
-    cells[("latency_aware", 1.0)] = (0.85, 0.1, 6.1)
-    checks = dict(latency.bars(latency_results(cells), "h2", "latency_aware"))
-    assert [holds for holds in checks.values()] == [True, False, False, True]
+
+    def checks() -> list[bool]:
+        results = latency_results(cells)
+        results["cells"] += default
+        return [holds for _, holds in latency.bars(results, "h2", "latency_aware")]
+
+    assert checks() == [True, True, True, True]
+    cells[("latency_aware", 1.0)] = (0.85, 0.1, 6.1)  # 6.1 s > 1.5 x the default's 4.0 s
+    assert checks() == [True, False, False, True]
+    cells[("latency_aware", 2.5)] = (0.5, 0.1, 9.0)
+    assert checks() == [True, False, False, False]
 
 
 def test_instruction_results_give_every_colour_and_the_mean_over_colours(tmp_path, monkeypatch):

@@ -6,12 +6,15 @@ latencies_s: [0, 0.1, 0.25, 0.5, 1, 2, 2.5, 5, 11]  # 11 s: the paper's Pi 4
 executions: [stop_and_wait, replace_on_arrival, latency_aware]
 # One tiny policy per label setting (PrepareConfig fields): the default recipe with its own
 # labels, the others on the default dataset's episodes relabelled. plan_actions > 1 answers a
-# plan: the operator's next runs within the horizon, one action each.
+# plan: the operator's next runs within the horizon, one action each. lookahead_s labels each
+# frame with the operator's command that much later: the answer of a policy that needs that
+# long names what to do when it arrives.
 policies:
   - {chunk_horizon_s: 0.5}
   - {chunk_horizon_s: 1.0}
   - {chunk_horizon_s: 2.0}
   - {chunk_horizon_s: 1.5, plan_actions: 2}
+  - {chunk_horizon_s: 1.0, lookahead_s: 1.0}   # labelled for an answer 1 s after its frame
 # Tried and left out, since the tiny policy collided already at 0 s (README.md): two actions
 # within 2.5 s or 3.0 s, four within 3.0 s.
 eval:                     # EvalConfig fields shared by every cell

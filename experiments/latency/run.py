@@ -39,10 +39,11 @@ SLOW_LATENCY_S = 2.5
 
 def policy_name(labels: dict[str, Any]) -> str:
     """A label setting's short name: ``h0.5`` (0.5 s chunks), ``h3_plan4`` (plans of up to 4
-    actions within 3 s)."""
-    plan_actions = labels.get("plan_actions", 1)
+    actions within 3 s), ``h1_ahead1`` (1 s chunks labelled 1 s after their frame)."""
+    plan_actions, lookahead_s = labels.get("plan_actions", 1), labels.get("lookahead_s", 0)
     name = f"h{labels['chunk_horizon_s']:g}"
-    return name if plan_actions == 1 else f"{name}_plan{plan_actions}"
+    name += f"_plan{plan_actions}" if plan_actions > 1 else ""
+    return name + (f"_ahead{lookahead_s:g}" if lookahead_s else "")
 
 
 def default_policy_name() -> str:
@@ -70,6 +71,7 @@ def label_policy(labels: dict[str, Any]) -> Path:
     default = TrainConfig()
     horizon_s, plan_actions = prepare.chunk_horizon_s, prepare.plan_actions
     suffix = f"_horizon_{horizon_s:g}s" + (f"_plan{plan_actions}" if plan_actions > 1 else "")
+    suffix += f"_lookahead_{prepare.lookahead_s:g}s" if prepare.lookahead_s else ""
     dataset = default.dataset.with_name(default.dataset.name + suffix)
     out = default.out.with_name(default.out.name + suffix)
     if not (out / "merged" / "config.json").exists():
@@ -178,12 +180,24 @@ def recommended(results: dict[str, Any], policy: str) -> str:
     return min(executions, key=score)
 
 
+def no_latency_time(results: dict[str, Any]) -> float | None:
+    """Mean time to target of the robot without latency: the default policy under the default
+    execution policy at 0 s."""
+    default = _cells(results, default_policy_name(), results["environment"]["default_execution"])
+    return next(c["mean_time_to_target_s"] for c in default if c["latency_s"] == 0)
+
+
 def bars(results: dict[str, Any], policy: str, execution: str) -> list[tuple[str, bool]]:
-    """The checks of the moving-while-reasoning claim on one policy and execution policy."""
+    """The checks of the moving-while-reasoning claim on one policy and execution policy.
+
+    Time is compared with the robot without latency (:func:`no_latency_time`), not with the
+    same policy at 0 s: a policy that already stands still at 0 s (``stop_and_wait``) or was
+    trained for a latency would otherwise pass by being slow everywhere.
+    """
     by_latency = {c["latency_s"]: c for c in _cells(results, policy, execution)}
     at_zero, checked = by_latency[0], by_latency[CHECKED_LATENCY_S]
     operator = results["operator"]
-    zero_time, checked_time = at_zero["mean_time_to_target_s"], checked["mean_time_to_target_s"]
+    zero_time, checked_time = no_latency_time(results), checked["mean_time_to_target_s"]
     slow = by_latency.get(SLOW_LATENCY_S)
     return [
         (f"success at {CHECKED_LATENCY_S:g} s >= 80%", checked["success_rate"] >= 0.8),
@@ -192,7 +206,7 @@ def bars(results: dict[str, Any], policy: str, execution: str) -> list[tuple[str
             checked["collision_rate"] <= operator["collision_rate"],
         ),
         (
-            f"time to target at {CHECKED_LATENCY_S:g} s <= 1.5x at 0 s",
+            f"time to target at {CHECKED_LATENCY_S:g} s <= 1.5x the default policy's at 0 s",
             None not in (zero_time, checked_time) and checked_time <= 1.5 * zero_time,
         ),
         (
@@ -237,8 +251,11 @@ def describe(labels: dict[str, Any]) -> str:
     """A label setting in words."""
     horizon_s, plan_actions = labels["chunk_horizon_s"], labels.get("plan_actions", 1)
     if plan_actions == 1:
-        return f"one action per answer, chunk horizon {horizon_s:g} s"
-    return f"plans of up to {plan_actions} actions, horizon {horizon_s:g} s"
+        text = f"one action per answer, chunk horizon {horizon_s:g} s"
+    else:
+        text = f"plans of up to {plan_actions} actions, horizon {horizon_s:g} s"
+    lookahead_s = labels.get("lookahead_s", 0)
+    return text + (f", labelled {lookahead_s:g} s after the frame" if lookahead_s else "")
 
 
 def _fmt(cell: dict[str, Any]) -> str:

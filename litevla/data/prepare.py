@@ -70,6 +70,13 @@ class PrepareConfig:
     the plan of the operator's next runs within ``chunk_horizon_s`` (``turn_left_0.5_1.0s
     forward_0.2_2.0s``), so a policy that needs seconds per query keeps the robot moving
     through the turn and the drive after it while the next query runs."""
+    lookahead_s: float = 0.0
+    """Seconds between a frame and the command it is labelled with: the query latency the
+    policy is trained for, so that an answer arriving that long after its frame names what the
+    operator did when it takes effect. That holds only while the robot moves during each query
+    as the operator did, which one frame cannot show: from a standing start or after a short
+    turn the policy skips a second of the operator's plan (``experiments/latency`` measures
+    it). Frames with no command that long after them stay unlabelled."""
     image_size: tuple[int, int] = IMAGE_SIZE
     """(height, width) of training images; other sizes get a resized copy."""
     mean: tuple[float, float, float] = SIGLIP_MEAN
@@ -85,6 +92,8 @@ class PrepareConfig:
             raise ValueError(
                 "PrepareConfig tolerance_ms, command_timeout_ms and chunk_horizon_s must be > 0"
             )
+        if not (math.isfinite(self.lookahead_s) and self.lookahead_s >= 0):
+            raise ValueError(f"PrepareConfig.lookahead_s must be >= 0, got {self.lookahead_s}")
         if not 1 <= self.plan_actions <= MAX_PLAN_ACTIONS:
             raise ValueError(
                 f"PrepareConfig.plan_actions must be 1 to {MAX_PLAN_ACTIONS}, got "
@@ -354,7 +363,9 @@ def process_episode(
                 f"unlabelled: {_examples(invalid)}",
             )
         )
-    joined, sync = match_frames(frames, labelled, round(config.tolerance_ms * 1e6))
+    joined, sync = match_frames(
+        frames, labelled, round(config.tolerance_ms * 1e6), round(config.lookahead_s * 1e9)
+    )
     samples = joined[joined["action"].notna()].rename(columns={"index": "frame_index"})
     if samples.empty:
         problems.append(

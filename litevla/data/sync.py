@@ -173,15 +173,17 @@ def label_commands(
 
 
 def match_frames(
-    frames: pd.DataFrame, labelled_commands: pd.DataFrame, tolerance_ns: int
+    frames: pd.DataFrame, labelled_commands: pd.DataFrame, tolerance_ns: int, lookahead_ns: int = 0
 ) -> tuple[pd.DataFrame, SyncReport]:
     """Nearest-stamp join of ``frames`` (``stamp_ns``, ...) to ``label_commands`` output.
 
     Returns every frame, sorted by stamp, with the command columns (``command_stamp_ns``,
     ``linear``, ``angular``, ``verb``, ``speed``, ``duration_s``, ``action``, ``label_error``)
-    filled where a command lies within ``tolerance_ns``, and NaN/None otherwise.
+    filled where a command lies within ``tolerance_ns`` of the frame's stamp plus
+    ``lookahead_ns`` (see ``PrepareConfig.lookahead_s``), and NaN/None otherwise.
     """
     left = frames.sort_values("stamp_ns", kind="stable").reset_index(drop=True)
+    left = left.assign(stamp_ns=left["stamp_ns"].astype("int64") + lookahead_ns)
     right = labelled_commands.rename(columns={"stamp_ns": "command_stamp_ns"})
     right = right.assign(stamp_ns=right["command_stamp_ns"]).sort_values("stamp_ns", kind="stable")
     joined = pd.merge_asof(
@@ -191,6 +193,7 @@ def match_frames(
         direction="nearest",
         tolerance=int(tolerance_ns),
     )
+    joined["stamp_ns"] -= lookahead_ns
     has_command = joined["command_stamp_ns"].notna()
     valid = has_command & joined["action"].notna()
     uses = joined.loc[has_command, "command_stamp_ns"].value_counts()

@@ -166,7 +166,14 @@ def test_no_episodes_is_an_error(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    "bad", [{"tolerance_ms": 0.0}, {"command_timeout_ms": -1.0}, {"image_size": (224,)}]
+    "bad",
+    [
+        {"tolerance_ms": 0.0},
+        {"command_timeout_ms": -1.0},
+        {"image_size": (224,)},
+        {"lookahead_s": -0.5},
+        {"lookahead_s": float("nan")},
+    ],
 )
 def test_config_rejects_nonsense(bad: dict[str, object]) -> None:
     with pytest.raises(ValueError, match="PrepareConfig"):

@@ -53,6 +53,22 @@ def test_nearest_not_previous() -> None:
     assert joined.loc[0, "verb"] == "turn_left"
 
 
+def test_a_lookahead_labels_each_frame_with_the_command_that_much_later() -> None:
+    # Forward for 2 s, then a left turn for 1 s, then stop; commands and frames at 10 Hz.
+    velocities = [(0.2, 0.0)] * 20 + [(0.0, 0.5)] * 10 + [(0.0, 0.0)] * 5
+    stamps = [i * 100 for i in range(35)]
+    commands = label_commands(commands_table(stamps, velocities), TIMEOUT_NS, horizon_s=1.0)
+    joined, report = match_frames(
+        frames_table(stamps), commands, tolerance_ns=30 * MS, lookahead_ns=1000 * MS
+    )
+    assert joined["stamp_ns"].tolist() == [s * MS for s in stamps]  # frames keep their stamps
+    assert (joined["command_stamp_ns"].dropna() - joined["stamp_ns"][:25] == 1000 * MS).all()
+    assert joined.loc[0, "action"] == "forward_0.2_1.0s"
+    assert joined.loc[10, "verb"] == "turn_left"  # 1 s before the turn begins
+    assert joined.loc[20, "verb"] == "stop"
+    assert report.unmatched == 10  # the last second has no command a second later
+
+
 def test_frames_beyond_limits_are_invalid_not_matched() -> None:
     commands = label_commands(commands_table([0, 100], [(0.2, 0.0), (2.0, 0.0)]), TIMEOUT_NS)
     assert commands["action"].isna().tolist() == [False, True]
