@@ -52,7 +52,9 @@ def set_image_size(model: Any, processor: Any, side: int) -> None:
     """Feed the vision tower ``side``-px square frames (one global image, no tiles).
 
     The processor's image token count follows (side / patch / scale factor) ** 2, e.g. 256 px
-    gives SmolVLM-256M 16 image tokens instead of its default 64 at 512 px.
+    gives SmolVLM-256M 16 image tokens instead of its default 64 at 512 px. The tower's
+    position table is cut to the rows it reads at that size, so the size is a property of the
+    saved checkpoint: llama.cpp's clip adds the table as stored, without resampling it.
     """
     patch = model.config.vision_config.patch_size
     scale = model.config.scale_factor
@@ -61,7 +63,31 @@ def set_image_size(model: Any, processor: Any, side: int) -> None:
             f"image side {side} px must be a multiple of patch_size * scale_factor = "
             f"{patch * scale} px for this model"
         )
+    _resize_position_table(model.model.vision_model.embeddings, side // patch)
+    model.config.vision_config.image_size = side
     processor.image_processor.size = {"longest_edge": side}
     processor.image_processor.max_image_size = {"longest_edge": side}
     processor.image_processor.do_image_splitting = False
     processor.image_seq_len = (side // patch // scale) ** 2
+
+
+def _resize_position_table(embeddings: Any, per_side: int) -> None:
+    """Keep the position rows Idefics3's tower picks for ``per_side`` patches a side: it maps
+    patch ``i`` to the row of its fractional coordinate ``i / per_side`` (every other row at
+    half the size). Computed as its forward pass does, so logits are unchanged to the bit."""
+    import torch
+
+    old = embeddings.num_patches_per_side
+    if per_side == old:
+        return
+    boundaries = torch.arange(1 / old, 1.0, 1 / old)
+    coords = torch.arange(per_side, dtype=torch.float32) * (1.0 / torch.tensor(per_side))
+    rows = torch.bucketize(torch.clamp(coords, max=1.0 - 1e-6), boundaries, right=True)
+    table = embeddings.position_embedding.weight
+    kept = table.detach()[(rows[:, None] * old + rows[None, :]).reshape(-1)].clone()
+    embeddings.position_embedding = torch.nn.Embedding.from_pretrained(
+        kept, freeze=not table.requires_grad
+    )
+    embeddings.image_size = per_side * embeddings.patch_size
+    embeddings.num_patches_per_side = per_side
+    embeddings.num_patches = embeddings.num_positions = per_side**2

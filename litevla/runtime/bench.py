@@ -147,6 +147,25 @@ def _older_than(marker: Path, checkpoint: Path) -> bool:
     return not marker.exists() or marker.stat().st_mtime < source
 
 
+def _image_side(checkpoint: Path) -> int:
+    processor = json.loads((checkpoint / "processor_config.json").read_text())
+    return processor["image_processor"]["max_image_size"]["longest_edge"]
+
+
+def _at_size(checkpoint: Path, side: int, target: Path) -> Path:
+    """``checkpoint`` saved to ``target`` for ``side``-px frames (:func:`set_image_size`), so
+    that every backend, GGUF included, runs at that size natively; remade when stale."""
+    if _older_than(target / "config.json", checkpoint):
+        from litevla.model.loading import load_model, set_image_size
+
+        print(f"saving {checkpoint} for {side}-px frames -> {target}", flush=True)
+        model, processor = load_model(checkpoint)
+        set_image_size(model, processor, side)
+        model.save_pretrained(target)
+        processor.save_pretrained(target)
+    return target
+
+
 def _prepare(checkpoint: Path, backends: list[str], work: Path, export: Any) -> dict[str, Path]:
     """Folder each backend loads: NF4 variants and the GGUF export, remade when stale."""
     folders = {backend: checkpoint for backend in backends}
@@ -206,6 +225,8 @@ class BenchConfig:
     """A merged checkpoint to time instead of ``arch``."""
     backends: tuple[Backend, ...] = BACKENDS
     image_size: int = 0
+    """Frame side (px); 0 takes the checkpoint's. Another size times a copy of the checkpoint
+    saved for it, so that the GGUF export has that size's position table too."""
     threads: int = 2
     warmup: int = 2
     repeats: int = 10
@@ -242,12 +263,14 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         checkpoint = work / "random-weights"
         if not (checkpoint / "config.json").exists():
             init_smolvlm_256m(checkpoint)
+    if config.image_size and config.image_size != _image_side(checkpoint):
+        work = work / f"{config.image_size}px"
+        checkpoint = _at_size(checkpoint, config.image_size, work / checkpoint.name)
     export = ExportConfig(
         quant=config.gguf_quant, hybrid=config.gguf_hybrid, mmproj_type=config.mmproj_type
     )
     folders = _prepare(checkpoint, backends, work, export)
-    processor = json.loads((checkpoint / "processor_config.json").read_text())
-    side = config.image_size or processor["image_processor"]["max_image_size"]["longest_edge"]
+    side = _image_side(checkpoint)
     peaks = {d: matmul_peak_gflops(d, config.threads) for d in ("float32", "bfloat16")}
     results = {}
     for backend in backends:
@@ -255,7 +278,6 @@ def measure(config: BenchConfig) -> dict[str, Any]:
             "config": {
                 "backend": backend,
                 "checkpoint": str(folders[backend]),
-                "image_size": config.image_size,
                 "threads": config.threads,
                 "bnb_bf16_repack": config.bnb_bf16_repack,
             },

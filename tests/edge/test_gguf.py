@@ -60,6 +60,27 @@ def test_f32_export_gives_the_transformers_logits(tiny_policy, exports):
         np.testing.assert_allclose(got, expected, atol=2e-3 * np.abs(expected).max())
 
 
+def test_a_checkpoint_saved_at_a_smaller_image_size_exports_at_that_size(tiny_policy, tmp_path):
+    from litevla.model.loading import load_model, set_image_size
+
+    model, processor = load_model(tiny_policy)
+    set_image_size(model, processor, 160)
+    model.save_pretrained(tmp_path / "160px")
+    processor.save_pretrained(tmp_path / "160px")
+    folder = export_gguf(tmp_path / "160px", tmp_path / "gguf", ExportConfig(quant="F32"))
+    policy = load_policy(PolicyConfig(backend="gguf", checkpoint=folder))
+    hf = load_policy(PolicyConfig(checkpoint=tmp_path / "160px"))
+    assert policy.manifest["image_size"] == 160 and policy.manifest["image_seq_len"] == 25
+    prompt = generation_prompt(hf.processor, action_question(DEFAULT_INSTRUCTION))
+    for name in SCENES:
+        image = scene(name, seed=5)
+        inputs = hf.processor(text=[prompt], images=[[image]], return_tensors="pt")
+        expected = hf.model(**inputs).logits[0, -1].detach().numpy()
+        policy.prefill(image, DEFAULT_INSTRUCTION)
+        got = policy.logits()[: len(expected)]
+        np.testing.assert_allclose(got, expected, atol=2e-3 * np.abs(expected).max())
+
+
 @pytest.mark.parametrize("constrained", [True, False])
 def test_f16_greedy_answers_match_transformers(tiny_policy, exports, constrained):
     policy = load_policy(

@@ -108,3 +108,35 @@ def test_set_image_size_changes_tokens_per_frame_and_refuses_bad_sides(tiny_dir)
     assert model.generate(**inputs, max_new_tokens=2, do_sample=False).shape[1] > 0
     with pytest.raises(ValueError, match="multiple of patch_size"):
         set_image_size(model, processor, 200)
+
+
+def test_a_set_image_size_is_saved_with_the_tower_reading_the_rows_it_read_before(
+    tiny_dir, tmp_path
+):
+    from litevla.model.loading import load_model, set_image_size
+
+    frame = np.random.default_rng(0).integers(0, 256, (224, 224, 3), dtype=np.uint8)
+
+    def logits(model, processor):
+        prompt = generation_prompt(processor, action_question(DEFAULT_INSTRUCTION))
+        inputs = processor(text=[prompt], images=[[frame]], return_tensors="pt")
+        with torch.no_grad():
+            return model(**inputs).logits[0, -1]
+
+    # How the tower reads 160-px frames with its 224-px table: transformers' own bucketing.
+    model, processor = load_model(tiny_dir)
+    processor.image_processor.size = processor.image_processor.max_image_size = {
+        "longest_edge": 160
+    }
+    processor.image_seq_len = 25
+    expected = logits(model, processor)
+    model, processor = load_model(tiny_dir)
+    set_image_size(model, processor, 160)
+    table = model.model.vision_model.embeddings.position_embedding.weight
+    assert table.shape[0] == (160 // model.config.vision_config.patch_size) ** 2
+    assert torch.equal(logits(model, processor), expected)
+    model.save_pretrained(tmp_path)
+    processor.save_pretrained(tmp_path)
+    model, processor = load_model(tmp_path)  # 160 px is now the checkpoint's own size
+    assert model.config.vision_config.image_size == 160
+    assert torch.equal(logits(model, processor), expected)
