@@ -37,6 +37,18 @@ def tensor_types(path):
     return {t.name: t.tensor_type.name for t in gguf.GGUFReader(path).tensors}
 
 
+def assert_same_logits(policy, hf):
+    """The GGUF ``policy`` gives transformers' next-token logits on every test scene."""
+    prompt = generation_prompt(hf.processor, action_question(DEFAULT_INSTRUCTION))
+    for name in SCENES:
+        image = scene(name, seed=5)
+        inputs = hf.processor(text=[prompt], images=[[image]], return_tensors="pt")
+        expected = hf.model(**inputs).logits[0, -1].detach().numpy()
+        policy.prefill(image, DEFAULT_INSTRUCTION)
+        got = policy.logits()[: len(expected)]
+        np.testing.assert_allclose(got, expected, atol=2e-3 * np.abs(expected).max())
+
+
 def test_prompt_tokens_are_the_transformers_processor_tokens(tiny_policy, exports):
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F16")))
     hf = load_policy(PolicyConfig(checkpoint=tiny_policy))
@@ -50,14 +62,7 @@ def test_prompt_tokens_are_the_transformers_processor_tokens(tiny_policy, export
 def test_f32_export_gives_the_transformers_logits(tiny_policy, exports):
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F32")))
     hf = load_policy(PolicyConfig(checkpoint=tiny_policy))
-    prompt = generation_prompt(hf.processor, action_question(DEFAULT_INSTRUCTION))
-    for name in SCENES:
-        image = scene(name, seed=5)
-        inputs = hf.processor(text=[prompt], images=[[image]], return_tensors="pt")
-        expected = hf.model(**inputs).logits[0, -1].detach().numpy()
-        policy.prefill(image, DEFAULT_INSTRUCTION)
-        got = policy.logits()[: len(expected)]
-        np.testing.assert_allclose(got, expected, atol=2e-3 * np.abs(expected).max())
+    assert_same_logits(policy, hf)
 
 
 def test_a_checkpoint_saved_at_a_smaller_image_size_exports_at_that_size(tiny_policy, tmp_path):
@@ -71,14 +76,7 @@ def test_a_checkpoint_saved_at_a_smaller_image_size_exports_at_that_size(tiny_po
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=folder))
     hf = load_policy(PolicyConfig(checkpoint=tmp_path / "160px"))
     assert policy.manifest["image_size"] == 160 and policy.manifest["image_seq_len"] == 25
-    prompt = generation_prompt(hf.processor, action_question(DEFAULT_INSTRUCTION))
-    for name in SCENES:
-        image = scene(name, seed=5)
-        inputs = hf.processor(text=[prompt], images=[[image]], return_tensors="pt")
-        expected = hf.model(**inputs).logits[0, -1].detach().numpy()
-        policy.prefill(image, DEFAULT_INSTRUCTION)
-        got = policy.logits()[: len(expected)]
-        np.testing.assert_allclose(got, expected, atol=2e-3 * np.abs(expected).max())
+    assert_same_logits(policy, hf)
 
 
 @pytest.mark.parametrize("constrained", [True, False])
