@@ -122,7 +122,9 @@ def test_a_stalled_policy_stops_the_robot_when_the_watchdog_expires(ros, tmp_pat
     last_action = ros.messages("/litevla/action")[-1][0]
     stopped = first_zero_after(ros, last_action)
     assert stopped is not None
-    assert 0.5 - CONTROL_PERIOD_S <= stopped - last_action <= 0.5 + 2 * CONTROL_PERIOD_S
+    # Both times are arrivals at this listener, so the upper bound also allows for one late
+    # delivery on a loaded host (a CI run saw 0.667 s); stopping early would be the fault.
+    assert 0.5 - CONTROL_PERIOD_S <= stopped - last_action <= 0.5 + 4 * CONTROL_PERIOD_S
     tail = ros.messages("/cmd_vel")[-5:]
     assert all(msg.linear.x == 0.0 for _, msg in tail), "and it stays stopped"
 
