@@ -22,6 +22,7 @@ from typing import Literal
 
 from litevla.cache import cache_dir, pip_download
 from litevla.config import check_choices
+from litevla.model.loading import saved_image_side
 
 QuantType = Literal["Q4_0", "IQ4_NL", "Q4_K_M", "Q8_0", "F16", "F32"]
 MmprojType = Literal["f16", "f32", "q8_0"]
@@ -159,7 +160,7 @@ def export_gguf(checkpoint: Path, out: Path, config: ExportConfig = ExportConfig
         "checkpoint": str(checkpoint),
         "llama_cpp_python": version("llama-cpp-python"),
         "image_seq_len": processor["image_seq_len"],
-        "image_size": processor["image_processor"]["max_image_size"]["longest_edge"],
+        "image_size": saved_image_side(checkpoint),
         "bytes": {name: (out / name).stat().st_size for name in (TEXT_FILE, MMPROJ_FILE)},
     }
     (out / MANIFEST_FILE).write_text(json.dumps(manifest, indent=2) + "\n")

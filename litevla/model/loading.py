@@ -8,6 +8,7 @@ that cannot be loaded raises :class:`ModelNotAvailableError` saying how to get i
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 from typing import Any
@@ -46,6 +47,12 @@ def load_model(name_or_path: str | Path, dtype: str = "float32") -> tuple[Any, A
         ) from error
     model.eval()
     return model, processor
+
+
+def saved_image_side(folder: Path) -> int:
+    """The frame side (px) a saved checkpoint's processor resizes to (:func:`set_image_size`)."""
+    processor = json.loads((Path(folder) / "processor_config.json").read_text())
+    return processor["image_processor"]["max_image_size"]["longest_edge"]
 
 
 def set_image_size(model: Any, processor: Any, side: int) -> None:

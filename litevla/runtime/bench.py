@@ -32,6 +32,7 @@ import numpy as np
 from litevla.config import ConfigError, add_config_arguments, check_choices, load_config
 from litevla.data.split import validation_frames
 from litevla.edge.export import ExportConfig, MmprojType, QuantType, export_gguf, gguf_bytes
+from litevla.model.loading import load_model, saved_image_side, set_image_size
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
 from litevla.runs import LATENCY_WORK
 from litevla.runtime.config import BACKENDS, Backend, PolicyConfig
@@ -147,17 +148,10 @@ def _older_than(marker: Path, checkpoint: Path) -> bool:
     return not marker.exists() or marker.stat().st_mtime < source
 
 
-def _image_side(checkpoint: Path) -> int:
-    processor = json.loads((checkpoint / "processor_config.json").read_text())
-    return processor["image_processor"]["max_image_size"]["longest_edge"]
-
-
 def _at_size(checkpoint: Path, side: int, target: Path) -> Path:
     """``checkpoint`` saved to ``target`` for ``side``-px frames (:func:`set_image_size`), so
     that every backend, GGUF included, runs at that size natively; remade when stale."""
     if _older_than(target / "config.json", checkpoint):
-        from litevla.model.loading import load_model, set_image_size
-
         print(f"saving {checkpoint} for {side}-px frames -> {target}", flush=True)
         model, processor = load_model(checkpoint)
         set_image_size(model, processor, side)
@@ -263,14 +257,14 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         checkpoint = work / "random-weights"
         if not (checkpoint / "config.json").exists():
             init_smolvlm_256m(checkpoint)
-    if config.image_size and config.image_size != _image_side(checkpoint):
+    if config.image_size and config.image_size != saved_image_side(checkpoint):
         work = work / f"{config.image_size}px"
         checkpoint = _at_size(checkpoint, config.image_size, work / checkpoint.name)
     export = ExportConfig(
         quant=config.gguf_quant, hybrid=config.gguf_hybrid, mmproj_type=config.mmproj_type
     )
     folders = _prepare(checkpoint, backends, work, export)
-    side = _image_side(checkpoint)
+    side = saved_image_side(checkpoint)
     peaks = {d: matmul_peak_gflops(d, config.threads) for d in ("float32", "bfloat16")}
     results = {}
     for backend in backends:

@@ -59,11 +59,12 @@ def test_the_hybrid_and_the_full_gguf_are_exported_to_folders_of_their_own(tmp_p
 def test_another_image_size_is_timed_on_a_copy_saved_for_it(tiny_policy, tmp_path):
     import json
 
+    from litevla.model.loading import saved_image_side
     from litevla.runtime import bench
 
     target = bench._at_size(tiny_policy, 160, tmp_path / "merged-160px")
     config = json.loads((target / "config.json").read_text())
-    assert config["vision_config"]["image_size"] == bench._image_side(target) == 160
+    assert config["vision_config"]["image_size"] == saved_image_side(target) == 160
     written = (target / "model.safetensors").stat().st_mtime
     assert bench._at_size(tiny_policy, 160, target) == target  # made once
     assert (target / "model.safetensors").stat().st_mtime == written
