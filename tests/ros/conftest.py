@@ -5,11 +5,13 @@ import itertools
 import os
 import signal
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
 from typing import IO
 
+import numpy as np
 import pytest
 
 from litevla.ros import OFF_LOOPBACK_VARIABLES, loopback_environment
@@ -136,6 +138,38 @@ class Harness:
         self.executor.shutdown()
         self.node.destroy_node()
         self.context.try_shutdown()
+
+
+SLEEPER = """
+import sys, time
+period, lateness, deadline = 0.05, [], time.monotonic()
+try:
+    while True:
+        deadline += period
+        time.sleep(max(0.0, deadline - time.monotonic()))
+        lateness.append(time.monotonic() - deadline)
+except KeyboardInterrupt:
+    print(" ".join(f"{1e3 * late:.3f}" for late in lateness))
+"""
+
+
+class SchedulingProbe:
+    """A bare process that wakes every 50 ms beside the nodes and records how late it woke.
+
+    A node's timer can be no more punctual than the host lets a sleeping process be: where other
+    tenants hold the cores, this probe is late too, and a jitter bar says nothing about the node.
+    The load average cannot tell, since it does not count another container's processes."""
+
+    def __init__(self) -> None:
+        self.process = subprocess.Popen(
+            [sys.executable, "-c", SLEEPER], stdout=subprocess.PIPE, text=True
+        )
+
+    def p99_ms(self) -> float:
+        """Stop the probe; the 99th percentile of its wake-up lateness."""
+        self.process.send_signal(signal.SIGINT)
+        out, _ = self.process.communicate(timeout=10)
+        return float(np.percentile([float(v) for v in out.split()], 99))
 
 
 @pytest.fixture

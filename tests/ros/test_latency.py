@@ -5,13 +5,14 @@ per query; every fifth query takes twice as long and answers a ``backward`` chun
 discarded as computed on a frame older than ``max_frame_age_s``. Each execution policy runs on
 the node's own clock. Rates and jitter come from the ``TwistStamped`` stamps the
 node sets when it publishes, so they measure the node, not this listener. The rate is asserted
-everywhere; the p99 jitter bar (< 5 ms) only on a host with idle cores, since on a shared host
-at full load a niced process waits tens of ms for a core whatever it does (the test prints
-the figure; ``litevla bench ros`` measures it).
+everywhere. The p99 jitter bar (< 5 ms) is held against what the host allows: a bare process
+sleeping beside the nodes (``SchedulingProbe``) wakes late by the host's own delay, which the
+node may add to its 5 ms; where even that process is 5 ms late at p99 (other tenants hold the
+cores of a shared host) no bar applies. The test prints both figures; ``litevla bench ros``
+measures the node's.
 """
 
 import json
-import os
 import time
 
 import numpy as np
@@ -23,12 +24,15 @@ from litevla.control import EXECUTION_POLICIES
 from litevla.ros.convert import stamp_ns
 from litevla.ros.parameters import STATUS_TOPIC, TIMING_TOPIC
 
+from .conftest import SchedulingProbe
 from .fakes import SlowOracle
 
 ARENA = 1001
 """0.96 m from the target, 0.29 rad off it, nothing in the way."""
 CONTACT_M = 0.17
 """Robot centre to target surface (m) at which the bumper touches (the base radius)."""
+JITTER_BAR_MS = 5.0
+"""The node's p99 jitter on a host that wakes a sleeping process on time."""
 
 
 @pytest.mark.parametrize("execution", EXECUTION_POLICIES)
@@ -55,6 +59,7 @@ def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(
         max_duration_s=2 * latency_s + 1.0,
     )
     ros.wait_for(TIMING_TOPIC, 1, timeout_s=90)
+    probe = SchedulingProbe()
     deadline, stopped_since = time.time() + 25 * latency_s + 20, None
     while time.time() < deadline:
         time.sleep(0.5)
@@ -67,20 +72,23 @@ def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(
     timings = [json.loads(m.data) for _, m in ros.messages(TIMING_TOPIC)]
     statuses = [json.loads(m.data) for _, m in ros.messages(STATUS_TOPIC)]
     log = ros.log("infer")[-3000:]
+    host_p99_ms = probe.p99_ms()
 
     publish_ms = np.diff([stamp_ns(m.header.stamp) for m in commands]) / 1e6
     jitter_ms = np.abs(publish_ms - 50.0)
     print(
         f"{execution}, latency {latency_s} s: {len(commands)} commands, median period "
         f"{np.median(publish_ms):.2f} ms, jitter p99 {np.percentile(jitter_ms, 99):.2f} ms, "
-        f"max {jitter_ms.max():.2f} ms; {len(timings)} queries; final {statuses[-1]}"
+        f"max {jitter_ms.max():.2f} ms (a bare sleeper beside it: p99 {host_p99_ms:.2f} ms); "
+        f"{len(timings)} queries; final {statuses[-1]}"
     )
     assert len(commands) > 200
     span_s = (stamp_ns(commands[-1].header.stamp) - stamp_ns(commands[0].header.stamp)) / 1e9
     assert abs((len(commands) - 1) / span_s - 20.0) < 1.0, "20 Hz: the timer does not fall behind"
     assert publish_ms.max() < 250.0, "the base (0.5 s command timeout) never goes without"
-    if os.getloadavg()[0] < 0.5 * (os.cpu_count() or 1):  # the bar, where the host is idle
-        assert float(np.percentile(jitter_ms, 99)) < 5.0, "p99 jitter under 5 ms"
+    if host_p99_ms < JITTER_BAR_MS:  # the host was not saturated
+        bar_ms = JITTER_BAR_MS + host_p99_ms
+        assert float(np.percentile(jitter_ms, 99)) < bar_ms, f"p99 jitter under {bar_ms:.2f} ms"
 
     stale = [t for t in timings if t["frame_age_s"] > max_frame_age_s]
     assert stale, "the fake's slow answers arrived on frames older than the limit"
