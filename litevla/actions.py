@@ -244,6 +244,15 @@ def format_plan(plan: Plan) -> str:
     return PLAN_SEPARATOR.join(format_action(action) for action in plan)
 
 
+def check_max_actions(max_actions: int) -> int:
+    """``max_actions`` unchanged if a plan may have that many actions, else ValueError."""
+    if not 1 <= max_actions <= MAX_PLAN_ACTIONS:
+        raise ValueError(
+            f"a plan has 1 to {MAX_PLAN_ACTIONS} actions; got max_actions={max_actions}"
+        )
+    return max_actions
+
+
 def check_plan(plan: Plan) -> Plan:
     """``plan`` unchanged if it has 1 to MAX_PLAN_ACTIONS actions and ``stop`` only last."""
     if not 1 <= len(plan) <= MAX_PLAN_ACTIONS:
@@ -307,21 +316,26 @@ def action_language(limits: SafetyLimits = DEFAULT_LIMITS) -> list[str]:
     return strings
 
 
-def plan_grammar_gbnf(limits: SafetyLimits = DEFAULT_LIMITS, prefix: str = "") -> str:
-    """A llama.cpp GBNF grammar admitting exactly the strings ``parse_plan`` accepts.
+def plan_grammar_gbnf(
+    limits: SafetyLimits = DEFAULT_LIMITS, prefix: str = "", max_actions: int = MAX_PLAN_ACTIONS
+) -> str:
+    """A llama.cpp GBNF grammar admitting exactly the plans of at most ``max_actions`` actions
+    that ``parse_plan`` accepts.
 
     Numbers are enumerated on the grammar's grid up to the limits, so constrained decoding can
     only produce in-range, canonical plans. ``prefix`` (e.g. the chat template's space
     before an answer) is required before the plan.
     """
+    check_max_actions(max_actions)
     lead = f'"{prefix}" ' if prefix else ""
     sep = f'"{PLAN_SEPARATOR}"'
     # then-k: what may follow a motion when k more actions are allowed
+    then = f" then-{max_actions - 1}" if max_actions > 1 else ""
     rules = {
-        "root": f"{lead}(stop | motion then-{MAX_PLAN_ACTIONS - 1})",
+        "root": f"{lead}(stop | motion{then})",
         **{
             f"then-{k}": f"({sep} (stop | motion{f' then-{k - 1}' if k > 1 else ''}))?"
-            for k in range(MAX_PLAN_ACTIONS - 1, 0, -1)
+            for k in range(max_actions - 1, 0, -1)
         },
         "motion": 'linear-verb "_" linear-speed "_" duration "s" '
         '| angular-verb "_" angular-speed "_" duration "s"',

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # the tests import torch-side modules only where they train
+    from litevla.runtime import PolicyConfig
     from litevla.training.config import OptimConfig
     from litevla.training.data import Sample
 
@@ -40,3 +41,21 @@ def train_tiny_policy(root: Path, samples: list[Sample], optim: OptimConfig, des
     model.save_pretrained(root / "merged")
     processor.save_pretrained(root / "merged")
     return root / "merged"
+
+
+def assert_max_actions_hold(config: PolicyConfig) -> None:
+    """On a noise frame where the untrained policy of ``config`` answers a plan, it answers
+    the plan's first action alone with ``max_actions=1``."""
+    from dataclasses import replace
+
+    from litevla.model.prompt import DEFAULT_INSTRUCTION
+    from litevla.runtime import load_policy
+
+    rambling, one = load_policy(config), load_policy(replace(config, max_actions=1))
+    for seed in range(16):
+        frame = np.random.default_rng(seed).integers(0, 256, (64, 64, 3), np.uint8)
+        plan = rambling.predict(frame, DEFAULT_INSTRUCTION).plan
+        if len(plan) > 1:
+            assert one.predict(frame, DEFAULT_INSTRUCTION).plan == plan[:1]
+            return
+    raise AssertionError("the untrained model never went on past one action")

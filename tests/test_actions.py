@@ -282,6 +282,16 @@ def test_gbnf_admits_exactly_the_parser_language(limits):
         assert not prefixed.fullmatch(text)
 
 
+@pytest.mark.parametrize("max_actions", [1, 2, MAX_PLAN_ACTIONS])
+def test_gbnf_holds_plans_to_max_actions(max_actions):
+    grammar = re.compile(gbnf_regex(plan_grammar_gbnf(max_actions=max_actions)))
+    for count in range(1, MAX_PLAN_ACTIONS + 1):
+        plan = " ".join(["forward_0.2_1.0s"] * (count - 1) + ["stop"])
+        assert bool(grammar.fullmatch(plan)) == (count <= max_actions), plan
+    with pytest.raises(ValueError, match="max_actions=5"):
+        plan_grammar_gbnf(max_actions=MAX_PLAN_ACTIONS + 1)
+
+
 @pytest.mark.parametrize(
     "text",
     [

@@ -17,7 +17,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
-from litevla.actions import SafetyLimits
+from litevla.actions import MAX_PLAN_ACTIONS, SafetyLimits, check_max_actions
 from litevla.control import EXECUTION_POLICIES, ExecutorConfig
 from litevla.model.prompt import DEFAULT_INSTRUCTION
 from litevla.policy import Policy
@@ -78,6 +78,8 @@ class InferParameters:
     the camera driver (or the simulator) for it: on 2 cores beside the sim bridge the tiny
     GGUF policy's camera-to-decision time went from 30 ms (1 thread) to 118 ms (2)."""
     image_size: int = 0
+    max_actions: int = MAX_PLAN_ACTIONS
+    """Most actions one answer may list (1 for a policy trained on single actions)."""
 
     RUNTIME: ClassVar[frozenset[str]] = frozenset(
         {"instruction", "max_linear_mps", "max_angular_radps", "max_duration_s"}
@@ -98,6 +100,7 @@ class InferParameters:
                 bound = "> 0" if name in positive else ">= 0"
                 raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
         self.limits()  # validates the three limits
+        check_max_actions(self.max_actions)
         if not self.instruction.strip():
             raise ValueError("instruction must not be empty")
 
@@ -130,6 +133,7 @@ class InferParameters:
             threads=self.threads or max(1, (os.cpu_count() or 1) - 1),
             image_size=self.image_size,
             limits=self.limits(),
+            max_actions=self.max_actions,
         )
 
 

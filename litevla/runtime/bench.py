@@ -229,6 +229,9 @@ class BenchConfig:
     """Keep the GGUF's output tensor at F32 (the hybrid); False quantizes it too (full)."""
     mmproj_type: MmprojType = "f16"
     bnb_bf16_repack: bool = False
+    max_actions: int = 1
+    """Most actions per answer (``PolicyConfig.max_actions``): 1 times the paper's queries of
+    one action each, also on random weights, which would otherwise ramble on to a plan."""
     dataset: Path | None = None
     """Score agreement and raw parse failures on this prepared dataset's val frames."""
     frames: int = 200
@@ -274,6 +277,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
                 "checkpoint": str(folders[backend]),
                 "threads": config.threads,
                 "bnb_bf16_repack": config.bnb_bf16_repack,
+                "max_actions": config.max_actions,
             },
             "dataset": str(config.dataset) if config.dataset else None,
             "frames": config.frames if config.dataset else 1,
@@ -307,6 +311,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         "gguf": f"{config.gguf_quant} {'hybrid' if config.gguf_hybrid else 'full'}, "
         f"mmproj {config.mmproj_type}",
         "bnb_bf16_repack": config.bnb_bf16_repack,
+        "max_actions": config.max_actions,
         "frames": config.frames if config.dataset else 0,
         "llama_cpp_kernels": llama_cpp_kernels() if "gguf" in backends else None,
     }

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, get_args
 
-from litevla.actions import SafetyLimits
+from litevla.actions import MAX_PLAN_ACTIONS, SafetyLimits, check_max_actions
 from litevla.config import check_choices
 from litevla.runs import DEFAULT_CHECKPOINT
 
@@ -33,6 +33,9 @@ class PolicyConfig:
     """CPU threads for inference; 0 uses every core (torch's default; set for llama.cpp)."""
     max_new_tokens: int = 64
     """Cap for unconstrained decoding (constrained answers end by themselves)."""
+    max_actions: int = MAX_PLAN_ACTIONS
+    """Most actions a constrained answer may list: 1 for a policy trained on single actions
+    (as in the paper), which also keeps an untrained model's answer to one action's tokens."""
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     bnb_bf16_repack: bool = False
     """Let bitsandbytes repack 4-bit weights and compute in bf16 on AVX512-BF16 CPUs (faster
@@ -40,3 +43,4 @@ class PolicyConfig:
 
     def __post_init__(self) -> None:
         check_choices(self)
+        check_max_actions(self.max_actions)

@@ -1,6 +1,6 @@
 """Greedy decoding restricted to the plan language, for the transformers backends.
 
-An answer is a separator, one to ``MAX_PLAN_ACTIONS`` actions separated by single spaces
+An answer is a separator, one to ``max_actions`` actions separated by single spaces
 (:func:`~litevla.actions.parse_plan`) and ``<end_of_utterance>``. Each action is a word of a
 finite language (:func:`~litevla.actions.action_language`), tokenised once, with the space
 before it, into a trie of token ids. The space is where byte-level pre-tokenizers split, so a
@@ -9,7 +9,8 @@ serves every position. Decoding picks the best allowed token at each branch; whe
 a single way on (``_`` after a verb, ``s`` after a duration), those tokens are appended without
 asking the model, and fed back together in one forward pass. After an action the model chooses
 between ``<end_of_utterance>`` and a next action, unless the action was ``stop`` or the last
-one a plan may have.
+one the answer may have: ``max_actions`` 1 holds a policy trained on single actions to them,
+and bounds its decoding to one action's tokens.
 
 llama.cpp gets the same language as GBNF (:func:`~litevla.actions.plan_grammar_gbnf`).
 """
@@ -27,6 +28,7 @@ from litevla.actions import (
     PLAN_SEPARATOR,
     SafetyLimits,
     action_language,
+    check_max_actions,
 )
 from litevla.model.prompt import ANSWER_SEPARATOR
 
@@ -92,10 +94,12 @@ def greedy_decode(
     trie: TokenTrie | None,
     eos_id: int,
     max_new_tokens: int,
+    max_actions: int = MAX_PLAN_ACTIONS,
 ) -> tuple[list[int], int]:
     """Greedy answer token ids and the number of model forward passes after the prefill.
 
-    With ``trie`` the answer is always a complete allowed plan, ending in ``eos_id``; without
+    With ``trie`` the answer is always a complete allowed plan of at most ``max_actions``
+    actions, ending in ``eos_id``; without
     it (to measure how often the raw model fails to parse) decoding stops at ``eos_id`` or
     ``max_new_tokens``.
     """
@@ -108,7 +112,7 @@ def greedy_decode(
                 break
             logits, passes = step([token]), passes + 1
         return tokens, passes
-    for actions in range(1, MAX_PLAN_ACTIONS + 1):
+    for actions in range(1, check_max_actions(max_actions) + 1):
         node, action = trie.root, []
         while node:
             allowed = list(node)
@@ -123,7 +127,7 @@ def greedy_decode(
             action += chunk
             if node:
                 logits, passes = step(chunk), passes + 1
-        if action == trie.stop_path or actions == MAX_PLAN_ACTIONS:
+        if action == trie.stop_path or actions == max_actions:
             break
         logits, passes = step(chunk), passes + 1
         best_next = max(trie.root, key=lambda t: logits[t])

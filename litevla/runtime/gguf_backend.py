@@ -104,7 +104,9 @@ class GgufPolicy:
         chain = c.llama_sampler_chain_init(c.llama_sampler_chain_default_params())
         self.llama._stack.callback(c.llama_sampler_free, chain)
         if constrained:
-            gbnf = plan_grammar_gbnf(self.config.limits, prefix=ANSWER_SEPARATOR)
+            gbnf = plan_grammar_gbnf(
+                self.config.limits, prefix=ANSWER_SEPARATOR, max_actions=self.config.max_actions
+            )
             grammar = c.llama_sampler_init_grammar(self.llama._model.vocab, gbnf.encode(), b"root")
             if not grammar:
                 raise ValueError("llama.cpp rejected the plan grammar")

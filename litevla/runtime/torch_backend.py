@@ -104,6 +104,7 @@ class TorchPolicy:
             self.trie,
             self.eos_id,
             self.config.max_new_tokens,
+            self.config.max_actions,
         )
         done = time.perf_counter()
         text = strip_answer(self.processor.tokenizer.decode(tokens, skip_special_tokens=False))

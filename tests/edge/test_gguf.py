@@ -13,7 +13,7 @@ from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question, generatio
 from litevla.runtime import PolicyConfig, load_policy
 from litevla.runtime.gguf_backend import split_prompt
 
-from ..overfit import SCENES, scene
+from ..overfit import SCENES, assert_max_actions_hold, scene
 
 
 @pytest.fixture(scope="module")
@@ -112,6 +112,14 @@ def test_an_8_bit_vision_tower_answers_as_the_16_bit_one(exports):
         for seed in (11, 12):
             image = scene(name, seed)
             assert len({p.predict(image, DEFAULT_INSTRUCTION).text for p in policies}) == 1
+
+
+def test_max_actions_reaches_the_grammar(tiny_policy, tmp_path):
+    folder = export_gguf(
+        tiny_policy.parent / "base", tmp_path, ExportConfig(quant="F32", mmproj_type="f32")
+    )
+    config = PolicyConfig(backend="gguf", checkpoint=folder)
+    assert_max_actions_hold(config)
 
 
 @pytest.mark.parametrize("quant", ["Q8_0", "IQ4_NL", "Q4_K_M"])

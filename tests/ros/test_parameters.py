@@ -51,6 +51,7 @@ def test_defaults_are_the_dataclass_defaults_and_validate():
         ({"stale_timeout_s": -1.0}, "stale_timeout_s must be a finite number >= 0"),
         ({"max_linear_mps": float("nan")}, "max_linear_mps must be a finite number > 0"),
         ({"instruction": "  "}, "instruction must not be empty"),
+        ({"max_actions": 0}, "1 to 4 actions; got max_actions=0"),
     ],
 )
 def test_invalid_parameters_are_refused_at_start_naming_the_field(changes, problem):
@@ -77,6 +78,11 @@ def test_inference_threads_left_at_zero_leave_a_core_to_the_control_loop(
     monkeypatch.setattr("os.cpu_count", lambda: cores)
     assert InferParameters().policy_config().threads == threads
     assert InferParameters(threads=4).policy_config().threads == 4
+
+
+def test_the_plan_length_and_limits_reach_the_policy():
+    config = InferParameters(max_actions=1, max_duration_s=2.0).policy_config()
+    assert (config.max_actions, config.limits.max_duration_s) == (1, 2.0)
 
 
 def test_make_policy_takes_a_backend_name_or_module_callable():

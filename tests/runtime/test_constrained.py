@@ -116,3 +116,15 @@ def test_a_tokenizer_that_merges_across_the_space_between_actions_is_refused():
 
     with pytest.raises(ValueError, match="does not split"):
         TokenTrie.for_actions(merging)
+
+
+@pytest.mark.parametrize("max_actions", [1, 2])
+def test_an_answer_holds_at_most_max_actions(trie, max_actions):
+    wanted = " turn_left_0.5_1.0s forward_0.2_2.5s forward_0.1_0.5s"
+    model = ScriptedModel(wanted)
+    tokens, _ = greedy_decode(model.logits(), model.step, trie, EOS, 24, max_actions)
+    kept = " " + " ".join(wanted.split()[:max_actions])
+    assert decode(tokens) == kept + END_OF_UTTERANCE
+    assert len(model.fed) < len(tokens), "the answer's last action is not fed back"
+    with pytest.raises(ValueError, match="max_actions=0"):
+        greedy_decode(model.logits(), model.step, trie, EOS, 24, 0)

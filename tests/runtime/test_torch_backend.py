@@ -10,7 +10,7 @@ from litevla.runtime import PolicyConfig, load_policy
 from litevla.runtime.quantize import quantize, saved_mode, weight_bytes
 from litevla.training.train import generate_answers
 
-from ..overfit import SCENES, scene
+from ..overfit import SCENES, assert_max_actions_hold, scene
 
 TORCH_BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4")
 
@@ -47,6 +47,11 @@ def test_an_untrained_model_fails_to_parse_unless_constrained(tiny_policy):
         scene("red"), DEFAULT_INSTRUCTION
     )
     assert constrained.parsed
+
+
+def test_max_actions_holds_an_untrained_model_to_that_many_actions(tiny_policy):
+    config = PolicyConfig(checkpoint=tiny_policy.parent / "base", threads=2)
+    assert_max_actions_hold(config)
 
 
 def test_hybrid_keeps_the_connector_and_lm_head_fp32_and_nf4_does_not(tiny_policy, tmp_path):

@@ -20,6 +20,7 @@ litevla_infer:
     max_angular_radps: 1.0
     max_duration_s: 5.0
     threads: 4
+    max_actions: 1  # the tiny_sim policy was trained on one action per answer
 litevla_capture:
   ros__parameters:
     dataset: /home/ubuntu/litevla/runs/data/robot
