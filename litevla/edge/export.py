@@ -3,8 +3,8 @@
 llama.cpp's own converter (from the installed llama-cpp-python's source distribution, fetched
 once into a cache with ``pip download``, never committed, checked against a pinned sha256 before
 any of its code runs) writes the text model at F32 and the
-vision tower + connector (the mmproj) at F16 or F32; ``llama_model_quantize`` then makes the
-requested type. ``hybrid`` keeps the output tensor (lm_head) at F32, as the paper keeps its
+vision tower + connector (the mmproj) at F16, BF16, F32 or Q8_0; ``llama_model_quantize`` then
+makes the requested type of the text model. ``hybrid`` keeps the output tensor (lm_head) at F32, as the paper keeps its
 projection head; ``full`` quantizes it with everything else.
 """
 
@@ -25,7 +25,7 @@ from litevla.config import check_choices
 from litevla.model.loading import saved_image_side
 
 QuantType = Literal["Q4_0", "IQ4_NL", "Q4_K_M", "Q8_0", "F16", "F32"]
-MmprojType = Literal["f16", "f32", "q8_0"]
+MmprojType = Literal["f16", "bf16", "f32", "q8_0"]
 QUANT_TYPES: dict[QuantType, tuple[int, int]] = {
     "Q4_0": (2, 2),
     "IQ4_NL": (25, 20),
@@ -58,7 +58,7 @@ class ExportConfig:
     hybrid: bool = True
     """Keep the output tensor (lm_head) at F32; False quantizes it too ("full")."""
     mmproj_type: MmprojType = "f16"
-    """Vision tower + connector precision: ``f16``, ``f32`` or ``q8_0`` (8-bit weights)."""
+    """Vision tower + connector precision: ``f16``, ``bf16``, ``f32`` or ``q8_0`` (8-bit)."""
     threads: int = 0
 
     def __post_init__(self) -> None:

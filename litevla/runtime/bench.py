@@ -227,7 +227,10 @@ class BenchConfig:
     gguf_quant: QuantType = "Q4_0"
     gguf_hybrid: bool = True
     """Keep the GGUF's output tensor at F32 (the hybrid); False quantizes it too (full)."""
-    mmproj_type: MmprojType = "f16"
+    mmproj_type: MmprojType = "bf16"
+    """The GGUF vision tower's precision. x86 CPUs with AVX512_BF16 run llama.cpp's tower in
+    bf16 about 1.4x faster than in f16; the export's default stays f16 for ARM boards, where
+    ggml's bf16 dot product has no NEON kernel."""
     bnb_bf16_repack: bool = False
     max_actions: int = 1
     """Most actions per answer (``PolicyConfig.max_actions``): 1 times the paper's queries of

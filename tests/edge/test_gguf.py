@@ -104,10 +104,11 @@ def test_hybrid_keeps_the_output_tensor_and_full_quantizes_it(exports):
         assert policy.predict(scene("green", 3), DEFAULT_INSTRUCTION).parsed
 
 
-def test_an_8_bit_vision_tower_answers_as_the_16_bit_one(exports):
-    q8, f16 = exports("Q4_0", mmproj="q8_0"), exports("Q4_0")
-    assert tensor_types(q8 / MMPROJ_FILE)["v.blk.0.attn_q.weight"] == "Q8_0"
-    policies = [load_policy(PolicyConfig(backend="gguf", checkpoint=f)) for f in (q8, f16)]
+@pytest.mark.parametrize(("mmproj", "stored"), [("q8_0", "Q8_0"), ("bf16", "BF16")])
+def test_an_8_bit_or_bf16_vision_tower_answers_as_the_f16_one(exports, mmproj, stored):
+    other, f16 = exports("Q4_0", mmproj=mmproj), exports("Q4_0")
+    assert tensor_types(other / MMPROJ_FILE)["v.blk.0.attn_q.weight"] == stored
+    policies = [load_policy(PolicyConfig(backend="gguf", checkpoint=f)) for f in (other, f16)]
     for name in SCENES:
         for seed in (11, 12):
             image = scene(name, seed)
