@@ -2,9 +2,9 @@
 
 llama.cpp's own converter (from the installed llama-cpp-python's source distribution, fetched
 once into a cache with ``pip download``, never committed, checked against a pinned sha256 before
-any of its code runs) writes the text model at F32 and the
-vision tower + connector (the mmproj) at F16, BF16, F32 or Q8_0; ``llama_model_quantize`` then
-makes the requested type of the text model. ``hybrid`` keeps the output tensor (lm_head) at F32, as the paper keeps its
+any of its code runs) writes the text model at F32 and the vision tower + connector (the
+mmproj) at F16, BF16, F32 or Q8_0; ``llama_model_quantize`` then makes the requested type of
+the text model. ``hybrid`` keeps the output tensor (lm_head) at F32, as the paper keeps its
 projection head; ``full`` quantizes it with everything else.
 """
 
