@@ -1,7 +1,7 @@
 """The action language: the one grammar between model text and robot motion.
 
-Every string the policy emits, every dataset label and every GBNF grammar handed to llama.cpp
-derives from the definitions in this module::
+Every string the policy emits, every dataset label and the token trie every backend decodes
+over (``litevla.runtime.constrained``) derive from the definitions in this module::
 
     plan      := action (" " action){0,3}      (``stop`` only as the last action)
     action    := "stop" | verb "_" speed "_" duration "s"
@@ -298,10 +298,6 @@ def grid_strings(maximum: float, decimals: int) -> list[str]:
     return [format_decimal(k / 10**decimals, decimals) for k in range(1, steps + 1)]
 
 
-def _gbnf_choice(strings: list[str]) -> str:
-    return " | ".join(f'"{s}"' for s in strings)
-
-
 def action_language(limits: SafetyLimits = DEFAULT_LIMITS) -> list[str]:
     """Every string ``parse_action`` accepts within ``limits`` (13 001 with the defaults).
 
@@ -314,39 +310,6 @@ def action_language(limits: SafetyLimits = DEFAULT_LIMITS) -> list[str]:
         for speed in grid_strings(limits.max_speed(verb), SPEED_DECIMALS):
             strings += [f"{verb}_{speed}_{duration}s" for duration in durations]
     return strings
-
-
-def plan_grammar_gbnf(
-    limits: SafetyLimits = DEFAULT_LIMITS, prefix: str = "", max_actions: int = MAX_PLAN_ACTIONS
-) -> str:
-    """A llama.cpp GBNF grammar admitting exactly the plans of at most ``max_actions`` actions
-    that ``parse_plan`` accepts.
-
-    Numbers are enumerated on the grammar's grid up to the limits, so constrained decoding can
-    only produce in-range, canonical plans. ``prefix`` (e.g. the chat template's space
-    before an answer) is required before the plan.
-    """
-    check_max_actions(max_actions)
-    lead = f'"{prefix}" ' if prefix else ""
-    sep = f'"{PLAN_SEPARATOR}"'
-    # then-k: what may follow a motion when k more actions are allowed
-    then = f" then-{max_actions - 1}" if max_actions > 1 else ""
-    rules = {
-        "root": f"{lead}(stop | motion{then})",
-        **{
-            f"then-{k}": f"({sep} (stop | motion{f' then-{k - 1}' if k > 1 else ''}))?"
-            for k in range(max_actions - 1, 0, -1)
-        },
-        "motion": 'linear-verb "_" linear-speed "_" duration "s" '
-        '| angular-verb "_" angular-speed "_" duration "s"',
-        "stop": '"stop"',
-        "linear-verb": _gbnf_choice(list(LINEAR_VERBS)),
-        "angular-verb": _gbnf_choice(list(ANGULAR_VERBS)),
-        "linear-speed": _gbnf_choice(grid_strings(limits.max_linear_mps, SPEED_DECIMALS)),
-        "angular-speed": _gbnf_choice(grid_strings(limits.max_angular_radps, SPEED_DECIMALS)),
-        "duration": _gbnf_choice(grid_strings(limits.max_duration_s, DURATION_DECIMALS)),
-    }
-    return "".join(f"{name} ::= {body}\n" for name, body in rules.items())
 
 
 @dataclass(frozen=True)

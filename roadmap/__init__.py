@@ -52,7 +52,7 @@ PHASES: tuple[Phase, ...] = (
         "accelerometer bias; a level MuJoCo body with velocity loops, wind and noisy sensors, "
         "its mass, wind and sensor errors drawn per seed.",
         not_done="No rotor or attitude dynamics, no drone camera, dataset or trained drone "
-        "policy, no GBNF grammar for llama.cpp, no ROS 2 or PX4/MAVLink bridge, no "
+        "policy, no constrained decoding of the drone language, no ROS 2 or PX4/MAVLink bridge, no "
         "horizontal position estimate.",
     ),
     Phase(

@@ -1,5 +1,5 @@
-"""The action language: parsing is strict, formatting round-trips, the GBNF admits the same set
-(of single actions and of plans)."""
+"""The action language: parsing is strict, formatting round-trips, and the language a decoder
+holds (``action_language``) is exactly the set the parser accepts."""
 
 import itertools
 import math
@@ -28,7 +28,6 @@ from litevla.actions import (
     mirrored_plan,
     parse_action,
     parse_plan,
-    plan_grammar_gbnf,
 )
 
 
@@ -229,67 +228,18 @@ def test_fuzz_100k_random_and_mutated_strings_agree_with_the_enumerated_language
     assert accepted > 100, "the mutations should sometimes land on valid actions"
 
 
-def gbnf_regex(grammar: str, rule: str = "root") -> str:
-    """A Python regex for ``rule`` of a GBNF of literals, rule references, '|', '()' and '?'
-    (no recursion), written independently of the grammar's generator."""
-    rules = dict(line.split(" ::= ") for line in grammar.strip().splitlines())
-
-    def translate(name: str) -> str:
-        def item(match: re.Match) -> str:
-            token = match.group(0)
-            if token.startswith('"'):
-                return re.escape(token[1:-1])
-            if token.isspace():
-                return ""
-            return f"(?:{translate(token)})" if token[0].isalpha() else token
-
-        return re.sub(r'"[^"]*"|[a-z][a-z0-9-]*|[()|?]|\s+', item, rules[name])
-
-    return translate(rule)
-
-
-def literal_alternatives(grammar: str, rule: str) -> set[str]:
-    """Every string a finite ``rule`` admits, by brute force over its regex."""
-    pattern = re.compile(gbnf_regex(grammar, rule))
-    return {text for text in enumerate_valid_strings(DEFAULT_LIMITS) if pattern.fullmatch(text)}
-
-
 @pytest.mark.parametrize(
     "limits", [DEFAULT_LIMITS, SafetyLimits(max_linear_mps=0.26, max_angular_radps=1.9)]
 )
-def test_gbnf_admits_exactly_the_parser_language(limits):
-    grammar = plan_grammar_gbnf(limits)
-    single = re.compile(f"(?:{gbnf_regex(grammar, 'stop')})|(?:{gbnf_regex(grammar, 'motion')})")
-    language = {text for text in enumerate_valid_strings(limits) if single.fullmatch(text)}
-    assert language == enumerate_valid_strings(limits)
-    assert sorted(action_language(limits)) == sorted(language)
-    # no single action outside the limits gets in
-    beyond = enumerate_valid_strings(SafetyLimits(1.0, 2.0, 9.0)) - language
-    assert beyond and not any(single.fullmatch(text) for text in beyond)
-    plan = re.compile(gbnf_regex(grammar))
-    prefixed = re.compile(gbnf_regex(plan_grammar_gbnf(limits, prefix=" ")))
-    rng = random.Random(0)
-    words = sorted(language)
-    for _ in range(5000):
-        text = " ".join(rng.choice(words) for _ in range(rng.randint(1, MAX_PLAN_ACTIONS + 1)))
-        try:
-            parse_plan(text, limits)
-            valid = True
-        except ActionParseError:
-            valid = False
-        assert bool(plan.fullmatch(text)) == valid, text
-        assert bool(prefixed.fullmatch(" " + text)) == valid, text
-        assert not prefixed.fullmatch(text)
-
-
-@pytest.mark.parametrize("max_actions", [1, 2, MAX_PLAN_ACTIONS])
-def test_gbnf_holds_plans_to_max_actions(max_actions):
-    grammar = re.compile(gbnf_regex(plan_grammar_gbnf(max_actions=max_actions)))
-    for count in range(1, MAX_PLAN_ACTIONS + 1):
-        plan = " ".join(["forward_0.2_1.0s"] * (count - 1) + ["stop"])
-        assert bool(grammar.fullmatch(plan)) == (count <= max_actions), plan
-    with pytest.raises(ValueError, match="max_actions=5"):
-        plan_grammar_gbnf(max_actions=MAX_PLAN_ACTIONS + 1)
+def test_the_decoder_language_is_exactly_the_parser_language(limits):
+    language = action_language(limits)
+    assert len(language) == len(set(language))
+    assert set(language) == enumerate_valid_strings(limits)
+    beyond = enumerate_valid_strings(SafetyLimits(1.0, 2.0, 9.0)) - set(language)
+    assert beyond
+    for text in sorted(beyond)[::97]:
+        with pytest.raises(ActionParseError):
+            parse_action(text, limits)
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""Greedy decoding restricted to the plan language, for the transformers backends.
+"""Greedy decoding restricted to the plan language, for every backend.
 
 An answer is a separator, one to ``max_actions`` actions separated by single spaces
 (:func:`~litevla.actions.parse_plan`) and ``<end_of_utterance>``. Each action is a word of a
@@ -12,7 +12,8 @@ between ``<end_of_utterance>`` and a next action, unless the action was ``stop``
 one the answer may have: ``max_actions`` 1 holds a policy trained on single actions to them,
 and bounds its decoding to one action's tokens.
 
-llama.cpp gets the same language as GBNF (:func:`~litevla.actions.plan_grammar_gbnf`).
+A backend supplies the tokenizer and a step function over its own cache: transformers' or
+llama.cpp's.
 """
 
 from __future__ import annotations

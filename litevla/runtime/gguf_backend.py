@@ -1,4 +1,4 @@
-"""The llama-cpp-python backend: a GGUF text model + mmproj, decoding under the plan GBNF.
+"""The llama-cpp-python backend: a GGUF text model + mmproj, decoding over the action trie.
 
 llama-cpp-python's stock ``MTMDChatHandler`` does not reproduce SmolVLM's inputs: it renders
 the template with an extra token and mtmd lays a one-tile image out as tile + overview, where
@@ -9,8 +9,12 @@ Idefics3 processor does::
     <fake_token_around_image>{question}<end_of_utterance>\\nAssistant:
 
 It tokenises the text itself and asks mtmd only to encode the overview image (the frame at the
-model's input size) and to decode its embeddings at the right positions. Needs llama-cpp-python,
-numpy and pillow; no torch.
+model's input size) and to decode its embeddings at the right positions. Answers are decoded by
+the transformers backends' decoder (:mod:`litevla.runtime.constrained`) on llama.cpp's logits:
+the same canonical token paths, forced runs fed in one pass. A llama.cpp grammar would admit
+every tokenisation of an allowed answer (``" "`` then ``"stop"`` as well as ``" stop"``), so a
+near tie could answer differently from torch, and it masks the whole vocabulary per token.
+Needs llama-cpp-python, numpy and pillow; no torch.
 """
 
 from __future__ import annotations
@@ -25,16 +29,16 @@ from typing import Any
 
 import numpy as np
 
-from litevla.actions import plan_grammar_gbnf
 from litevla.edge.export import MANIFEST_FILE, MMPROJ_FILE, TEXT_FILE
 from litevla.model.prompt import (
-    ANSWER_SEPARATOR,
+    END_OF_UTTERANCE,
     action_question,
     render_generation_prompt,
     strip_answer,
 )
 from litevla.policy import Prediction, prediction_from_text
 from litevla.runtime.config import PolicyConfig
+from litevla.runtime.constrained import TokenTrie, greedy_decode
 
 IMAGE_PLACEHOLDER = "<image>"
 IMAGE_START = "<fake_token_around_image><global-img>"
@@ -91,28 +95,17 @@ class GgufPolicy:
         if not self.mtmd:
             raise RuntimeError(f"cannot load the mmproj {folder / MMPROJ_FILE}")
         self.llama._stack.callback(mtmd_cpp.mtmd_free, self.mtmd)
-        self.sampler = self._sampler(config.constrained)
-        # Free llama.cpp's model, context and sampler when this policy goes, and at the latest
+        (self.eos_id,) = self._tokens(END_OF_UTTERANCE)
+        self.trie = (
+            TokenTrie.for_actions(lambda texts: [self._tokens(t) for t in texts], config.limits)
+            if config.constrained
+            else None
+        )
+        # Free llama.cpp's model and context when this policy goes, and at the latest
         # at interpreter exit while llama_cpp still exists: a policy alive at exit (a module
         # global, a node's worker) would otherwise end the program with a traceback from
         # Llama.__del__, which runs after llama_cpp's C functions are torn down.
         weakref.finalize(self, self.llama.close)
-
-    def _sampler(self, constrained: bool) -> Any:
-        """Greedy sampling, after the action grammar's mask when ``constrained``."""
-        c = self._c
-        chain = c.llama_sampler_chain_init(c.llama_sampler_chain_default_params())
-        self.llama._stack.callback(c.llama_sampler_free, chain)
-        if constrained:
-            gbnf = plan_grammar_gbnf(
-                self.config.limits, prefix=ANSWER_SEPARATOR, max_actions=self.config.max_actions
-            )
-            grammar = c.llama_sampler_init_grammar(self.llama._model.vocab, gbnf.encode(), b"root")
-            if not grammar:
-                raise ValueError("llama.cpp rejected the plan grammar")
-            c.llama_sampler_chain_add(chain, grammar)
-        c.llama_sampler_chain_add(chain, c.llama_sampler_init_greedy())
-        return chain
 
     def _tokens(self, text: str) -> list[int]:
         return self.llama.tokenize(text.encode(), add_bos=False, special=True)
@@ -211,22 +204,24 @@ class GgufPolicy:
         return np.ctypeslib.as_array(pointer, shape=(self.llama.n_vocab(),)).copy()
 
     def predict(self, image: np.ndarray, instruction: str) -> Prediction:
-        c, llama = self._c, self.llama
+        llama = self.llama
         began = time.perf_counter()
         latency = self.prefill(image, instruction)
         prefilled = time.perf_counter()
-        c.llama_sampler_reset(self.sampler)
-        vocab = llama._model.vocab
-        generated: list[int] = []
-        # the grammar ends every constrained answer; the cap guards unconstrained decoding
-        limit = self.config.max_new_tokens if not self.config.constrained else llama.n_ctx()
-        while len(generated) < limit and llama.n_tokens < llama.n_ctx():
-            token = c.llama_sampler_sample(self.sampler, llama._ctx.ctx, -1)
-            if c.llama_vocab_is_eog(vocab, token):  # <end_of_utterance>, <|im_end|>, ...
-                break
-            generated.append(token)
-            llama.eval([token])
+
+        def step(tokens: list[int]) -> np.ndarray:
+            llama.eval(tokens)
+            return self.logits()
+
+        tokens, _ = greedy_decode(
+            self.logits(),
+            step,
+            self.trie,
+            self.eos_id,
+            min(self.config.max_new_tokens, llama.n_ctx() - llama.n_tokens),
+            self.config.max_actions,
+        )
         done = time.perf_counter()
-        text = strip_answer(llama.detokenize(generated, special=True).decode("utf-8", "replace"))
+        text = strip_answer(llama.detokenize(tokens, special=True).decode("utf-8", "replace"))
         latency |= {"decode": done - prefilled, "total": done - began}
         return prediction_from_text(text, latency, self.config.limits)
