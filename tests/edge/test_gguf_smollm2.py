@@ -71,17 +71,16 @@ def test_f32_export_gives_the_transformers_logits(smolvlm_smollm2, exports):
         np.testing.assert_allclose(got, expected, atol=2e-3 * np.abs(expected).max())
 
 
-def test_f32_greedy_text_matches_transformers_and_f16_answers_parse(smolvlm_smollm2, exports):
-    """Unconstrained greedy text of the F32 export equals transformers' up to SmolLM2's
-    ``<|im_end|>``, where llama.cpp ends generation (an end-of-generation token in its
-    vocabulary) and transformers goes on to ``<end_of_utterance>``. The vision tower is random
-    and the model untrained for actions, so under the grammar its answer is decided by near-ties
-    that the two constrained decoders (llama.cpp's GBNF sampler, the project's token trie) may
-    break differently; the constrained F16 answers are only checked to parse."""
-    f32 = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F32"), constrained=False))
-    f16 = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F16")))
-    hf = load_policy(PolicyConfig(checkpoint=smolvlm_smollm2, constrained=False))
-    for seed, instruction in enumerate(INSTRUCTIONS):
-        text = f32.predict(frame(seed), instruction).text
-        assert text == hf.predict(frame(seed), instruction).text.split("<|im_end|>")[0]
-        assert f16.predict(frame(seed), instruction).parsed
+def test_f32_greedy_answers_match_transformers_with_and_without_the_grammar(
+    smolvlm_smollm2, exports
+):
+    """Both backends decode with one decoder (the action trie, or plain greedy to
+    ``<end_of_utterance>``), so on the F32 export the answers are transformers' answers, free
+    text of the untrained model included."""
+    for constrained in (False, True):
+        config = PolicyConfig(backend="gguf", checkpoint=exports("F32"), constrained=constrained)
+        f32 = load_policy(config)
+        hf = load_policy(PolicyConfig(checkpoint=smolvlm_smollm2, constrained=constrained))
+        for seed, instruction in enumerate(INSTRUCTIONS):
+            text = f32.predict(frame(seed), instruction).text
+            assert text == hf.predict(frame(seed), instruction).text, (constrained, seed)
