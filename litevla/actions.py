@@ -246,6 +246,8 @@ def format_plan(plan: Plan) -> str:
 
 def check_max_actions(max_actions: int) -> int:
     """``max_actions`` unchanged if a plan may have that many actions, else ValueError."""
+    if isinstance(max_actions, bool) or not isinstance(max_actions, int):
+        raise ValueError(f"max_actions must be a whole number, got {max_actions!r}")
     if not 1 <= max_actions <= MAX_PLAN_ACTIONS:
         raise ValueError(
             f"a plan has 1 to {MAX_PLAN_ACTIONS} actions; got max_actions={max_actions}"

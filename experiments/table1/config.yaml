@@ -6,6 +6,7 @@ latency:            # SmolVLM-256M architecture with RANDOM weights (latency doe
   warmup: 2
   repeats: 10
   backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8]
+  mmproj_type: f16  # the edge export's tower, as deployed (x86's faster bf16: docs/backends.md)
 stability:          # the trained tiny policy: agreement with fp32, parse failures without grammar
   checkpoint: runs/train/tiny_sim/merged
   dataset: runs/data/sim_default
@@ -14,3 +15,4 @@ stability:          # the trained tiny policy: agreement with fp32, parse failur
   warmup: 1
   repeats: 3
   backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8]
+  mmproj_type: f16

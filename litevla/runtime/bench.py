@@ -29,6 +29,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from litevla.actions import check_max_actions
 from litevla.config import ConfigError, add_config_arguments, check_choices, load_config
 from litevla.data.split import validation_frames
 from litevla.edge.export import ExportConfig, MmprojType, QuantType, export_gguf, gguf_bytes
@@ -228,13 +229,15 @@ class BenchConfig:
     gguf_hybrid: bool = True
     """Keep the GGUF's output tensor at F32 (the hybrid); False quantizes it too (full)."""
     mmproj_type: MmprojType = "bf16"
-    """The GGUF vision tower's precision. x86 CPUs with AVX512_BF16 run llama.cpp's tower in
-    bf16 about 1.4x faster than in f16; the export's default stays f16 for ARM boards, where
-    ggml's bf16 dot product has no NEON kernel."""
+    """The GGUF vision tower's precision. On x86 CPUs with AVX512_BF16, llama.cpp's tower
+    computes bf16 weights with bf16 dot products and f16 weights at about fp32 speed
+    (docs/backends.md); the export's default stays f16 for ARM boards, where ggml's bf16 dot
+    product has no NEON kernel."""
     bnb_bf16_repack: bool = False
     max_actions: int = 1
     """Most actions per answer (``PolicyConfig.max_actions``): 1 times the paper's queries of
-    one action each, also on random weights, which would otherwise ramble on to a plan."""
+    one action each, also on random weights, which would otherwise ramble on to a plan. It
+    holds for the agreement scores too: set it to a plan-trained policy's plan length."""
     dataset: Path | None = None
     """Score agreement and raw parse failures on this prepared dataset's val frames."""
     frames: int = 200
@@ -243,6 +246,7 @@ class BenchConfig:
 
     def __post_init__(self) -> None:
         check_choices(self)
+        check_max_actions(self.max_actions)
         unknown = set(self.backends) - set(BACKENDS)
         if unknown:
             raise ValueError(f"unknown backends {sorted(unknown)}; choose from {BACKENDS}")

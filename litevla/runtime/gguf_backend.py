@@ -95,7 +95,13 @@ class GgufPolicy:
         if not self.mtmd:
             raise RuntimeError(f"cannot load the mmproj {folder / MMPROJ_FILE}")
         self.llama._stack.callback(mtmd_cpp.mtmd_free, self.mtmd)
-        (self.eos_id,) = self._tokens(END_OF_UTTERANCE)
+        eos = self._tokens(END_OF_UTTERANCE)
+        if len(eos) != 1:
+            raise ValueError(
+                f"{folder / TEXT_FILE}: {END_OF_UTTERANCE} is not one token of its vocabulary "
+                f"({eos}); export a SmolVLM (Idefics3) checkpoint with `litevla export-gguf`"
+            )
+        self.eos_id = eos[0]
         self.trie = (
             TokenTrie.for_actions(lambda texts: [self._tokens(t) for t in texts], config.limits)
             if config.constrained

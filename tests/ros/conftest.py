@@ -173,6 +173,15 @@ class SchedulingProbe:
 
 
 @pytest.fixture
+def scheduling_probe():
+    """A :class:`SchedulingProbe` running from before the test starts its nodes."""
+    probe = SchedulingProbe()
+    yield probe
+    probe.process.kill()
+    probe.process.wait()
+
+
+@pytest.fixture
 def ros(tmp_path, monkeypatch):
     domain, lock = claim_domain()
     for name in OFF_LOOPBACK_VARIABLES:

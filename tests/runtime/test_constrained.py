@@ -125,6 +125,8 @@ def test_an_answer_holds_at_most_max_actions(trie, max_actions):
     tokens, _ = greedy_decode(model.logits(), model.step, trie, EOS, 24, max_actions)
     kept = " " + " ".join(wanted.split()[:max_actions])
     assert decode(tokens) == kept + END_OF_UTTERANCE
-    assert len(model.fed) < len(tokens), "the answer's last action is not fed back"
+    fed = [t for chunk in model.fed for t in chunk]
+    assert fed == tokens[: len(fed)]
+    assert len(fed) <= len(tokens) - 2, "neither the last action's final run nor EOS is fed"
     with pytest.raises(ValueError, match="max_actions=0"):
         greedy_decode(model.logits(), model.step, trie, EOS, 24, 0)
