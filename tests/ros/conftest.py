@@ -120,6 +120,19 @@ class Harness:
         logs = "\n".join(f"--- {n}\n{self.log(n)[-3000:]}" for n in self.processes)
         pytest.fail(f"{len(self.messages(topic))} < {count} messages on {topic}\n{logs}")
 
+    def wait_until_matched(self, publisher: object, timeout_s: float = 60) -> None:
+        """Block until a node subscribes to ``publisher``'s topic (discovery takes seconds on a
+        loaded host, so a fixed sleep loses the first messages), then give the subscriber's own
+        side of the match a moment: best-effort samples sent before it are dropped."""
+        deadline = time.time() + timeout_s
+        while publisher.get_subscription_count() < 1:
+            if time.time() > deadline:
+                logs = "\n".join(f"--- {n}\n{self.log(n)[-3000:]}" for n in self.processes)
+                topic = publisher.topic_name
+                pytest.fail(f"nothing subscribed to {topic} in {timeout_s} s\n{logs}")
+            time.sleep(0.05)
+        time.sleep(0.5)
+
     def stop(self, name: str, sig: int = signal.SIGINT) -> None:
         process = self.processes[name]
         if process.poll() is None:

@@ -17,10 +17,7 @@ def test_zero_stamps_fall_back_to_arrival_and_a_silent_topic_is_named_with_its_q
     frames = ros.node.create_publisher(Image, "/camera/image_raw", qos_profile_sensor_data)
     process = ros.start("capture", "capture_node", dataset=str(dataset), silence_warning_s=2.0)
     listed = dataset / "episodes" / "episode_000000" / "frames.jsonl"
-    deadline = time.time() + 60
-    while time.time() < deadline and not listed.exists():
-        time.sleep(0.1)
-    time.sleep(1.0)  # the subscription is matched
+    ros.wait_until_matched(frames)
     began_ns = time.time_ns()
     for i in range(30):
         msg = rgb_to_image(np.full((8, 8, 3), i, np.uint8), Image())  # header.stamp left 0
@@ -55,10 +52,7 @@ def tiny_disk(tmp_path):
 def test_a_full_disk_ends_the_recording_with_one_error_and_the_node_stays_up(ros, tiny_disk):
     frames = ros.node.create_publisher(Image, "/camera/image_raw", qos_profile_sensor_data)
     process = ros.start("capture", "capture_node", dataset=str(tiny_disk / "dataset"))
-    deadline = time.time() + 60
-    while time.time() < deadline and "recording into" not in ros.log("capture"):
-        time.sleep(0.1)
-    time.sleep(1.0)  # the subscription is matched
+    ros.wait_until_matched(frames)
     noise = np.random.default_rng(0).integers(0, 256, (120, 160, 3), dtype=np.uint8)
     for i in range(30):  # ~58 KB a frame: the disk is full after a handful
         msg = rgb_to_image(np.roll(noise, i, axis=1), Image())

@@ -129,8 +129,8 @@ def test_bombs_malformed_frames_and_bad_stamps_never_stop_the_node(ros):
         msg.data = data
         compressed.publish(msg)
 
-    ros.wait_for(DIAGNOSTICS_TOPIC, 1, timeout_s=60)  # warmed up and listening
-    time.sleep(0.5)
+    ros.wait_for(DIAGNOSTICS_TOPIC, 1, timeout_s=60)  # warmed up
+    ros.wait_until_matched(compressed)
     bad = [bomb(), b"garbage", jpeg(FRAME)[:50]]
     for i in range(30):
         send(bad[i % 3])
