@@ -188,9 +188,15 @@ def idefics3_config(spec: ArchSpec, vocab_size: int, image_token_id: int, pad_to
 
 
 def save_random_checkpoint(
-    spec: ArchSpec, tokenizer: object, vocab_size: int, out: Path, seed: int
+    spec: ArchSpec,
+    tokenizer: object,
+    vocab_size: int,
+    out: Path,
+    seed: int,
+    word_embedding_std: float | None = None,
 ) -> Path:
-    """Save a randomly initialised model of ``spec`` and its processor into ``out``."""
+    """Save a randomly initialised model of ``spec`` and its processor into ``out``; the word
+    embeddings are drawn at ``word_embedding_std`` where given, else at transformers' 0.02."""
     import torch
     from transformers import Idefics3ForConditionalGeneration
 
@@ -198,6 +204,8 @@ def save_random_checkpoint(
     image_token_id = tokenizer.convert_tokens_to_ids(IMAGE_TOKEN)
     config = idefics3_config(spec, vocab_size, image_token_id, tokenizer.pad_token_id)
     model = Idefics3ForConditionalGeneration(config)
+    if word_embedding_std is not None:
+        torch.nn.init.normal_(model.model.text_model.embed_tokens.weight, std=word_embedding_std)
     out.mkdir(parents=True, exist_ok=True)
     model.save_pretrained(out)
     _processor(tokenizer, spec).save_pretrained(out)

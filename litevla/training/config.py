@@ -106,6 +106,12 @@ class PretrainStageConfig:
     it is off by default."""
     vision_lr: float = 1e-3
     vision_batch_size: int = 32
+    word_embedding_std: float = 1.0
+    """Initial scale of the random base's word embeddings. transformers draws them at 0.02,
+    while an image token leaves the connector at about 0.4 and grows past 3 in training:
+    the prompt's words were then a rounding error beside the image in every position, and
+    fine-tuning learned turn against forward but never left against right on some machines
+    (docs/training.md). At 1.0 words and image tokens enter the language model alike."""
     optim: OptimConfig = field(default_factory=lambda: OptimConfig(epochs=1.0, lr=3e-3))
     out: Path = TINY_BASE_DIR
     """Where the pre-trained base is saved; reused when it exists."""

@@ -35,7 +35,7 @@ from litevla.model.build import (
 from litevla.model.loading import load_model
 from litevla.model.prompt import answer_text
 from litevla.sim.world import TARGET_COLOURS, SimConfig, obstacle_distance, wrap_angle
-from litevla.training.config import PretrainConfig, TrainConfig
+from litevla.training.config import PretrainConfig, PretrainStageConfig, TrainConfig
 from litevla.training.data import caption_samples
 from litevla.training.train import fit, score
 
@@ -69,11 +69,16 @@ def tokenizer_corpus() -> list[str]:
     return prompt_corpus() + [answer_text(text) for text in captions] + captions
 
 
-def init_tiny(out: Path, vocab_size: int = 512, seed: int = 0) -> Path:
+def init_tiny(
+    out: Path,
+    vocab_size: int = 512,
+    seed: int = 0,
+    word_embedding_std: float = PretrainStageConfig.word_embedding_std,
+) -> Path:
     """Write the tiny SmolVLM-architecture checkpoint (random weights) into ``out``."""
     tokenizer = train_tokenizer(tokenizer_corpus(), vocab_size)
     padded = -(-len(tokenizer) // VOCAB_MULTIPLE) * VOCAB_MULTIPLE
-    return save_random_checkpoint(TINY, tokenizer, padded, out, seed)
+    return save_random_checkpoint(TINY, tokenizer, padded, out, seed, word_embedding_std)
 
 
 def repeat_table(images: list[str], count: int, seed: int) -> pd.DataFrame:
@@ -260,7 +265,10 @@ def pretrain_tiny_base(config: TrainConfig, accelerator: Any = None) -> dict[str
     stage = config.pretrain
     if config.threads:
         torch.set_num_threads(config.threads)
-    random_base = init_tiny(stage.out.with_name(stage.out.name + "-random"))
+    random_base = init_tiny(
+        stage.out.with_name(stage.out.name + "-random"),
+        word_embedding_std=stage.word_embedding_std,
+    )
     captions_dir = stage.out.with_name(stage.out.name + "-captions")
     print(f"rendering {stage.captions.arenas * stage.captions.views_per_arena} caption views")
     table = render_captions(captions_dir, stage.captions, SimConfig())
