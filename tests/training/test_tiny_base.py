@@ -74,3 +74,19 @@ def test_vision_tower_supervision_updates_the_tower_and_reports_held_out_accurac
     assert not torch.equal(before, vision.embeddings.patch_embedding.weight)
     assert 0.0 <= metrics["probe_accuracy"] <= 1.0
     assert set(metrics) == {"probe_accuracy", "probe_accuracy_visible"}
+
+
+@pytest.mark.parametrize("std", [1.0, 0.3])
+def test_the_random_base_draws_its_word_embeddings_at_the_configured_scale(tmp_path, std):
+    """Only the word embeddings: the head and the connector keep transformers' init."""
+    from transformers import Idefics3ForConditionalGeneration
+
+    from litevla.training.tiny_base import init_tiny
+
+    model = Idefics3ForConditionalGeneration.from_pretrained(
+        init_tiny(tmp_path / "base", word_embedding_std=std)
+    )
+    words = model.model.text_model.embed_tokens.weight
+    assert abs(words.std().item() - std) < 0.05 * std
+    assert model.lm_head.weight.std().item() < 0.03
+    assert model.model.connector.modality_projection.proj.weight.std().item() < 0.03
