@@ -43,6 +43,14 @@ def train_tiny_policy(root: Path, samples: list[Sample], optim: OptimConfig, des
     return root / "merged"
 
 
+def rambling_base(root: Path) -> Path:
+    """An untrained tiny model that answers plans on noise frames: its word embeddings at
+    transformers' 0.02 (the tiny base's 1.0 makes it stop after one action)."""
+    from litevla.training.tiny_base import init_tiny
+
+    return init_tiny(root, word_embedding_std=0.02)
+
+
 def assert_max_actions_hold(config: PolicyConfig) -> None:
     """On a noise frame where the untrained policy of ``config`` answers a plan, it answers
     the plan's first action alone with ``max_actions=1``."""

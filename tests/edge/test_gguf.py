@@ -13,7 +13,7 @@ from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question, generatio
 from litevla.runtime import PolicyConfig, load_policy
 from litevla.runtime.gguf_backend import split_prompt
 
-from ..overfit import SCENES, assert_max_actions_hold, scene
+from ..overfit import SCENES, assert_max_actions_hold, rambling_base, scene
 
 
 @pytest.fixture(scope="module")
@@ -115,9 +115,11 @@ def test_an_8_bit_or_bf16_vision_tower_answers_as_the_f16_one(exports, mmproj, s
             assert len({p.predict(image, DEFAULT_INSTRUCTION).text for p in policies}) == 1
 
 
-def test_max_actions_reaches_the_grammar(tiny_policy, tmp_path):
+def test_max_actions_reaches_the_grammar(tmp_path):
     folder = export_gguf(
-        tiny_policy.parent / "base", tmp_path, ExportConfig(quant="F32", mmproj_type="f32")
+        rambling_base(tmp_path / "base"),
+        tmp_path / "gguf",
+        ExportConfig(quant="F32", mmproj_type="f32"),
     )
     config = PolicyConfig(backend="gguf", checkpoint=folder)
     assert_max_actions_hold(config)

@@ -154,7 +154,8 @@ class Harness:
 
 
 SLEEPER = """
-import sys, time
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)  # even where started with it ignored
 period, lateness, deadline = 0.05, [], time.monotonic()
 try:
     while True:

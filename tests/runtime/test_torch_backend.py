@@ -10,7 +10,7 @@ from litevla.runtime import PolicyConfig, load_policy
 from litevla.runtime.quantize import quantize, saved_mode, weight_bytes
 from litevla.training.train import generate_answers
 
-from ..overfit import SCENES, assert_max_actions_hold, scene
+from ..overfit import SCENES, assert_max_actions_hold, rambling_base, scene
 
 TORCH_BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4")
 
@@ -49,8 +49,8 @@ def test_an_untrained_model_fails_to_parse_unless_constrained(tiny_policy):
     assert constrained.parsed
 
 
-def test_max_actions_holds_an_untrained_model_to_that_many_actions(tiny_policy):
-    config = PolicyConfig(checkpoint=tiny_policy.parent / "base", threads=2)
+def test_max_actions_holds_an_untrained_model_to_that_many_actions(tmp_path):
+    config = PolicyConfig(checkpoint=rambling_base(tmp_path / "base"), threads=2)
     assert_max_actions_hold(config)
 
 
