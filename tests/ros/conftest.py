@@ -91,6 +91,10 @@ class Harness:
     def log(self, name: str) -> str:
         return (self.tmp_path / f"{name}.log").read_text()
 
+    def log_tails(self) -> str:
+        """The end of every node's log, for a failure message."""
+        return "\n".join(f"--- {n}\n{self.log(n)[-3000:]}" for n in self.processes)
+
     def listen(self, topic: str, msg_type: type, qos: object = 10) -> None:
         self.received[topic] = []
 
@@ -117,8 +121,9 @@ class Harness:
         for process in self.processes.values():
             process.send_signal(signal.SIGUSR1)  # each node prints its threads' stacks
         time.sleep(1.0)
-        logs = "\n".join(f"--- {n}\n{self.log(n)[-3000:]}" for n in self.processes)
-        pytest.fail(f"{len(self.messages(topic))} < {count} messages on {topic}\n{logs}")
+        pytest.fail(
+            f"{len(self.messages(topic))} < {count} messages on {topic}\n{self.log_tails()}"
+        )
 
     def wait_until_matched(self, publisher: object, timeout_s: float = 60) -> None:
         """Block until a node subscribes to ``publisher``'s topic (discovery takes seconds on a
@@ -127,9 +132,8 @@ class Harness:
         deadline = time.time() + timeout_s
         while publisher.get_subscription_count() < 1:
             if time.time() > deadline:
-                logs = "\n".join(f"--- {n}\n{self.log(n)[-3000:]}" for n in self.processes)
                 topic = publisher.topic_name
-                pytest.fail(f"nothing subscribed to {topic} in {timeout_s} s\n{logs}")
+                pytest.fail(f"nothing subscribed to {topic} in {timeout_s} s\n{self.log_tails()}")
             time.sleep(0.05)
         time.sleep(0.5)
 
