@@ -32,3 +32,24 @@ def test_the_paper_shape_is_reproduced_and_its_opposite_is_not():
     assert [v[-1] for v in as_paper] == ["reproduced"] * 4
     opposite = table1.verdicts(results(12.0, 15.0, 0.40, (0.80, 0.79)), expected)
     assert [v[-1] for v in opposite] == ["not reproduced"] * 4
+
+
+def test_the_deployment_bar_needs_speed_size_and_agreement_at_once():
+    bars = yaml.safe_load((TABLE1 / "expected.yaml").read_text())["deployment"]
+
+    def run(speedup, size, agreement, gguf_s):
+        latency = [
+            {"backend": "torch-int8", "speedup": speedup, "size_ratio": size, "median_s": 1.0},
+            {"backend": "torch-bf16", "median_s": 1.0},
+            {"backend": "gguf", "median_s": gguf_s},
+        ]
+        stability = [{"backend": "torch-int8", "agreement": agreement}]
+        verdicts = table1.deployment_verdicts(
+            {"latency": {"rows": latency}, "stability": {"rows": stability}}, bars
+        )
+        return [v[-1] for v in verdicts]
+
+    assert run(2.5, 0.24, 0.99, 1.1) == ["met", "met"]
+    assert run(2.5, 0.26, 0.99, 1.3) == ["not met", "not met"]
+    assert run(1.9, 0.24, 0.99, 1.1)[0] == "not met"
+    assert run(2.5, 0.24, 0.97, 1.1)[0] == "not met"

@@ -6,7 +6,7 @@ latency:            # SmolVLM-256M architecture with RANDOM weights (latency doe
   warmup: 2
   repeats: 10
   backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8]
-  mmproj_type: f16  # the edge export's tower, as deployed (x86's faster bf16: docs/backends.md)
+  mmproj_type: bf16 # x86 with AVX512_BF16 computes it in bf16 (the Pi export keeps f16: docs/backends.md)
 stability:          # the trained tiny policy: agreement with fp32, parse failures without grammar
   checkpoint: runs/train/tiny_sim/merged
   dataset: runs/data/sim_default
@@ -15,4 +15,4 @@ stability:          # the trained tiny policy: agreement with fp32, parse failur
   warmup: 1
   repeats: 3
   backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8]
-  mmproj_type: f16
+  mmproj_type: bf16

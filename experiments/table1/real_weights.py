@@ -68,9 +68,9 @@ def _torch_variant(name: str, checkpoint: Path) -> tuple[Scorer, int]:
     else:
         model, _ = load_model(checkpoint, "bfloat16" if name == "torch-bf16" else "float32")
         if name == "torch-int8":
-            from torch.ao.quantization import quantize_dynamic
+            from litevla.runtime.torch_backend import quantize_int8
 
-            model = quantize_dynamic(model, {torch.nn.Linear}, dtype=torch.qint8)
+            model = quantize_int8(model)
 
     def score(ids: list[int]) -> np.ndarray:
         with torch.no_grad():

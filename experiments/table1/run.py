@@ -108,6 +108,34 @@ def verdicts(results: dict[str, Any], expected: dict[str, Any]) -> list[tuple[st
     return out
 
 
+def deployment_verdicts(results: dict[str, Any], bars: dict[str, Any]) -> list[tuple[str, ...]]:
+    """(bar, expected, measured, met?) for the project's recommended x86 backend and GGUF."""
+    latency = {row["backend"]: row for row in results["latency"]["rows"]}
+    stability = {row["backend"]: row for row in results["stability"]["rows"]}
+    chosen, stable = latency[bars["backend"]], stability[bars["backend"]]
+    holds = (
+        chosen["speedup"] >= bars["min_speedup"]
+        and chosen["size_ratio"] <= bars["max_size_ratio"]
+        and stable["agreement"] >= bars["min_agreement"]
+    )
+    gguf_vs_bf16 = latency["gguf"]["median_s"] / latency["torch-bf16"]["median_s"]
+    return [
+        (
+            f"`{bars['backend']}` is fast, small and faithful at once (project bar)",
+            f">= {bars['min_speedup']:g}x, <= {bars['max_size_ratio']:.0%}, "
+            f">= {bars['min_agreement']:.0%}",
+            f"{chosen['speedup']:.2f}x, {chosen['size_ratio']:.1%}, {stable['agreement']:.1%}",
+            "met" if holds else "not met",
+        ),
+        (
+            "`gguf` is no slower than torch-bf16 by more than the bar (project bar)",
+            f"<= {bars['gguf_max_vs_bf16']:g}x",
+            f"{gguf_vs_bf16:.2f}x",
+            "met" if gguf_vs_bf16 <= bars["gguf_max_vs_bf16"] else "not met",
+        ),
+    ]
+
+
 def plot(results: dict[str, Any], path: Path) -> None:
     rows = results["latency"]["rows"]
     names = [row["backend"] for row in rows]
@@ -179,6 +207,10 @@ def render(results: dict[str, Any]) -> Path:
         "| claim | expected | measured here | verdict |",
         "| --- | --- | --- | --- |",
         *(f"| {c} | {e} | {m} | {v} |" for c, e, m, v in verdicts(results, expected)),
+        *(
+            f"| {c} | {e} | {m} | {v} |"
+            for c, e, m, v in deployment_verdicts(results, expected["deployment"])
+        ),
         "",
         "![Table 1 latency and weights](table1.png)",
         "",

@@ -1,4 +1,4 @@
-"""The transformers backends: fp32, bf16, dynamic int8 and the bitsandbytes NF4 variants.
+"""The transformers backends: fp32, bf16, int8 weights in bf16 and the bitsandbytes NF4 variants.
 
 One query is preprocess (processor), prefill (vision tower + connector, then the prompt through
 the language model, with the KV cache kept) and decode (constrained greedy, one forward pass
@@ -9,7 +9,6 @@ connector, so the split holds for every variant.
 from __future__ import annotations
 
 import time
-import warnings
 from typing import Any
 
 import numpy as np
@@ -31,17 +30,96 @@ def load_backend(config: PolicyConfig) -> tuple[Any, Any]:
         mode = config.backend.removeprefix("bnb-")
         model, processor = load_bnb(config.checkpoint, mode, config.bnb_bf16_repack)
     else:
-        dtype = "bfloat16" if config.backend == "torch-bf16" else "float32"
+        dtype = "float32" if config.backend == "torch" else "bfloat16"
         model, processor = load_model(config.checkpoint, dtype)
         if config.backend == "torch-int8":
-            from torch.ao.quantization import quantize_dynamic
-
-            with warnings.catch_warnings():  # deprecated in favour of torchao, still in 2.13
-                warnings.simplefilter("ignore", (DeprecationWarning, UserWarning))
-                model = quantize_dynamic(model, {torch.nn.Linear}, dtype=torch.qint8)
+            model = quantize_int8(model)
     if config.image_size:
         set_image_size(model, processor, config.image_size)
     return model, processor
+
+
+class Int4Embedding(torch.nn.Module):
+    """A frozen embedding table at 4 bits per value, with an fp16 scale and minimum per group
+    of 32 values of a row (the layout of ggml's Q4_1), dequantized row by row on lookup.
+
+    torch's own 4-bit embedding (``quint4x2``) returns the wrong width for rows of 576.
+    """
+
+    GROUP = 32
+
+    def __init__(self, weight: torch.Tensor) -> None:
+        super().__init__()
+        rows, width = weight.shape
+        if width % self.GROUP:
+            raise ValueError(f"embedding width {width} is not a multiple of {self.GROUP}")
+        groups = weight.detach().float().reshape(rows, width // self.GROUP, self.GROUP)
+        low = groups.amin(-1, keepdim=True)
+        scale = ((groups.amax(-1, keepdim=True) - low) / 15).clamp(min=1e-8)
+        codes = ((groups - low) / scale).round().clamp(0, 15).to(torch.uint8).reshape(rows, width)
+        self.register_buffer("codes", codes[:, 0::2] | (codes[:, 1::2] << 4))
+        self.register_buffer("scale", scale.half())
+        self.register_buffer("low", low.half())
+        self.width = width
+        self.dtype = weight.dtype
+
+    def forward(self, ids: torch.Tensor) -> torch.Tensor:
+        packed = self.codes[ids]
+        codes = torch.stack((packed & 15, packed >> 4), dim=-1).reshape(*ids.shape, -1, self.GROUP)
+        values = codes.float() * self.scale[ids].float() + self.low[ids].float()
+        return values.reshape(*ids.shape, self.width).to(self.dtype)
+
+
+class Int8Linear(torch.nn.Module):
+    """A frozen linear layer with int8 weights (one scale per output row) that computes in its
+    input's dtype (bf16 here): the weights are quantized, the activations are not.
+
+    Dynamic int8 (``torch.ao``'s ``quantize_dynamic``) also rounds every activation to 8 bits
+    with one scale per tensor, which the activation outliers of a real language model do not
+    survive (docs/backends.md). Many rows at once (the image's patches, the prompt) run one
+    bf16 matmul on the integer weights and scale its output, nearly as fast as bf16 weights; a
+    few rows (decoding) run torch's int8-weight kernel, which reads a quarter of fp32's bytes.
+    """
+
+    FEW_ROWS = 16
+    """Up to this many rows use the int8-weight kernel (faster than dequantizing there)."""
+
+    def __init__(self, linear: torch.nn.Linear) -> None:
+        super().__init__()
+        weight = linear.weight.detach().float()
+        scale = (weight.abs().amax(1) / 127).clamp(min=1e-12)
+        self.register_buffer("weight", (weight / scale[:, None]).round().to(torch.int8))
+        self.register_buffer("scale", scale.to(linear.weight.dtype))
+        bias = linear.bias
+        self.register_buffer("bias", None if bias is None else bias.detach().clone())
+        # torch's kernel reads the rows 32 values at a time and crashes on other widths
+        self.kernel = linear.in_features % 32 == 0
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        rows = x.reshape(-1, x.shape[-1])
+        if self.kernel and rows.shape[0] <= self.FEW_ROWS:
+            out = torch.ops.aten._weight_int8pack_mm(rows.contiguous(), self.weight, self.scale)
+        else:
+            out = (rows @ self.weight.to(x.dtype).T) * self.scale
+        if self.bias is not None:
+            out = out + self.bias
+        return out.reshape(*x.shape[:-1], -1)
+
+
+def quantize_int8(model: Any) -> Any:
+    """Every ``nn.Linear`` (lm_head too) as :class:`Int8Linear` and the word embeddings as
+    :class:`Int4Embedding`, on a bf16 model.
+
+    The word embeddings only look up the prompt's few tokens, yet at 16 bits they would be a
+    fifth of the model (SmolVLM-256M: 57 of 300 MB) and keep it above a quarter of fp32's
+    bytes. The vision tower's position table, convolution and norms stay bf16 (5 MB).
+    """
+    for name, module in list(model.named_modules()):
+        if isinstance(module, torch.nn.Linear):
+            parent, _, child = name.rpartition(".")
+            setattr(model.get_submodule(parent), child, Int8Linear(module))
+    model.set_input_embeddings(Int4Embedding(model.get_input_embeddings().weight))
+    return model
 
 
 class _VisionClock:
@@ -86,14 +164,17 @@ class TorchPolicy:
         prompt = generation_prompt(self.processor, action_question(instruction))
         inputs = self.processor(text=[prompt], images=[[image]], return_tensors="pt")
         preprocessed = time.perf_counter()
-        output = self.model(**inputs, use_cache=True)
+        output = self.model(**inputs, use_cache=True, logits_to_keep=1)
         prefilled = time.perf_counter()
         cache = output.past_key_values
 
         def step(tokens: list[int]) -> np.ndarray:
             nonlocal cache
             result = self.model(
-                input_ids=torch.tensor([tokens]), past_key_values=cache, use_cache=True
+                input_ids=torch.tensor([tokens]),
+                past_key_values=cache,
+                use_cache=True,
+                logits_to_keep=1,
             )
             cache = result.past_key_values
             return result.logits[0, -1].float().numpy()

@@ -8,6 +8,7 @@ from litevla.actions import STOP
 from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question
 from litevla.runtime import PolicyConfig, load_policy
 from litevla.runtime.quantize import quantize, saved_mode, weight_bytes
+from litevla.runtime.torch_backend import Int4Embedding, Int8Linear
 from litevla.training.train import generate_answers
 
 from ..overfit import SCENES, assert_max_actions_hold, rambling_base, scene
@@ -82,6 +83,42 @@ def test_quantize_saves_a_folder_that_loads_to_the_same_answers(tiny_policy, tmp
     other = "nf4" if mode == "hybrid" else "hybrid"
     with pytest.raises(ValueError, match=f"holds a '{mode}' model"):
         load_policy(PolicyConfig(backend=f"bnb-{other}", checkpoint=out))
+
+
+def test_int4_embedding_rows_are_within_half_a_step_of_the_table():
+    weight = torch.randn(50, 64) * torch.linspace(0.01, 3.0, 50)[:, None]
+    table = Int4Embedding(weight)
+    ids = torch.tensor([[0, 7, 49], [49, 3, 3]])
+    looked_up = table(ids)
+    assert looked_up.shape == (2, 3, 64)
+    step = table.scale.float().repeat_interleave(Int4Embedding.GROUP, dim=1).reshape(50, 64)
+    error = (looked_up - weight[ids]).abs()
+    assert (error <= step[ids] / 2 + 1e-3 * weight[ids].abs() + 1e-6).all()
+    stored = sum(buffer.numel() * buffer.element_size() for buffer in table.buffers())
+    assert stored == weight.numel() * (1 / 2 + 4 / Int4Embedding.GROUP)  # codes, fp16 scale and low
+    with pytest.raises(ValueError, match="width 40 is not a multiple of 32"):
+        Int4Embedding(torch.zeros(3, 40))
+
+
+@pytest.mark.parametrize("width", [96, 100])
+@pytest.mark.parametrize("rows", [1, Int8Linear.FEW_ROWS, 200])
+def test_int8_linear_matches_its_bf16_layer_on_few_and_many_rows(width, rows):
+    torch.manual_seed(0)
+    layer = torch.nn.Linear(width, 48).to(torch.bfloat16)
+    quantized = Int8Linear(layer)
+    assert quantized.weight.dtype == torch.int8 and quantized.kernel == (width == 96)
+    x = torch.randn(2, rows, width, dtype=torch.bfloat16)
+    out = quantized(x)
+    assert out.shape == (2, rows, 48) and out.dtype == torch.bfloat16
+    reference = layer(x).float()
+    assert (out.float() - reference).abs().max() <= 0.02 * reference.abs().max()
+
+
+def test_int8_backend_quantizes_every_linear_and_the_word_embeddings(tiny_policy):
+    model = load_policy(PolicyConfig(backend="torch-int8", checkpoint=tiny_policy)).model
+    assert isinstance(model.get_input_embeddings(), Int4Embedding)
+    assert isinstance(model.lm_head, Int8Linear)
+    assert not any(isinstance(m, torch.nn.Linear) for m in model.modules())
 
 
 def test_unknown_backend_is_named():
