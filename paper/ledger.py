@@ -37,8 +37,10 @@ def _table1_results() -> dict[str, Any] | None:
 
 
 def _hardware(results: dict[str, Any]) -> str:
-    env = results["environment"]
-    return f"{env['cpu']}, {results['latency']['meta']['threads']} threads, {env['date']}"
+    env, meta = results["environment"], results["latency"]["meta"]
+    kernels = meta.get("llama_cpp_kernels")
+    build = f" (llama.cpp kernels: {kernels})" if kernels else ""
+    return f"{env['cpu']}, {meta['threads']} threads, {env['date']}{build}"
 
 
 def table1(key: str) -> Measured:
