@@ -172,6 +172,7 @@ def render(results: dict[str, Any]) -> Path:
         f"{results['stability']['meta']['frames']} validation frames. The paper's "
         "latencies are Raspberry Pi 4 figures; this is an x86_64 machine, so compare ratios, "
         "not seconds."
+        + (f" torch kernels: {meta['torch_kernels']}." if meta.get("torch_kernels") else "")
         + (
             f" `gguf`: {meta['gguf']}, llama.cpp kernels {meta['llama_cpp_kernels']}."
             if meta.get("llama_cpp_kernels")

@@ -33,6 +33,7 @@ from litevla.actions import check_max_actions
 from litevla.config import ConfigError, add_config_arguments, check_choices, load_config
 from litevla.data.split import validation_frames
 from litevla.edge.export import ExportConfig, MmprojType, QuantType, export_gguf, gguf_bytes
+from litevla.hardware import torch_kernels
 from litevla.model.loading import load_model, saved_image_side, set_image_size
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
 from litevla.runs import LATENCY_WORK
@@ -321,6 +322,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         "max_actions": config.max_actions,
         "frames": config.frames if config.dataset else 0,
         "llama_cpp_kernels": llama_cpp_kernels() if "gguf" in backends else None,
+        "torch_kernels": torch_kernels(),
     }
     answers = {name: [r["answer"], r["answer_tokens"]] for name, r in results.items()}
     return {"meta": meta, "rows": rows, "answers": answers}
@@ -378,6 +380,7 @@ def print_table(measured: dict[str, Any]) -> None:
         "seconds per query; size = weights / torch fp32 weights; GF/s = matmul GFLOP per "
         "query / median; eff = GF/s / fp32 peak (bf16 and int8 kernels can exceed 100%)"
     )
+    print(f"torch kernels: {meta['torch_kernels']}")
     if meta.get("llama_cpp_kernels"):
         print(f"llama.cpp kernels (gguf): {meta['llama_cpp_kernels']}")
     for name, (answer, tokens) in measured["answers"].items():
