@@ -15,7 +15,8 @@ policies:
   - {chunk_horizon_s: 2.0}
   - {chunk_horizon_s: 1.5, plan_actions: 2}
   - {chunk_horizon_s: 1.0, lookahead_s: 1.0}   # labelled for an answer 1 s after its frame
+  - {chunk_horizon_s: 3.0, plan_actions: 2}    # a plan that outlasts two 1 s queries
 # Tried and left out, since the tiny policy collided already at 0 s (README.md): two actions
-# within 2.5 s or 3.0 s, four within 3.0 s.
+# within 2.5 s, four within 3.0 s (on the former tiny base, as was two within 3.0 s).
 eval:                     # EvalConfig fields shared by every cell
   time_limit_s: 60.0
