@@ -84,8 +84,8 @@ class ExecutorConfig:
     execution: ExecutionPolicy = "replace_on_arrival"
     """How a chunk computed on an old frame is executed (module docstring). The default is the
     one with which the default policy (one action per answer) reached the target most often at
-    0-2.5 s of latency in ``experiments/latency``, and soonest; with longer chunks, with plans
-    (the policy for a slow model) and with slower answers ``stop_and_wait`` did better there."""
+    0-2.5 s of latency in ``experiments/latency``, and soonest; for a slow model, a policy
+    answering plans of two actions within 3 s did best there under ``latency_aware``."""
     max_frame_age_s: float = 1.5
     """A prediction whose frame is older than this on arrival is discarded; must exceed the
     policy's worst query latency."""
