@@ -38,8 +38,10 @@ def _table1_results() -> dict[str, Any] | None:
 
 def _hardware(results: dict[str, Any]) -> str:
     env, meta = results["environment"], results["latency"]["meta"]
-    kernels = meta.get("llama_cpp_kernels")
-    build = f" (llama.cpp kernels: {kernels})" if kernels else ""
+    builds = [f"torch {meta['torch_kernels']}"] if meta.get("torch_kernels") else []
+    if meta.get("llama_cpp_kernels"):
+        builds.append(f"llama.cpp kernels: {meta['llama_cpp_kernels']}")
+    build = f" ({'; '.join(builds)})" if builds else ""
     return f"{env['cpu']}, {meta['threads']} threads, {env['date']}{build}"
 
 
