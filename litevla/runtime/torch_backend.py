@@ -92,7 +92,7 @@ class Int8Linear(torch.nn.Module):
         self.register_buffer("scale", scale.to(linear.weight.dtype))
         bias = linear.bias
         self.register_buffer("bias", None if bias is None else bias.detach().clone())
-        # torch's kernel reads the rows 32 values at a time and crashes on other widths
+        # torch's kernel crashed the process on rows of 100 and 104 values (not on 96 or 112)
         self.kernel = linear.in_features % 32 == 0
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -110,9 +110,9 @@ def quantize_int8(model: Any) -> Any:
     """Every ``nn.Linear`` (lm_head too) as :class:`Int8Linear` and the word embeddings as
     :class:`Int4Embedding`, on a bf16 model.
 
-    The word embeddings only look up the prompt's few tokens, yet at 16 bits they would be a
-    fifth of the model (SmolVLM-256M: 57 of 300 MB) and keep it above a quarter of fp32's
-    bytes. The vision tower's position table, convolution and norms stay bf16 (5 MB).
+    The word embeddings only look up the prompt's few tokens, yet at 16 bits (or 8) they would
+    keep SmolVLM-256M above a quarter of fp32's bytes. The vision tower's position table,
+    convolution and norms stay bf16: every image token reads them, and they are small.
     """
     for name, module in list(model.named_modules()):
         if isinstance(module, torch.nn.Linear):
