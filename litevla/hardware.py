@@ -5,32 +5,34 @@ from __future__ import annotations
 import platform
 from pathlib import Path
 
-
-def cpu_name() -> str:
-    """The CPU model as the kernel reports it, for stating where a number was measured."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
+CPUINFO = Path("/proc/cpuinfo")
 MATMUL_FLAGS = ("avx2", "avx512f", "avx512_vnni", "avx512_bf16", "amx_bf16", "amx_int8")
 """The CPU flags that decide which matmul kernels torch and llama.cpp can use."""
 
 
-def cpu_flags(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
-    """Which of :data:`MATMUL_FLAGS` this CPU has ("avx2 avx512f ..."), or "unknown"."""
+def _cpuinfo_field(name: str, cpuinfo: Path) -> str | None:
+    """The value of the first ``name`` line of ``cpuinfo``; None where it is absent."""
     try:
         for line in cpuinfo.read_text().splitlines():
-            if line.startswith("flags"):
-                present = set(line.split(":", 1)[1].split())
-                return " ".join(flag for flag in MATMUL_FLAGS if flag in present)
+            if line.startswith(name):
+                return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return "unknown"
+    return None
+
+
+def cpu_name(cpuinfo: Path = CPUINFO) -> str:
+    """The CPU model as the kernel reports it, for stating where a number was measured."""
+    return _cpuinfo_field("model name", cpuinfo) or platform.processor() or platform.machine()
+
+
+def cpu_flags(cpuinfo: Path = CPUINFO) -> str:
+    """Which of :data:`MATMUL_FLAGS` this CPU has ("avx2 avx512f ..."), or "unknown"."""
+    flags = _cpuinfo_field("flags", cpuinfo)
+    if flags is None:
+        return "unknown"
+    present = set(flags.split())
+    return " ".join(flag for flag in MATMUL_FLAGS if flag in present)
 
 
 def torch_kernels() -> str:
