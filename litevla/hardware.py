@@ -40,3 +40,12 @@ def torch_kernels() -> str:
     import torch
 
     return f"ATen {torch.backends.cpu.get_cpu_capability()}; CPU flags {cpu_flags()}"
+
+
+def openvino_kernels() -> str:
+    """The OpenVINO release and the precisions its CPU plugin computes in here."""
+    import openvino as ov
+
+    capabilities = ov.Core().get_property("CPU", "OPTIMIZATION_CAPABILITIES")
+    precisions = " ".join(c for c in capabilities if c in ("FP32", "BF16", "FP16", "INT8"))
+    return f"OpenVINO {ov.__version__.split('-')[0]}, CPU plugin {precisions}"

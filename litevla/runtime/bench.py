@@ -33,7 +33,7 @@ from litevla.actions import check_max_actions
 from litevla.config import ConfigError, add_config_arguments, check_choices, load_config
 from litevla.data.split import validation_frames
 from litevla.edge.export import ExportConfig, MmprojType, QuantType, export_gguf, gguf_bytes
-from litevla.hardware import torch_kernels
+from litevla.hardware import openvino_kernels, torch_kernels
 from litevla.model.loading import load_model, saved_image_side, set_image_size
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
 from litevla.runs import LATENCY_WORK
@@ -323,6 +323,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         "frames": config.frames if config.dataset else 0,
         "llama_cpp_kernels": llama_cpp_kernels() if "gguf" in backends else None,
         "torch_kernels": torch_kernels(),
+        "openvino_kernels": openvino_kernels() if "torch-int8-openvino" in backends else None,
     }
     answers = {name: [r["answer"], r["answer_tokens"]] for name, r in results.items()}
     return {"meta": meta, "rows": rows, "answers": answers}
@@ -360,8 +361,9 @@ def print_table(measured: dict[str, Any]) -> None:
         f"{meta['peaks_gflops']['bfloat16']:.0f} GFLOP/s; ~{meta['gflop_per_query']:.2f} "
         "GFLOP per query"
     )
+    width = max(len("backend"), *(len(row["backend"]) for row in measured["rows"]))
     print(
-        f"{'backend':<11} {'median':>7} {'p90':>7} {'min':>7} {'vision':>7} {'prefill':>7} "
+        f"{'backend':<{width}} {'median':>7} {'p90':>7} {'min':>7} {'vision':>7} {'prefill':>7} "
         f"{'decode':>7} {'weights':>9} {'rss':>7} {'peak':>7} {'speedup':>7} {'size':>6} "
         f"{'GF/s':>5} {'eff':>5} {'agree':>6} {'raw-fail':>8}"
     )
@@ -369,8 +371,8 @@ def print_table(measured: dict[str, Any]) -> None:
         agreement = f"{row['agreement']:.1%}" if "agreement" in row else "-"
         failures = f"{row['raw_parse_failures']:.1%}" if "raw_parse_failures" in row else "-"
         print(
-            f"{row['backend']:<11} {row['median_s']:7.3f} {row['p90_s']:7.3f} {row['min_s']:7.3f} "
-            f"{row['vision']:7.3f} {row['prefill']:7.3f} {row['decode']:7.3f} "
+            f"{row['backend']:<{width}} {row['median_s']:7.3f} {row['p90_s']:7.3f} "
+            f"{row['min_s']:7.3f} {row['vision']:7.3f} {row['prefill']:7.3f} {row['decode']:7.3f} "
             f"{row['weight_mb']:7.1f}MB {row['rss_mb']:5.0f}MB {row['peak_rss_mb']:5.0f}MB "
             f"{row.get('speedup', 1.0):6.2f}x {row.get('size_ratio', 1.0):5.0%} "
             f"{row['gflops_per_s']:5.0f} {row['efficiency_fp32']:5.0%} {agreement:>6} "
@@ -381,6 +383,8 @@ def print_table(measured: dict[str, Any]) -> None:
         "query / median; eff = GF/s / fp32 peak (bf16 and int8 kernels can exceed 100%)"
     )
     print(f"torch kernels: {meta['torch_kernels']}")
+    if meta.get("openvino_kernels"):
+        print(f"vision tower of torch-int8-openvino: {meta['openvino_kernels']}")
     if meta.get("llama_cpp_kernels"):
         print(f"llama.cpp kernels (gguf): {meta['llama_cpp_kernels']}")
     for name, (answer, tokens) in measured["answers"].items():

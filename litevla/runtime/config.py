@@ -10,10 +10,13 @@ from litevla.actions import MAX_PLAN_ACTIONS, SafetyLimits, check_max_actions
 from litevla.config import check_choices
 from litevla.runs import DEFAULT_CHECKPOINT
 
-Backend = Literal["torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4", "gguf"]
+Backend = Literal[
+    "torch", "torch-bf16", "torch-int8", "torch-int8-openvino", "bnb-hybrid", "bnb-nf4", "gguf"
+]
 BACKENDS: tuple[Backend, ...] = get_args(Backend)
 """``torch``/``torch-bf16``: transformers at fp32/bf16. ``torch-int8``: int8 weights computed
-in bf16 (word embeddings at 4 bits).
+in bf16 (word embeddings at 4 bits). ``torch-int8-openvino``: the same, with the vision tower
+compiled by OpenVINO.
 ``bnb-hybrid``: bitsandbytes NF4 backbone with the connector and lm_head in FP32 (the paper's
 hybrid). ``bnb-nf4``: every linear in NF4. ``gguf``: llama-cpp-python, no torch."""
 

@@ -80,9 +80,11 @@ def quantize(checkpoint: Path, mode: QuantMode, out: Path) -> Path:
 
 def weight_bytes(model: Any) -> int:
     """Bytes of the serialized state dict: right for packed int8 and 4-bit weights, where
-    ``get_memory_footprint()`` is not."""
+    ``get_memory_footprint()`` is not; a module compiled elsewhere (the OpenVINO tower) adds
+    its ``weight_bytes``."""
     import torch
 
     buffer = io.BytesIO()
     torch.save(model.state_dict(), buffer)
-    return buffer.tell()
+    compiled = sum(getattr(module, "weight_bytes", 0) for module in model.modules())
+    return buffer.tell() + compiled

@@ -32,10 +32,14 @@ def load_backend(config: PolicyConfig) -> tuple[Any, Any]:
     else:
         dtype = "float32" if config.backend == "torch" else "bfloat16"
         model, processor = load_model(config.checkpoint, dtype)
-        if config.backend == "torch-int8":
+        if config.backend.startswith("torch-int8"):
             model = quantize_int8(model)
     if config.image_size:
         set_image_size(model, processor, config.image_size)
+    if config.backend == "torch-int8-openvino":
+        from litevla.runtime.openvino_vision import compile_vision_tower
+
+        model = compile_vision_tower(model, config.threads or torch.get_num_threads())
     return model, processor
 
 
@@ -96,6 +100,9 @@ class Int8Linear(torch.nn.Module):
         self.kernel = linear.in_features % 32 == 0
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if torch.jit.is_tracing():  # OpenVINO's converter: it keeps this form's weights int8
+            weight = self.weight.to(x.dtype) * self.scale[:, None]
+            return torch.nn.functional.linear(x, weight, self.bias)
         rows = x.reshape(-1, x.shape[-1])
         if self.kernel and rows.shape[0] <= self.FEW_ROWS:
             out = torch.ops.aten._weight_int8pack_mm(rows.contiguous(), self.weight, self.scale)

@@ -7,13 +7,21 @@ import torch
 from litevla.actions import STOP
 from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question
 from litevla.runtime import PolicyConfig, load_policy
+from litevla.runtime.openvino_vision import OpenVINOVisionTower
 from litevla.runtime.quantize import quantize, saved_mode, weight_bytes
 from litevla.runtime.torch_backend import Int4Embedding, Int8Linear
 from litevla.training.train import generate_answers
 
 from ..overfit import SCENES, assert_max_actions_hold, rambling_base, scene
 
-TORCH_BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4")
+TORCH_BACKENDS = (
+    "torch",
+    "torch-bf16",
+    "torch-int8",
+    "torch-int8-openvino",
+    "bnb-hybrid",
+    "bnb-nf4",
+)
 
 
 @pytest.mark.parametrize("backend", TORCH_BACKENDS)
@@ -119,6 +127,28 @@ def test_int8_backend_quantizes_every_linear_and_the_word_embeddings(tiny_policy
     assert isinstance(model.get_input_embeddings(), Int4Embedding)
     assert isinstance(model.lm_head, Int8Linear)
     assert not any(isinstance(m, torch.nn.Linear) for m in model.modules())
+
+
+def test_openvino_tower_computes_what_the_int8_tower_does_and_keeps_its_size(tiny_policy):
+    int8 = load_policy(PolicyConfig(backend="torch-int8", checkpoint=tiny_policy, threads=2))
+    compiled = load_policy(
+        PolicyConfig(backend="torch-int8-openvino", checkpoint=tiny_policy, threads=2)
+    )
+    tower = compiled.model.model.vision_model
+    assert isinstance(tower, OpenVINOVisionTower) and not list(tower.parameters())
+    side = int8.model.config.vision_config.image_size
+    pixels = torch.rand(2, 3, side, side, generator=torch.Generator().manual_seed(0)) * 2 - 1
+    with torch.inference_mode():
+        reference = int8.model.model.vision_model(pixel_values=pixels.bfloat16())
+        out = tower(pixels.bfloat16()).last_hidden_state.float()
+    reference = reference.last_hidden_state.float()
+    assert out.shape == reference.shape
+    assert float((out - reference).norm() / reference.norm()) < 0.02  # bf16 rounding apart
+    assert weight_bytes(compiled.model) == pytest.approx(weight_bytes(int8.model), rel=0.01)
+    with pytest.raises(ValueError, match=f"compiled for 3x{side}x{side} frames"):
+        tower(torch.zeros(1, 3, side + 16, side + 16))
+    with pytest.raises(ValueError, match="unpadded frames"):
+        tower(pixels[:1], patch_attention_mask=torch.zeros(1, 2, 2, dtype=torch.bool))
 
 
 def test_unknown_backend_is_named():
