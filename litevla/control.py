@@ -21,15 +21,15 @@ Three execution policies (``ExecutorConfig.execution``), for a model that needs 
   covered during the query.
 - ``latency_aware``: a chunk counts what the robot has already done of it. Its actions are
   matched, in order, against the motions the robot executed since the chunk's frame was taken
-  (standing still counts for nothing); what agrees (same verbs and speeds) is skipped, as if
-  the chunk had started with its frame: a drive or turn computed on an old frame ends when it
-  should have, not one latency late. From the first disagreement on it runs from its arrival,
-  since the robot has done none of that (skipping by the clock alone would turn a correction
-  shorter than the latency into nothing, for ever). The next query waits for a
-  frame taken after the running chunk took effect, so each decision sees the motion of the one
-  before. (LeRobot's asynchronous client time-stamps every action of a chunk and drops those
-  whose time has passed, whether or not the robot did them, and asks for the next chunk before
-  its queue runs out; here a skipped action is one the robot did.)
+  (standing still counts for nothing); what agrees (the same verbs, by the distance or angle
+  covered) is skipped, as if the chunk had started with its frame: a drive or turn computed on
+  an old frame ends where it should have, not one latency late. From the first disagreement
+  on it runs from its arrival, since the robot has done none of that (skipping by the clock
+  alone would turn a correction shorter than the latency into nothing, for ever). The next
+  query waits for a frame taken after the running chunk took effect, so each decision sees
+  the motion of the one before. (LeRobot's asynchronous client time-stamps every action of a
+  chunk and drops those whose time has passed, whether or not the robot did them, and asks for
+  the next chunk before its queue runs out; here a skipped action is one the robot did.)
 
 For every policy a prediction whose frame is older than ``max_frame_age_s`` on arrival is
 discarded and counted (:attr:`ChunkExecutor.discarded`): it never moves the robot.
@@ -244,19 +244,29 @@ class ChunkExecutor:
     def _already_done(self, plan: Plan, frame_time_s: float, now: float) -> float:
         """Seconds of ``plan`` the robot has executed since ``frame_time_s``: its motions since
         then, in order, matched against the plan's actions from the start, standing still
-        counting for nothing; the match ends where the robot did something else."""
-        done, position, segments = 0.0, 0, [(a.verb, a.speed, a.duration_s) for a in plan]
-        for motion, seconds in self._executed_since(frame_time_s, now):
-            while seconds > TIME_TOLERANCE_S:
-                if position == len(segments) or segments[position][:2] != motion:
+        counting for nothing; the match ends where the robot did something else.
+
+        A motion counts by the distance (or angle) it covered, at the plan's speed: a drive at
+        0.2 m/s for 1 s has done 2 s of a ``forward_0.1`` action, so a plan that slows down to
+        stop at the target does not drive on for the distance the robot already covered.
+        """
+        done, position = 0.0, 0
+        left = [action.speed * action.duration_s for action in plan]
+        """What each action has still to cover (m or rad)."""
+        for (verb, speed), seconds in self._executed_since(frame_time_s, now):
+            covered = speed * seconds
+            while covered > TIME_TOLERANCE_S:
+                if position == len(plan) or plan[position].verb != verb:
                     return done
-                verb, speed, left = segments[position]
-                used = min(seconds, left)
-                done, seconds = done + used, seconds - used
-                if used >= left - TIME_TOLERANCE_S:
+                action = plan[position]
+                if action.speed <= 0:  # it stands still, which the robot did not
+                    return done
+                used = min(covered, left[position])
+                done += used / action.speed
+                covered -= used
+                left[position] -= used
+                if left[position] <= TIME_TOLERANCE_S:
                     position += 1
-                else:
-                    segments[position] = (verb, speed, left - used)
         return done
 
     def _executed_since(self, begin: float, now: float) -> list[tuple[Motion, float]]:

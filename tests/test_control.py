@@ -161,6 +161,34 @@ def test_latency_aware_counts_only_the_time_the_motion_really_ran():
     assert executor.command().reason == "chunk_done"
 
 
+def test_latency_aware_counts_a_faster_drive_by_the_distance_it_covered():
+    """The robot drove 0.2 m in the second since the frame; the new plan's slow 0.05 m and
+    the first 0.15 m of its next drive are behind it, so only 0.05 m of driving is left."""
+    clock = Clock()
+    executor = executor_for(clock, "latency_aware")
+    executor.submit(predict("forward_0.2_3.0s"), clock.now)
+    frame = clock.now
+    clock.now += 1.0
+    executor.submit(predict("forward_0.1_0.5s forward_0.2_1.0s stop"), frame)
+    clock.now += 0.24
+    assert executor.command() == Command(0.2, 0.0, "executing")
+    clock.now += 0.02
+    assert executor.command() == Command(0.0, 0.0, "stop")
+
+
+def test_latency_aware_counts_a_slower_turn_by_the_angle_it_covered():
+    clock = Clock()
+    executor = executor_for(clock, "latency_aware")
+    executor.submit(predict("turn_left_0.25_2.0s"), clock.now)
+    frame = clock.now
+    clock.now += 1.0  # 0.25 rad of the new plan's 0.5 rad turn at 0.5 rad/s: 0.5 s of it
+    executor.submit(predict("turn_left_0.5_1.0s"), frame)
+    clock.now += 0.49
+    assert executor.command() == Command(0.0, 0.5, "executing")
+    clock.now += 0.02
+    assert executor.command().reason == "chunk_done"
+
+
 def test_replace_on_arrival_runs_a_chunk_in_full_from_its_arrival():
     clock = Clock()
     executor = executor_for(clock, "replace_on_arrival")
