@@ -160,34 +160,37 @@ class Harness:
 SLEEPER = """
 import signal, sys, time
 signal.signal(signal.SIGINT, signal.default_int_handler)  # even where started with it ignored
-period, lateness, deadline = 0.05, [], time.monotonic()
+period, woke, deadline = 0.05, [], time.monotonic()
 try:
     while True:
         deadline += period
         time.sleep(max(0.0, deadline - time.monotonic()))
-        lateness.append(time.monotonic() - deadline)
+        woke.append(time.monotonic())
 except KeyboardInterrupt:
-    print(" ".join(f"{1e3 * late:.3f}" for late in lateness))
+    print(" ".join(f"{1e3 * t:.3f}" for t in woke))
 """
 
 
 class SchedulingProbe:
-    """A bare process that wakes every 50 ms beside the nodes and records how late it woke.
+    """A bare process that wakes every 50 ms beside the nodes and records when it woke.
 
     A node's timer can be no more punctual than the host lets a sleeping process be: where other
     tenants hold the cores, this probe is late too, and a jitter bar says nothing about the node.
-    The load average cannot tell, since it does not count another container's processes."""
+    The load average cannot tell, since it does not count another container's processes. Its
+    jitter is measured as the node's is, from one wake to the next: a single late wake-up
+    moves two periods, so lateness alone would understate what the host does to a period."""
 
     def __init__(self) -> None:
         self.process = subprocess.Popen(
             [sys.executable, "-c", SLEEPER], stdout=subprocess.PIPE, text=True
         )
 
-    def p99_ms(self) -> float:
-        """Stop the probe; the 99th percentile of its wake-up lateness."""
+    def jitter_p99_ms(self) -> float:
+        """Stop the probe; the 99th percentile of how far its periods were from 50 ms."""
         self.process.send_signal(signal.SIGINT)
         out, _ = self.process.communicate(timeout=10)
-        return float(np.percentile([float(v) for v in out.split()], 99))
+        periods_ms = np.diff([float(v) for v in out.split()])
+        return float(np.percentile(np.abs(periods_ms - 50.0), 99))
 
 
 @pytest.fixture

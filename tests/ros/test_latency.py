@@ -6,10 +6,10 @@ discarded as computed on a frame older than ``max_frame_age_s``. Each execution 
 the node's own clock. Rates and jitter come from the ``TwistStamped`` stamps the
 node sets when it publishes, so they measure the node, not this listener. The rate is asserted
 everywhere. The p99 jitter bar (< 5 ms) is held against what the host allows: a bare process
-sleeping beside the nodes from their start (``scheduling_probe``) wakes late by the host's own
-delay, which the node may add to its 5 ms; where even that process is 5 ms late at p99 (other
-tenants hold the cores of a shared host) no bar applies. The test prints both figures;
-``litevla bench ros`` measures the node's.
+sleeping beside the nodes from their start (``scheduling_probe``) has periods as uneven as the
+host makes them, measured the same way, which the node may add to its 5 ms; where even that
+process is 5 ms off at p99 (other tenants hold the cores of a shared host) no bar applies.
+The test prints both figures; ``litevla bench ros`` measures the node's.
 """
 
 import json
@@ -70,7 +70,7 @@ def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(
     timings = [json.loads(m.data) for _, m in ros.messages(TIMING_TOPIC)]
     statuses = [json.loads(m.data) for _, m in ros.messages(STATUS_TOPIC)]
     log = ros.log("infer")[-3000:]
-    host_p99_ms = scheduling_probe.p99_ms()
+    host_p99_ms = scheduling_probe.jitter_p99_ms()
 
     publish_ms = np.diff([stamp_ns(m.header.stamp) for m in commands]) / 1e6
     jitter_ms = np.abs(publish_ms - 50.0)
