@@ -82,10 +82,11 @@ class ExecutorConfig:
     query latency (see :meth:`check_latency`)."""
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     execution: ExecutionPolicy = "replace_on_arrival"
-    """How a chunk computed on an old frame is executed (module docstring). The default is the
-    one with which the default policy (one action per answer) reached the target most often at
-    0-2.5 s of latency in ``experiments/latency``, and soonest; for a slow model, a policy
-    answering plans of two actions within 3 s did best there under ``latency_aware``."""
+    """How a chunk computed on an old frame is executed (module docstring). The default serves
+    the default policy (one action per answer, answering in milliseconds), which reached the
+    target soonest with it at 0-0.5 s of latency in ``experiments/latency``; a slow model is
+    served best by a policy answering plans of two actions within 3 s under
+    ``latency_aware``, the only combination there that kept the robot moving at 1 s."""
     max_frame_age_s: float = 1.5
     """A prediction whose frame is older than this on arrival is discarded; must exceed the
     policy's worst query latency."""
@@ -248,7 +249,10 @@ class ChunkExecutor:
 
         A motion counts by the distance (or angle) it covered, at the plan's speed: a drive at
         0.2 m/s for 1 s has done 2 s of a ``forward_0.1`` action, so a plan that slows down to
-        stop at the target does not drive on for the distance the robot already covered.
+        stop at the target does not drive on for the distance the robot already covered. Where
+        the robot went on with an action past the plan's end of it (turned further), the excess
+        is left out, not taken as a disagreement: the plan's next action is matched against
+        what the robot did next.
         """
         done, position = 0.0, 0
         left = [action.speed * action.duration_s for action in plan]
@@ -257,6 +261,8 @@ class ChunkExecutor:
             covered = speed * seconds
             while covered > TIME_TOLERANCE_S:
                 if position == len(plan) or plan[position].verb != verb:
+                    if position > 0 and plan[position - 1].verb == verb:
+                        break  # the excess of the action just matched
                     return done
                 action = plan[position]
                 if action.speed <= 0:  # it stands still, which the robot did not

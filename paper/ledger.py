@@ -39,6 +39,8 @@ def _table1_results() -> dict[str, Any] | None:
 def _hardware(results: dict[str, Any]) -> str:
     env, meta = results["environment"], results["latency"]["meta"]
     builds = [f"torch {meta['torch_kernels']}"] if meta.get("torch_kernels") else []
+    if meta.get("openvino_kernels"):
+        builds.append(meta["openvino_kernels"])
     if meta.get("llama_cpp_kernels"):
         builds.append(f"llama.cpp kernels: {meta['llama_cpp_kernels']}")
     build = f" ({'; '.join(builds)})" if builds else ""

@@ -189,6 +189,21 @@ def test_latency_aware_counts_a_slower_turn_by_the_angle_it_covered():
     assert executor.command().reason == "chunk_done"
 
 
+def test_latency_aware_leaves_out_a_turn_beyond_the_plans_and_counts_the_drive_after_it():
+    """The robot turned 0.5 rad and drove 0.1 m since the frame; the plan turns 0.25 rad, then
+    drives 0.2 m: its turn is done (the extra quarter is not in it) and half its drive."""
+    clock = Clock()
+    executor = executor_for(clock, "latency_aware", stale_timeout_s=5.0)
+    executor.submit(predict("turn_left_0.5_1.0s forward_0.2_2.0s"), clock.now)
+    frame = clock.now
+    clock.now += 1.5
+    executor.submit(predict("turn_left_0.5_0.5s forward_0.2_1.0s"), frame)
+    clock.now += 0.49
+    assert executor.command() == Command(0.2, 0.0, "executing")
+    clock.now += 0.02
+    assert executor.command().reason == "chunk_done"
+
+
 def test_replace_on_arrival_runs_a_chunk_in_full_from_its_arrival():
     clock = Clock()
     executor = executor_for(clock, "replace_on_arrival")

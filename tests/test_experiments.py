@@ -94,7 +94,8 @@ def test_figure3_lists_every_roadmap_phase(tmp_path, monkeypatch):
 def latency_results(cells, policy="h2"):
     operator = {"success_rate": 1.0, "collision_rate": 0.05, "mean_time_to_target_s": 4.0}
     rows = []
-    for (execution, latency), (success, collision, time_s) in cells.items():
+    for (execution, latency), (success, collision, time_s, *extra) in cells.items():
+        times_s = {"1": time_s, "2": time_s, **(extra[0] if extra else {})}
         rows.append(
             {
                 "policy": policy,
@@ -103,25 +104,34 @@ def latency_results(cells, policy="h2"):
                 "success_rate": success,
                 "collision_rate": collision,
                 "mean_time_to_target_s": time_s,
+                "times_s": times_s,
             }
         )
     environment = {"default_execution": "replace_on_arrival"}
     return {"operator": operator, "cells": rows, "environment": environment}
 
 
-def test_latency_recommends_the_execution_that_succeeds_most_then_collides_least():
+def test_latency_recommends_the_execution_that_passes_most_checks_then_succeeds_most():
     latency = load("latency")
-    results = latency_results(
-        {
-            ("stop_and_wait", 0): (1.0, 0.0, 4.0),
-            ("stop_and_wait", 1.0): (1.0, 0.0, 9.0),
-            ("stop_and_wait", 5): (0.0, 0.0, None),  # past 2.5 s: not counted
-            ("latency_aware", 0): (1.0, 0.0, 4.0),
-            ("latency_aware", 1.0): (1.0, 0.1, 5.0),
-            ("latency_aware", 5): (1.0, 0.0, 20.0),
-        }
-    )
-    assert latency.recommended(results, "h2") == "stop_and_wait"
+    cells = {
+        ("stop_and_wait", 0): (1.0, 0.0, 4.0),
+        ("stop_and_wait", 1.0): (1.0, 0.0, 9.0),  # too slow: three checks of four
+        ("stop_and_wait", 5): (0.0, 0.0, None),  # past 2.5 s: not counted
+        ("latency_aware", 0): (1.0, 0.0, 4.0),
+        ("latency_aware", 1.0): (0.95, 0.1, 5.0),  # collides more than the operator: three
+        ("latency_aware", 5): (1.0, 0.0, 20.0),
+    }
+
+    def best() -> str:
+        results = latency_results(cells)
+        results["cells"] += latency_results({("replace_on_arrival", 0): (1.0, 0, 4.0)}, "h0.5")[
+            "cells"
+        ]
+        return latency.recommended(results, "h2")
+
+    assert best() == "stop_and_wait", "equal checks: the most successes"
+    cells[("latency_aware", 1.0)] = (0.9, 0.05, 5.0)  # all four checks, fewer successes
+    assert best() == "latency_aware"
 
 
 def test_latency_policy_names_and_descriptions_tell_chunks_from_plans():
@@ -152,6 +162,21 @@ def test_latency_bars_compare_with_no_latency_and_with_the_operator():
     assert checks() == [True, False, False, True]
     cells[("latency_aware", 2.5)] = (0.5, 0.1, 9.0)
     assert checks() == [True, False, False, False]
+
+
+def test_latency_time_bar_compares_the_arenas_both_cells_reached():
+    latency = load("latency")
+    default = latency_results({("replace_on_arrival", 0): (0.5, 0.0, 4.0, {"3": None})}, "h0.5")
+    cells = {
+        ("latency_aware", 0): (1.0, 0.0, 4.0),
+        ("latency_aware", 1.0): (1.0, 0.0, 5.5, {"3": 30.0}),  # a long arena only it reached
+        ("latency_aware", 2.5): (1.0, 0.0, 9.0),
+    }
+    results = latency_results(cells)
+    results["cells"] += default["cells"]
+    assert [holds for _, holds in latency.bars(results, "h2", "latency_aware")][2]
+    results["cells"][1]["times_s"]["2"] = 7.0  # (5.5 + 7.0) / 2 > 1.5 x 4.0
+    assert not [holds for _, holds in latency.bars(results, "h2", "latency_aware")][2]
 
 
 def test_instruction_results_give_every_colour_and_the_mean_over_colours(tmp_path, monkeypatch):

@@ -39,11 +39,11 @@ def test_the_deployment_bar_needs_speed_size_and_agreement_at_once():
 
     def run(speedup, size, agreement, gguf_s):
         latency = [
-            {"backend": "torch-int8", "speedup": speedup, "size_ratio": size, "median_s": 1.0},
+            {"backend": bars["backend"], "speedup": speedup, "size_ratio": size, "median_s": 1.0},
             {"backend": "torch-bf16", "median_s": 1.0},
             {"backend": "gguf", "median_s": gguf_s},
         ]
-        stability = [{"backend": "torch-int8", "agreement": agreement}]
+        stability = [{"backend": bars["backend"], "agreement": agreement}]
         verdicts = table1.deployment_verdicts(
             {"latency": {"rows": latency}, "stability": {"rows": stability}}, bars
         )

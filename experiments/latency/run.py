@@ -21,6 +21,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from experiments import sweep
@@ -92,6 +93,7 @@ def _cell(report: Any) -> dict[str, Any]:
         "mean_queries": report.mean_queries,
         "discarded": sum(e.discarded for e in report.episodes),
         "parse_failure_rate": report.parse_failure_rate,
+        "times_s": {str(e.seed): e.time_to_target_s for e in report.episodes},
     }
 
 
@@ -164,40 +166,56 @@ def _cells(results: dict[str, Any], policy: str, execution: str) -> list[dict[st
 
 
 def recommended(results: dict[str, Any], policy: str) -> str:
-    """The execution policy with the most successes up to ``SLOW_LATENCY_S``, then the fewest
-    collisions, then the shortest time to target."""
+    """The execution policy that passes the most of :func:`bars`, then has the most successes
+    up to ``SLOW_LATENCY_S``, then the fewest collisions, then the shortest time to target."""
 
-    def score(execution: str) -> tuple[float, float, float]:
+    def score(execution: str) -> tuple[float, float, float, float]:
         cells = [c for c in _cells(results, policy, execution) if c["latency_s"] <= SLOW_LATENCY_S]
         times = [c["mean_time_to_target_s"] or 60.0 for c in cells]
         return (
+            -sum(holds for _, holds in bars(results, policy, execution)),
             -sum(c["success_rate"] for c in cells),
             sum(c["collision_rate"] for c in cells),
             sum(times),
         )
 
-    executions = sorted({c["execution"] for c in results["cells"]})
+    executions = sorted({c["execution"] for c in results["cells"] if c["policy"] == policy})
     return min(executions, key=score)
 
 
-def no_latency_time(results: dict[str, Any]) -> float | None:
-    """Mean time to target of the robot without latency: the default policy under the default
-    execution policy at 0 s."""
+def no_latency_cell(results: dict[str, Any]) -> dict[str, Any]:
+    """The robot without latency: the default policy under the default execution policy at 0 s."""
     default = _cells(results, default_policy_name(), results["environment"]["default_execution"])
-    return next(c["mean_time_to_target_s"] for c in default if c["latency_s"] == 0)
+    return next(c for c in default if c["latency_s"] == 0)
+
+
+def paired_times(cell: dict[str, Any], reference: dict[str, Any]) -> tuple[float, float] | None:
+    """Mean times to target of ``cell`` and ``reference`` over the arenas both reached.
+
+    A mean over each cell's own successes would compare different arenas: a policy that
+    reaches a long arena only with latency would look slower for having reached it.
+    """
+    both = [
+        (time_s, reference["times_s"][seed])
+        for seed, time_s in cell["times_s"].items()
+        if time_s is not None and reference["times_s"].get(seed) is not None
+    ]
+    if not both:
+        return None
+    return float(np.mean([t for t, _ in both])), float(np.mean([r for _, r in both]))
 
 
 def bars(results: dict[str, Any], policy: str, execution: str) -> list[tuple[str, bool]]:
     """The checks of the moving-while-reasoning claim on one policy and execution policy.
 
-    Time is compared with the robot without latency (:func:`no_latency_time`), not with the
+    Time is compared with the robot without latency (:func:`no_latency_cell`), not with the
     same policy at 0 s: a policy that already stands still at 0 s (``stop_and_wait``) or was
     trained for a latency would otherwise pass by being slow everywhere.
     """
     by_latency = {c["latency_s"]: c for c in _cells(results, policy, execution)}
     at_zero, checked = by_latency[0], by_latency[CHECKED_LATENCY_S]
     operator = results["operator"]
-    zero_time, checked_time = no_latency_time(results), checked["mean_time_to_target_s"]
+    times = paired_times(checked, no_latency_cell(results))
     slow = by_latency.get(SLOW_LATENCY_S)
     return [
         (f"success at {CHECKED_LATENCY_S:g} s >= 80%", checked["success_rate"] >= 0.8),
@@ -206,8 +224,9 @@ def bars(results: dict[str, Any], policy: str, execution: str) -> list[tuple[str
             checked["collision_rate"] <= operator["collision_rate"],
         ),
         (
-            f"time to target at {CHECKED_LATENCY_S:g} s <= 1.5x the default policy's at 0 s",
-            None not in (zero_time, checked_time) and checked_time <= 1.5 * zero_time,
+            f"time to target at {CHECKED_LATENCY_S:g} s <= 1.5x the default policy's at 0 s "
+            "(arenas both reached)",
+            times is not None and times[0] <= 1.5 * times[1],
         ),
         (
             f"episodes with a collision at {SLOW_LATENCY_S:g} s <= at 0 s",
@@ -284,7 +303,8 @@ def render(results: dict[str, Any]) -> Path:
             "",
             f"`{policy['checkpoint']}`: {policy['exact_match']:.1%} exact-match, "
             f"{policy['verb_accuracy']:.1%} verb accuracy on its validation frames. "
-            f"Best execution policy (most successes up to {SLOW_LATENCY_S:g} s): `{best}`.",
+            f"Best execution policy (most checks passed, then most successes up to "
+            f"{SLOW_LATENCY_S:g} s): `{best}`.",
             "",
             "| latency | " + " | ".join(executions) + " |",
             "| --- | " + " | ".join("---" for _ in executions) + " |",

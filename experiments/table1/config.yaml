@@ -5,7 +5,7 @@ latency:            # SmolVLM-256M architecture with RANDOM weights (latency doe
   threads: 2
   warmup: 2
   repeats: 10
-  backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8]
+  backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8, torch-int8-openvino]
   mmproj_type: bf16 # x86 with AVX512_BF16 computes it in bf16 (the Pi export keeps f16: docs/backends.md)
 stability:          # the trained tiny policy: agreement with fp32, parse failures without grammar
   checkpoint: runs/train/tiny_sim/merged
@@ -14,5 +14,5 @@ stability:          # the trained tiny policy: agreement with fp32, parse failur
   threads: 2
   warmup: 1
   repeats: 3
-  backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8]
+  backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8, torch-int8-openvino]
   mmproj_type: bf16

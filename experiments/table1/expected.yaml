@@ -11,7 +11,7 @@ claims:
   nf4_unstable: {expected: true, min_gap: 0.05, text: "full NF4 gives unstable actions where hybrid is stable (agreement gap >= 5 points or more parse failures)"}
 # The project's bars for a deployable x86 variant (not the paper's): one run, fp32 as reference.
 deployment:
-  backend: torch-int8
+  backend: torch-int8-openvino
   min_speedup: 2.0
   max_size_ratio: 0.25
   min_agreement: 0.98

@@ -24,7 +24,7 @@ from litevla.runs import EXPERIMENTS
 
 HERE = Path(__file__).resolve().parent
 RESULTS = EXPERIMENTS / "table1" / "results.json"
-PACKAGES = ("torch", "transformers", "bitsandbytes", "llama-cpp-python")
+PACKAGES = ("torch", "transformers", "bitsandbytes", "llama-cpp-python", "openvino")
 
 
 def verdict(holds: bool) -> str:
@@ -173,6 +173,11 @@ def render(results: dict[str, Any]) -> Path:
         "latencies are Raspberry Pi 4 figures; this is an x86_64 machine, so compare ratios, "
         "not seconds."
         + (f" torch kernels: {meta['torch_kernels']}." if meta.get("torch_kernels") else "")
+        + (
+            f" `torch-int8-openvino`'s vision tower: {meta['openvino_kernels']}."
+            if meta.get("openvino_kernels")
+            else ""
+        )
         + (
             f" `gguf`: {meta['gguf']}, llama.cpp kernels {meta['llama_cpp_kernels']}."
             if meta.get("llama_cpp_kernels")
