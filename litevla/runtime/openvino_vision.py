@@ -49,7 +49,12 @@ class OpenVINOVisionTower(torch.nn.Module):
 
     def __init__(self, tower: torch.nn.Module, side: int, threads: int) -> None:
         super().__init__()
-        import openvino as ov
+        try:
+            import openvino as ov
+        except ModuleNotFoundError as error:
+            raise ModuleNotFoundError(
+                "the torch-int8-openvino backend needs OpenVINO: pip install 'litevla[openvino]'"
+            ) from error
 
         from litevla.runtime.quantize import weight_bytes
 

@@ -1,5 +1,7 @@
 """The transformers backends on the overfit tiny policy: same answers, grammar always holds."""
 
+import sys
+
 import bitsandbytes as bnb
 import pytest
 import torch
@@ -149,6 +151,12 @@ def test_openvino_tower_computes_what_the_int8_tower_does_and_keeps_its_size(tin
         tower(torch.zeros(1, 3, side + 16, side + 16))
     with pytest.raises(ValueError, match="unpadded frames"):
         tower(pixels[:1], patch_attention_mask=torch.zeros(1, 2, 2, dtype=torch.bool))
+
+
+def test_openvino_backend_without_openvino_says_what_to_install(tiny_policy, monkeypatch):
+    monkeypatch.setitem(sys.modules, "openvino", None)
+    with pytest.raises(ModuleNotFoundError, match=r"pip install 'litevla\[openvino\]'"):
+        load_policy(PolicyConfig(backend="torch-int8-openvino", checkpoint=tiny_policy))
 
 
 def test_unknown_backend_is_named():
