@@ -116,6 +116,14 @@ def executor_for(clock, execution, **fields):
     return ChunkExecutor(ExecutorConfig(execution=execution, **fields), clock)
 
 
+def assert_runs_for(clock, executor, seconds, command, then):
+    """``command`` until ``seconds`` from now, then a command for the reason ``then``."""
+    clock.now += seconds - 0.01
+    assert executor.command() == command
+    clock.now += 0.02
+    assert executor.command().reason == then
+
+
 def test_latency_aware_skips_what_the_robot_already_drove_of_a_continued_motion():
     clock = Clock()
     executor = executor_for(clock, "latency_aware")
@@ -170,10 +178,7 @@ def test_latency_aware_counts_a_faster_drive_by_the_distance_it_covered():
     frame = clock.now
     clock.now += 1.0
     executor.submit(predict("forward_0.1_0.5s forward_0.2_1.0s stop"), frame)
-    clock.now += 0.24
-    assert executor.command() == Command(0.2, 0.0, "executing")
-    clock.now += 0.02
-    assert executor.command() == Command(0.0, 0.0, "stop")
+    assert_runs_for(clock, executor, 0.25, Command(0.2, 0.0, "executing"), then="stop")
 
 
 def test_latency_aware_counts_a_slower_turn_by_the_angle_it_covered():
@@ -183,10 +188,7 @@ def test_latency_aware_counts_a_slower_turn_by_the_angle_it_covered():
     frame = clock.now
     clock.now += 1.0  # 0.25 rad of the new plan's 0.5 rad turn at 0.5 rad/s: 0.5 s of it
     executor.submit(predict("turn_left_0.5_1.0s"), frame)
-    clock.now += 0.49
-    assert executor.command() == Command(0.0, 0.5, "executing")
-    clock.now += 0.02
-    assert executor.command().reason == "chunk_done"
+    assert_runs_for(clock, executor, 0.5, Command(0.0, 0.5, "executing"), then="chunk_done")
 
 
 def test_latency_aware_leaves_out_a_turn_beyond_the_plans_and_counts_the_drive_after_it():
@@ -198,10 +200,7 @@ def test_latency_aware_leaves_out_a_turn_beyond_the_plans_and_counts_the_drive_a
     frame = clock.now
     clock.now += 1.5
     executor.submit(predict("turn_left_0.5_0.5s forward_0.2_1.0s"), frame)
-    clock.now += 0.49
-    assert executor.command() == Command(0.2, 0.0, "executing")
-    clock.now += 0.02
-    assert executor.command().reason == "chunk_done"
+    assert_runs_for(clock, executor, 0.5, Command(0.2, 0.0, "executing"), then="chunk_done")
 
 
 def test_replace_on_arrival_runs_a_chunk_in_full_from_its_arrival():
