@@ -157,17 +157,26 @@ class Harness:
         self.context.try_shutdown()
 
 
-SLEEPER = """
+PERIOD_MS = 50.0
+"""The control period of the nodes under test (20 Hz), and the bare sleeper's."""
+
+
+def period_jitter_ms(periods_ms: np.ndarray) -> np.ndarray:
+    """How far each period (ms between consecutive wakes or commands) was from 50 ms."""
+    return np.abs(np.asarray(periods_ms) - PERIOD_MS)
+
+
+SLEEPER = f"""
 import signal, sys, time
 signal.signal(signal.SIGINT, signal.default_int_handler)  # even where started with it ignored
-period, woke, deadline = 0.05, [], time.monotonic()
+period, woke, deadline = {PERIOD_MS / 1000}, [], time.monotonic()
 try:
     while True:
         deadline += period
         time.sleep(max(0.0, deadline - time.monotonic()))
         woke.append(time.monotonic())
 except KeyboardInterrupt:
-    print(" ".join(f"{1e3 * t:.3f}" for t in woke))
+    print(" ".join(f"{{1e3 * t:.3f}}" for t in woke))
 """
 
 
@@ -190,7 +199,7 @@ class SchedulingProbe:
         self.process.send_signal(signal.SIGINT)
         out, _ = self.process.communicate(timeout=10)
         periods_ms = np.diff([float(v) for v in out.split()])
-        return float(np.percentile(np.abs(periods_ms - 50.0), 99))
+        return float(np.percentile(period_jitter_ms(periods_ms), 99))
 
 
 @pytest.fixture

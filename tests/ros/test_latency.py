@@ -24,6 +24,7 @@ from litevla.control import EXECUTION_POLICIES
 from litevla.ros.convert import stamp_ns
 from litevla.ros.parameters import STATUS_TOPIC, TIMING_TOPIC
 
+from .conftest import period_jitter_ms
 from .fakes import SlowOracle
 
 ARENA = 1001
@@ -73,7 +74,7 @@ def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(
     host_p99_ms = scheduling_probe.jitter_p99_ms()
 
     publish_ms = np.diff([stamp_ns(m.header.stamp) for m in commands]) / 1e6
-    jitter_ms = np.abs(publish_ms - 50.0)
+    jitter_ms = period_jitter_ms(publish_ms)
     print(
         f"{execution}, latency {latency_s} s: {len(commands)} commands, median period "
         f"{np.median(publish_ms):.2f} ms, jitter p99 {np.percentile(jitter_ms, 99):.2f} ms, "
