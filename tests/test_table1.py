@@ -34,22 +34,28 @@ def test_the_paper_shape_is_reproduced_and_its_opposite_is_not():
     assert [v[-1] for v in opposite] == ["not reproduced"] * 4
 
 
-def test_the_deployment_bar_needs_speed_size_and_agreement_at_once():
+def test_the_deployment_bars_need_speed_size_and_agreement_at_once_and_a_fast_small_image():
     bars = yaml.safe_load((TABLE1 / "expected.yaml").read_text())["deployment"]
 
-    def run(speedup, size, agreement, gguf_s):
+    def run(speedup, size, agreement, gguf_s, small_s=0.15):
         latency = [
             {"backend": bars["backend"], "speedup": speedup, "size_ratio": size, "median_s": 1.0},
             {"backend": "torch-bf16", "median_s": 1.0},
             {"backend": "gguf", "median_s": gguf_s},
         ]
         stability = [{"backend": bars["backend"], "agreement": agreement}]
+        small = [{"backend": bars["backend"], "median_s": small_s, "min_s": small_s}]
         verdicts = table1.deployment_verdicts(
-            {"latency": {"rows": latency}, "stability": {"rows": stability}}, bars
+            {
+                "latency": {"rows": latency},
+                "stability": {"rows": stability},
+                "small_image": {"rows": small, "meta": {"side": 256}},
+            },
+            bars,
         )
         return [v[-1] for v in verdicts]
 
-    assert run(2.5, 0.24, 0.99, 1.1) == ["met", "met"]
-    assert run(2.5, 0.26, 0.99, 1.3) == ["not met", "not met"]
+    assert run(2.5, 0.24, 0.99, 1.1) == ["met", "met", "met"]
+    assert run(2.5, 0.26, 0.99, 1.3, small_s=0.21) == ["not met", "not met", "not met"]
     assert run(1.9, 0.24, 0.99, 1.1)[0] == "not met"
     assert run(2.5, 0.24, 0.97, 1.1)[0] == "not met"

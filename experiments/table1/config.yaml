@@ -16,3 +16,10 @@ stability:          # the trained tiny policy: agreement with fp32, parse failur
   repeats: 3
   backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8, torch-int8-openvino]
   mmproj_type: bf16
+small_image:        # the same architecture saved for 256 px frames (16 image tokens): the project's bar
+  arch: smolvlm-256m
+  image_size: 256
+  threads: 2
+  warmup: 2
+  repeats: 10
+  backends: [torch, torch-int8, torch-int8-openvino]

@@ -16,3 +16,4 @@ deployment:
   max_size_ratio: 0.25
   min_agreement: 0.98
   gguf_max_vs_bf16: 1.2
+  small_image_max_s: 0.2  # seconds per query at config.yaml's small_image size

@@ -27,6 +27,10 @@ RESULTS = EXPERIMENTS / "table1" / "results.json"
 PACKAGES = ("torch", "transformers", "bitsandbytes", "llama-cpp-python", "openvino")
 
 
+SECTIONS = ("latency", "stability", "small_image")
+"""The ``config.yaml`` sections, each one ``litevla bench latency`` run."""
+
+
 def verdict(holds: bool) -> str:
     return "reproduced" if holds else "not reproduced"
 
@@ -43,7 +47,7 @@ def run(config_path: Path) -> dict[str, Any]:
     from litevla.runtime.bench import measure
 
     config = yaml.safe_load(config_path.read_text())
-    results = {name: measure(bench_config(config[name])) for name in ("latency", "stability")}
+    results = {name: measure(bench_config(config[name])) for name in SECTIONS}
     results["environment"] = {
         "cpu": cpu_name(),
         "cores": os.cpu_count(),
@@ -119,6 +123,8 @@ def deployment_verdicts(results: dict[str, Any], bars: dict[str, Any]) -> list[t
         and stable["agreement"] >= bars["min_agreement"]
     )
     gguf_vs_bf16 = latency["gguf"]["median_s"] / latency["torch-bf16"]["median_s"]
+    small = {row["backend"]: row for row in results["small_image"]["rows"]}[bars["backend"]]
+    side = results["small_image"]["meta"]["side"]
     return [
         (
             f"`{bars['backend']}` is fast, small and faithful at once (project bar)",
@@ -132,6 +138,12 @@ def deployment_verdicts(results: dict[str, Any], bars: dict[str, Any]) -> list[t
             f"<= {bars['gguf_max_vs_bf16']:g}x",
             f"{gguf_vs_bf16:.2f}x",
             "met" if gguf_vs_bf16 <= bars["gguf_max_vs_bf16"] else "not met",
+        ),
+        (
+            f"`{bars['backend']}` answers within the bar at {side} px (project bar)",
+            f"<= {bars['small_image_max_s']:g} s",
+            f"{small['median_s']:.3f} s (min {small['min_s']:.3f})",
+            "met" if small["median_s"] <= bars["small_image_max_s"] else "not met",
         ),
     ]
 
@@ -204,6 +216,20 @@ def render(results: dict[str, Any]) -> Path:
             f"{measured['peak_rss_mb']:.0f} MB | {stable.get('agreement', 1.0):.1%} | "
             f"{stable.get('raw_parse_failures', 0.0):.1%} |"
         )
+    small, chosen = results["small_image"], expected["deployment"]["backend"]
+    split = {row["backend"]: row for row in small["rows"]}[chosen]
+    lines += [
+        "",
+        f"At {small['meta']['side']} px (the same architecture saved for that size, same "
+        "settings), seconds per query, median (min): "
+        + ", ".join(
+            f"`{row['backend']}` {row['median_s']:.3f} ({row['min_s']:.3f})"
+            for row in small["rows"]
+        )
+        + f"; `{chosen}` spent {split['vision']:.3f} s in the vision tower, "
+        f"{split['prefill']:.3f} s in the prompt and {split['decode']:.3f} s decoding "
+        f"'{small['answers'][chosen][0]}'.",
+    ]
     lines += [
         "",
         "The paper's first two rows are the same architecture: merging LoRA leaves SmolVLM-256M's "
