@@ -17,8 +17,11 @@ class Clock:
 
 @pytest.fixture
 def run():
+    """An executor whose every answer replaces the running chunk: the behaviour that all
+    execution policies share (the differences have their own tests below)."""
     clock = Clock()
-    return clock, ChunkExecutor(ExecutorConfig(stale_timeout_s=1.0), clock)
+    config = ExecutorConfig(stale_timeout_s=1.0, execution="replace_on_arrival")
+    return clock, ChunkExecutor(config, clock)
 
 
 def predict(text):

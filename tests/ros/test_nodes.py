@@ -24,11 +24,13 @@ def statuses(ros):
     return [json.loads(msg.data) for _, msg in ros.messages(STATUS_TOPIC)]
 
 
-def start_loop(ros, backend, **infer):
+def start_loop(ros, backend, execution="replace_on_arrival", **infer):
+    """The bridge and the inference node on a fake policy. Each answer replaces the running
+    chunk, so the fakes' chunks run back to back (test_latency runs every execution policy)."""
     for topic, kind in (("/cmd_vel", Twist), ("/litevla/action", String), (STATUS_TOPIC, String)):
         ros.listen(topic, kind)
     ros.start("bridge", "sim_bridge", seed=OPEN_ARENA)
-    ros.start("infer", "infer_node", backend=backend, **infer)
+    ros.start("infer", "infer_node", backend=backend, execution=execution, **infer)
     ros.wait_for("/litevla/action", 3, timeout_s=60)
     ros.wait_for(STATUS_TOPIC, 2, timeout_s=30)
 
