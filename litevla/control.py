@@ -83,12 +83,11 @@ class ExecutorConfig:
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     execution: ExecutionPolicy = "stop_and_wait"
     """How a chunk computed on an old frame is executed (module docstring). The default serves
-    the default policy (one 0.5 s action per answer, answering in milliseconds): with it, that
-    policy reached the target in more held-out arenas than with the other two
-    (``experiments/latency``), since a new answer every control tick lets it dither between
-    left and right; waiting for each chunk's end costs one query's latency per chunk. A slow
-    model is served best by a policy answering plans of two actions within 3 s under
-    ``latency_aware``, the only combination there that kept the robot moving at 1 s per query."""
+    the default policy (one 0.5 s action per answer in milliseconds), which reached the target
+    in more arenas with it than with the other two when answering at once, where a new answer
+    every control tick lets it dither (``experiments/latency``). A slow model is served best by
+    a plan policy under ``latency_aware``, the only combination there that kept the robot
+    moving at 1 s per query."""
     max_frame_age_s: float = 1.5
     """A prediction whose frame is older than this on arrival is discarded; must exceed the
     policy's worst query latency."""

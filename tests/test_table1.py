@@ -34,7 +34,7 @@ def test_the_paper_shape_is_reproduced_and_its_opposite_is_not():
     assert [v[-1] for v in opposite] == ["not reproduced"] * 4
 
 
-def test_the_deployment_bars_need_speed_size_and_agreement_at_once_and_a_fast_small_image():
+def test_the_deployment_bars_need_speed_size_agreement_and_a_fast_small_image():
     bars = yaml.safe_load((TABLE1 / "expected.yaml").read_text())["deployment"]
 
     def run(speedup, size, agreement, gguf_s, small_s=0.15):
@@ -56,6 +56,8 @@ def test_the_deployment_bars_need_speed_size_and_agreement_at_once_and_a_fast_sm
         return [v[-1] for v in verdicts]
 
     assert run(2.5, 0.24, 0.99, 1.1) == ["met", "met", "met"]
+    assert run(2.5, 0.24, 0.99, 1.1, small_s=0.2) == ["met", "met", "met"], "at the bar"
+    assert run(2.5, 0.24, 0.99, 1.1, small_s=0.21) == ["met", "met", "not met"]
     assert run(2.5, 0.26, 0.99, 1.3, small_s=0.21) == ["not met", "not met", "not met"]
     assert run(1.9, 0.24, 0.99, 1.1)[0] == "not met"
     assert run(2.5, 0.24, 0.97, 1.1)[0] == "not met"

@@ -1,8 +1,9 @@
 """Table 1 re-measured: latency, memory and stability of every LiteVLA variant on this machine.
 
 ``python -m experiments.table1.run`` (``make reproduce-table1``) runs the latency benchmark on
-the SmolVLM-256M architecture (random weights) and the stability pass on the trained tiny policy,
-saves ``runs/experiments/table1/results.json`` and writes ``RESULTS.md`` and ``table1.png`` here.
+the SmolVLM-256M architecture (random weights) at its own 512 px and at the small image size of
+the project's bar, and the stability pass on the trained tiny policy, saves
+``runs/experiments/table1/results.json`` and writes ``RESULTS.md`` and ``table1.png`` here.
 ``--render-only`` rewrites those two from the saved results.
 """
 

@@ -11,6 +11,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+from litevla.control import EXECUTION_POLICIES, ExecutorConfig
 from litevla.ros.loop import run_loop, summarize
 
 
@@ -23,6 +24,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--seed", type=int, default=1001)
     parser.add_argument("--domain-id", type=int, default=61)
+    parser.add_argument("--execution", choices=EXECUTION_POLICIES, default=ExecutorConfig.execution)
     args = parser.parse_args(argv)
     loop = run_loop(
         args.backend,
@@ -32,12 +34,14 @@ def main(argv: Sequence[str] | None = None) -> None:
         args.domain_id,
         args.image_size,
         args.threads,
+        args.execution,
     )
     figures = summarize(loop)
     if not loop["timings"]:
         print(f"arena {args.seed}: no query finished within the run (it started at the target?)")
     print(
-        f"{args.backend} {args.checkpoint}, {loop['wall_s']:.0f} s, {os.cpu_count()} CPUs: "
+        f"{args.backend} {args.checkpoint}, {args.execution}, {loop['wall_s']:.0f} s, "
+        f"{os.cpu_count()} CPUs: "
         f"{len(loop['timings'])} queries ({figures['queries_per_s']:.2f}/s), "
         f"{len(loop['commands'])} commands"
     )

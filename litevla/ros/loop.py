@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from litevla.control import ExecutorConfig
 from litevla.ros import loopback_environment, sim_instruction
 from litevla.ros.parameters import STATUS_TOPIC, TIMING_TOPIC
 from litevla.ros.up import node_command, stop_process
@@ -42,6 +43,7 @@ def run_loop(
     domain_id: int = 61,
     image_size: int = 0,
     threads: int = 0,
+    execution: str = ExecutorConfig.execution,
 ) -> dict[str, Any]:
     """Run sim bridge + inference node for ``seconds`` after the first answer; what it saw.
 
@@ -63,6 +65,7 @@ def run_loop(
         "stamped": True,
         "threads": threads,
         "image_size": image_size,
+        "execution": execution,
     }
     infer = subprocess.Popen(node_command("infer_node", infer_parameters), env=env)
     rclpy.init(domain_id=domain_id)

@@ -135,6 +135,7 @@ def drive_to_the_target(ros, backend, checkpoint):
         backend=backend,
         checkpoint=checkpoint,
         instruction=sim_instruction(ARENA),
+        execution="replace_on_arrival",  # what the policy's samples were taken under
         threads=1,  # the core the busy process leaves
     )
     # a deadline, not a speed bar: before its first answer the node imports torch and runs a

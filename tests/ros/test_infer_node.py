@@ -54,6 +54,8 @@ def diagnostics(ros):
 
 
 def start_infer(ros, **parameters):
+    """The inference node on the fake forward policy, each answer replacing the running chunk:
+    the robot drives without the pause between chunks that would make a sampled command zero."""
     for topic, kind in (
         ("/cmd_vel", Twist),
         ("/litevla/action", String),
@@ -61,7 +63,11 @@ def start_infer(ros, **parameters):
         (DIAGNOSTICS_TOPIC, String),
     ):
         ros.listen(topic, kind)
-    parameters = {"backend": "tests.ros.fakes:forward", **parameters}
+    parameters = {
+        "backend": "tests.ros.fakes:forward",
+        "execution": "replace_on_arrival",
+        **parameters,
+    }
     return ros.start("infer", "infer_node", **parameters)
 
 
