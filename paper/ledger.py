@@ -51,7 +51,7 @@ def table1(key: str) -> Measured:
     results = _table1_results()
     if results is None:
         return "not run", "not run yet", "`make reproduce-table1`"
-    rows = {row["backend"]: row for row in results["latency"]["rows"]}
+    rows = table1_run.by_backend(results, "latency")
     if key == "under_1gb":
         peaks = {b: rows[b]["peak_rss_mb"] for b in ("gguf", "bnb-hybrid", "torch") if b in rows}
         text = ", ".join(f"{b} {mb:.0f} MB" for b, mb in peaks.items())

@@ -32,6 +32,11 @@ SECTIONS = ("latency", "stability", "small_image")
 """The ``config.yaml`` sections, each one ``litevla bench latency`` run."""
 
 
+def by_backend(results: dict[str, Any], section: str) -> dict[str, dict[str, Any]]:
+    """One section's rows, keyed by backend."""
+    return {row["backend"]: row for row in results[section]["rows"]}
+
+
 def verdict(holds: bool) -> str:
     return "reproduced" if holds else "not reproduced"
 
@@ -62,8 +67,8 @@ def run(config_path: Path) -> dict[str, Any]:
 
 def verdicts(results: dict[str, Any], expected: dict[str, Any]) -> list[tuple[str, ...]]:
     """(claim, expected, measured, verdict) for each claim of ``expected.yaml``."""
-    latency = {row["backend"]: row for row in results["latency"]["rows"]}
-    stability = {row["backend"]: row for row in results["stability"]["rows"]}
+    latency = by_backend(results, "latency")
+    stability = by_backend(results, "stability")
     claims = expected["claims"]
     out = []
     speedup = latency["bnb-hybrid"]["speedup"]
@@ -115,8 +120,8 @@ def verdicts(results: dict[str, Any], expected: dict[str, Any]) -> list[tuple[st
 
 def deployment_verdicts(results: dict[str, Any], bars: dict[str, Any]) -> list[tuple[str, ...]]:
     """(bar, expected, measured, met?) for the project's recommended x86 backend and GGUF."""
-    latency = {row["backend"]: row for row in results["latency"]["rows"]}
-    stability = {row["backend"]: row for row in results["stability"]["rows"]}
+    latency = by_backend(results, "latency")
+    stability = by_backend(results, "stability")
     chosen, stable = latency[bars["backend"]], stability[bars["backend"]]
     holds = (
         chosen["speedup"] >= bars["min_speedup"]
@@ -124,7 +129,7 @@ def deployment_verdicts(results: dict[str, Any], bars: dict[str, Any]) -> list[t
         and stable["agreement"] >= bars["min_agreement"]
     )
     gguf_vs_bf16 = latency["gguf"]["median_s"] / latency["torch-bf16"]["median_s"]
-    small = {row["backend"]: row for row in results["small_image"]["rows"]}[bars["backend"]]
+    small = by_backend(results, "small_image")[bars["backend"]]
     side = results["small_image"]["meta"]["side"]
     return [
         (
@@ -167,8 +172,8 @@ def plot(results: dict[str, Any], path: Path) -> None:
 
 def render(results: dict[str, Any]) -> Path:
     expected = yaml.safe_load((HERE / "expected.yaml").read_text())
-    latency = {row["backend"]: row for row in results["latency"]["rows"]}
-    stability = {row["backend"]: row for row in results["stability"]["rows"]}
+    latency = by_backend(results, "latency")
+    stability = by_backend(results, "stability")
     env = results["environment"]
     meta = results["latency"]["meta"]
     lines = [
@@ -218,7 +223,7 @@ def render(results: dict[str, Any]) -> Path:
             f"{stable.get('raw_parse_failures', 0.0):.1%} |"
         )
     small, chosen = results["small_image"], expected["deployment"]["backend"]
-    split = {row["backend"]: row for row in small["rows"]}[chosen]
+    split = by_backend(results, "small_image")[chosen]
     lines += [
         "",
         f"At {small['meta']['side']} px (the same architecture saved for that size, same "
