@@ -108,6 +108,13 @@ class Harness:
         with self.lock:
             return list(self.received[topic])
 
+    def first_stop_after(self, instant: float) -> float | None:
+        """Arrival time of the first zero /cmd_vel received after ``instant`` (None: none yet)."""
+        for arrival, msg in self.messages("/cmd_vel"):
+            if arrival > instant and msg.linear.x == 0.0 and msg.angular.z == 0.0:
+                return arrival
+        return None
+
     def wait_for(self, topic: str, count: int, timeout_s: float) -> list[tuple[float, object]]:
         deadline = time.time() + timeout_s
         while time.time() < deadline:

@@ -71,13 +71,6 @@ def start_infer(ros, **parameters):
     return ros.start("infer", "infer_node", **parameters)
 
 
-def first_zero_after(ros, instant):
-    for arrival, msg in ros.messages("/cmd_vel"):
-        if arrival > instant and msg.linear.x == 0.0 and msg.angular.z == 0.0:
-            return arrival
-    return None
-
-
 def test_enable_false_stops_a_moving_robot_within_two_periods_until_true(ros):
     ros.listen(STATUS_TOPIC, String)
     ros.start("bridge", "sim_bridge", seed=1001)
@@ -89,7 +82,7 @@ def test_enable_false_stops_a_moving_robot_within_two_periods_until_true(ros):
     disabled_at = time.time()
     enable.publish(Bool(data=False))
     time.sleep(2.0)
-    stopped = first_zero_after(ros, disabled_at)
+    stopped = ros.first_stop_after(disabled_at)
     assert stopped is not None and stopped - disabled_at <= 2 * CONTROL_PERIOD_S
     after = [msg for t, msg in ros.messages("/cmd_vel") if t > stopped]
     assert len(after) > 25 and all(m.linear.x == 0.0 and m.angular.z == 0.0 for m in after)

@@ -76,13 +76,6 @@ def test_valid_actions_drive_the_robot_at_the_control_rate(ros):
     assert "Traceback" not in ros.log("infer"), ros.log("infer")[-1500:]
 
 
-def first_zero_after(ros, instant):
-    for arrival, msg in ros.messages("/cmd_vel"):
-        if arrival > instant and msg.linear.x == 0.0 and msg.angular.z == 0.0:
-            return arrival
-    return None
-
-
 def test_a_policy_exception_stops_the_robot_within_two_control_periods(ros, tmp_path):
     mark = tmp_path / "fault"
     ros.env["LITEVLA_TEST_FAULT_FILE"] = str(mark)
@@ -94,7 +87,7 @@ def test_a_policy_exception_stops_the_robot_within_two_control_periods(ros, tmp_
     fault = float(mark.read_text())
     moving = [t for t, msg in ros.messages("/cmd_vel") if t < fault and msg.linear.x > 0]
     assert moving, "the robot was driving before the fault"
-    stopped = first_zero_after(ros, fault)
+    stopped = ros.first_stop_after(fault)
     assert stopped is not None and stopped - fault <= 2 * CONTROL_PERIOD_S
     assert "policy failed, stopping" in ros.log("infer")
 
@@ -122,7 +115,7 @@ def test_a_stalled_policy_stops_the_robot_when_the_watchdog_expires(ros, tmp_pat
         time.sleep(0.05)
     time.sleep(1.0)
     last_action = ros.messages("/litevla/action")[-1][0]
-    stopped = first_zero_after(ros, last_action)
+    stopped = ros.first_stop_after(last_action)
     assert stopped is not None
     # Both times are arrivals at this listener, so the upper bound also allows for one late
     # delivery on a loaded host (a CI run saw 0.667 s); stopping early would be the fault.
