@@ -141,6 +141,9 @@ def test_latency_policy_names_and_descriptions_tell_chunks_from_plans():
     assert latency.policy_name({"chunk_horizon_s": 1.0, "lookahead_s": 1.0}) == "h1_ahead1"
     assert "labelled 1 s after" in latency.describe({"chunk_horizon_s": 1, "lookahead_s": 1})
     assert "plans of up to 4" in latency.describe({"chunk_horizon_s": 3.0, "plan_actions": 4})
+    recovering = {"chunk_horizon_s": 3.0, "plan_actions": 2, "recoveries": 150}
+    assert latency.policy_name(recovering) == "h3_plan2_dagger150"
+    assert latency.describe(recovering).endswith(", 150 recovery episodes")
 
 
 def test_latency_bars_compare_with_no_latency_and_with_the_operator():

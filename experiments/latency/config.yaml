@@ -16,6 +16,13 @@ policies:
   - {chunk_horizon_s: 1.5, plan_actions: 2}
   - {chunk_horizon_s: 1.0, lookahead_s: 1.0}   # labelled for an answer 1 s after its frame
   - {chunk_horizon_s: 3.0, plan_actions: 2}    # a plan that outlasts two 1 s queries
+  - {chunk_horizon_s: 3.0, plan_actions: 2, recoveries: 150}  # and the operator's recoveries
+recoveries:               # a policy's `recoveries`: the operator's episodes from states the same
+  arenas: [0, 80]         # labels' policy visited in the default dataset's (training) arenas,
+  execution: latency_aware  # each answer arriving after one of latencies_s (drawn per query);
+  every_s: 1.0            # a state every second of its drives, `recoveries` of them at random,
+  duration_s: 3.0         # the operator driving this long from each (one round of DAgger)
+  seed: 0
 # Tried and left out, since the tiny policy collided already at 0 s (README.md): two actions
 # within 2.5 s, four within 3.0 s (on the former tiny base, as was two within 3.0 s).
 eval:                     # EvalConfig fields shared by every cell

@@ -40,11 +40,13 @@ SLOW_LATENCY_S = 2.5
 
 def policy_name(labels: dict[str, Any]) -> str:
     """A label setting's short name: ``h0.5`` (0.5 s chunks), ``h3_plan4`` (plans of up to 4
-    actions within 3 s), ``h1_ahead1`` (1 s chunks labelled 1 s after their frame)."""
+    actions within 3 s), ``h1_ahead1`` (1 s chunks labelled 1 s after their frame),
+    ``h3_plan2_dagger150`` (with 150 recovery episodes)."""
     plan_actions, lookahead_s = labels.get("plan_actions", 1), labels.get("lookahead_s", 0)
     name = f"h{labels['chunk_horizon_s']:g}"
     name += f"_plan{plan_actions}" if plan_actions > 1 else ""
-    return name + (f"_ahead{lookahead_s:g}" if lookahead_s else "")
+    name += f"_ahead{lookahead_s:g}" if lookahead_s else ""
+    return name + (f"_dagger{labels['recoveries']}" if labels.get("recoveries") else "")
 
 
 def default_policy_name() -> str:
@@ -54,35 +56,73 @@ def default_policy_name() -> str:
     return policy_name({"chunk_horizon_s": PrepareConfig().chunk_horizon_s})
 
 
-def label_policy(labels: dict[str, Any]) -> Path:
+def label_policy(labels: dict[str, Any], recoveries: dict[str, Any]) -> Path:
     """The default recipe's merged policy with dataset labels ``labels`` (``PrepareConfig``
-    fields), trained when missing.
+    fields, and ``recoveries``: a count of recovery episodes), trained when missing.
 
     The default labels give the default policy itself; others relabel the default dataset's
-    episodes (a copy beside it) and fine-tune the same pre-trained base.
+    episodes (a copy beside it) and fine-tune the same pre-trained base. With ``recoveries``
+    the copy also holds that many of the operator's episodes from states the same labels'
+    policy visited (:func:`recovery_starts`, settings ``recoveries``).
     """
     from litevla.config import from_mapping
     from litevla.data.prepare import PrepareConfig, prepare_dataset
     from litevla.recipe import default_policy, ensure_default_dataset, train_policy
+    from litevla.sim.record import record_recoveries
     from litevla.training.config import TrainConfig
 
-    prepare = from_mapping(PrepareConfig(), labels)
-    if prepare == PrepareConfig():
+    count = labels.get("recoveries", 0)
+    prepare = from_mapping(PrepareConfig(), {k: v for k, v in labels.items() if k != "recoveries"})
+    if prepare == PrepareConfig() and not count:
         return default_policy() / "merged"
     default = TrainConfig()
     horizon_s, plan_actions = prepare.chunk_horizon_s, prepare.plan_actions
     suffix = f"_horizon_{horizon_s:g}s" + (f"_plan{plan_actions}" if plan_actions > 1 else "")
     suffix += f"_lookahead_{prepare.lookahead_s:g}s" if prepare.lookahead_s else ""
+    suffix += f"_dagger{count}" if count else ""
     dataset = default.dataset.with_name(default.dataset.name + suffix)
     out = default.out.with_name(default.out.name + suffix)
     if not (out / "merged" / "config.json").exists():
         if not (dataset / "samples.parquet").exists():
+            starts = []
+            if count:
+                without = {k: v for k, v in labels.items() if k != "recoveries"}
+                starts = recovery_starts(label_policy(without, recoveries), count, recoveries)
             ensure_default_dataset(default.dataset)
             shutil.rmtree(dataset, ignore_errors=True)
             shutil.copytree(default.dataset / "episodes", dataset / "episodes")
+            if starts:
+                made = record_recoveries(dataset, starts, recoveries["duration_s"])
+                print(f"recorded {made.episodes} recovery episodes, {made.frames} frames")
             print(prepare_dataset(dataset, prepare).summary())
         train_policy(replace(default, dataset=dataset, out=out))
     return out / "merged"
+
+
+def recovery_starts(checkpoint: Path, count: int, settings: dict[str, Any]) -> list[Any]:
+    """``count`` (arena seed, pose) pairs drawn from where ``checkpoint`` drove: the policy in
+    the training arenas ``settings["arenas"]`` under ``settings["execution"]``, each answer
+    arriving after a latency drawn from ``settings["latencies_s"]``, a pose every
+    ``settings["every_s"]`` of its drives (the start left out), ``count`` of them at random."""
+    from litevla.control import ExecutorConfig
+    from litevla.runtime import PolicyConfig, load_policy
+    from litevla.sim.evaluate import EvalConfig, evaluate
+    from litevla.sim.robot import Pose
+
+    latencies = tuple(float(x) for x in settings["latencies_s"])
+    executor = ExecutorConfig(execution=settings["execution"]).covering(max(latencies))
+    config = EvalConfig(executor=executor, latency_s=latencies)
+    policy = load_policy(PolicyConfig(backend="torch", checkpoint=checkpoint, threads=1))
+    report = evaluate(lambda sim: policy, range(*settings["arenas"]), config, progress=False)
+    print(f"recovery starts from {checkpoint}: {report.summary()}", flush=True)
+    step = config.ticks(settings["every_s"])
+    visited = [
+        (episode.seed, Pose(*episode.trajectory[tick]))
+        for episode in report.episodes
+        for tick in range(step, len(episode.trajectory), step)
+    ]
+    rng = np.random.default_rng(settings["seed"])
+    return [visited[i] for i in sorted(rng.choice(len(visited), count, replace=False))]
 
 
 def _cell(report: Any) -> dict[str, Any]:
@@ -121,7 +161,8 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
         policy_id = policy_name(labels)
         if names and policy_id not in names:
             continue
-        checkpoint = label_policy(labels)
+        recoveries = {**config["recoveries"], "latencies_s": config["latencies_s"]}
+        checkpoint = label_policy(labels, recoveries)
         final = json.loads((checkpoint.parent / "metadata.json").read_text())["final"]
         results["policies"][policy_id] = {
             "labels": labels,
@@ -274,7 +315,9 @@ def describe(labels: dict[str, Any]) -> str:
     else:
         text = f"plans of up to {plan_actions} actions, horizon {horizon_s:g} s"
     lookahead_s = labels.get("lookahead_s", 0)
-    return text + (f", labelled {lookahead_s:g} s after the frame" if lookahead_s else "")
+    text += f", labelled {lookahead_s:g} s after the frame" if lookahead_s else ""
+    count = labels.get("recoveries", 0)
+    return text + (f", {count} recovery episodes" if count else "")
 
 
 def _fmt(cell: dict[str, Any]) -> str:

@@ -7,8 +7,8 @@ from generators seeded by the episode seed: a seed records the same episode ever
 """
 
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from litevla.data.recorder import EpisodeRecorder
 from litevla.sim.operator import Operator, OperatorConfig
-from litevla.sim.robot import TurtleBotSim
+from litevla.sim.robot import Pose, TurtleBotSim
 from litevla.sim.world import SimConfig
 
 OPERATOR_STREAM, STAMP_STREAM = 1, 2
@@ -187,6 +187,50 @@ def record_dataset(
             commands += result.commands
             successes += result.success
             progress.set_postfix(episodes=f"{i + 1}/{episodes}", successes=successes)
+    seconds = time.perf_counter() - start
+    return RecordSummary(
+        episodes=episodes,
+        frames=frames,
+        commands=commands,
+        seconds=seconds,
+        frames_per_second=frames / seconds if seconds > 0 else 0.0,
+        successes=successes,
+    )
+
+
+def record_recoveries(
+    out: Path,
+    starts: Iterable[tuple[int, Pose]],
+    duration_s: float,
+    config: RecordConfig = RecordConfig(),
+    first_index: int = 1000,
+) -> RecordSummary:
+    """Record the operator driving for ``duration_s`` from each (arena seed, pose) of
+    ``starts``: its labels for states a learned policy visited (one round of DAgger, Ross et
+    al. 2011).
+
+    A policy trained on the operator's own episodes never sees the states its mistakes lead
+    to (beside the target but facing away, close to a wall), so it does not know what to do
+    there, least of all when each answer comes seconds late and a plan runs open loop. These
+    episodes label such states with what the operator does from them. They are training
+    episodes (``split: train`` in their meta.json), so the validation frames remain the
+    operator's own, numbered from ``first_index``, clear of a recorded dataset's own.
+    """
+    start = time.perf_counter()
+    short = replace(config, time_limit_s=duration_s)
+    frames = commands = successes = episodes = 0
+    for index, (seed, pose) in enumerate(starts, start=first_index):
+        with TurtleBotSim(seed, config.sim) as sim:
+            sim.place(pose.x, pose.y, pose.yaw)
+            meta = {**episode_meta(sim, seed, config), "start_pose": [pose.x, pose.y, pose.yaw]}
+            episode_dir = Path(out) / "episodes" / f"episode_{index:06d}"
+            with EpisodeRecorder(episode_dir, {**meta, "split": "train", "recovery": True}) as rec:
+                result = drive_episode(sim, rec, seed * 1000 + index, short)  # its own noise
+                rec.close(**result.final_meta())
+        episodes += 1
+        frames += result.frames
+        commands += result.commands
+        successes += result.success
     seconds = time.perf_counter() - start
     return RecordSummary(
         episodes=episodes,

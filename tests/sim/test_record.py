@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from litevla.sim.record import RecordConfig, drive_episode, record_dataset
-from litevla.sim.robot import TurtleBotSim
+from litevla.sim.record import RecordConfig, drive_episode, record_dataset, record_recoveries
+from litevla.sim.robot import Pose, TurtleBotSim
 from litevla.sim.world import SimConfig
 
 SMALL = RecordConfig(
@@ -86,3 +86,22 @@ def test_record_dataset_writes_episodes_with_the_real_recorder(tmp_path: Path) -
         frames += meta["num_frames"]
         assert len(list((episode / "frames").glob("*.png"))) == meta["num_frames"]
     assert summary.frames == frames
+
+
+def test_recoveries_start_at_the_given_poses_and_are_training_episodes(tmp_path: Path) -> None:
+    config = RecordConfig(sim=SimConfig(image_height=48, image_width=64), show_progress=False)
+    starts = []
+    for seed in (40, 41):
+        with TurtleBotSim(seed, config.sim) as sim:
+            x, y, yaw = sim.arena.start_pose
+        starts.append((seed, Pose(x, y, yaw + 1.0)))  # not where the arena's episode starts
+    summary = record_recoveries(tmp_path, starts, duration_s=1.0, config=config, first_index=7)
+    assert summary.episodes == 2 and summary.commands == 2 * 20
+    names = sorted(path.name for path in (tmp_path / "episodes").iterdir())
+    assert names == ["episode_000007", "episode_000008"]
+    for (seed, pose), name in zip(starts, names, strict=True):
+        meta = json.loads((tmp_path / "episodes" / name / "meta.json").read_text())
+        assert meta["complete"] is True and meta["seed"] == seed
+        assert meta["split"] == "train" and meta["recovery"] is True
+        assert meta["start_pose"] == [pose.x, pose.y, pose.yaw]
+        assert meta["trajectory"][0] == pytest.approx([pose.x, pose.y, pose.yaw], abs=1e-3)
