@@ -62,6 +62,18 @@ class RecordSummary:
     frames_per_second: float
     successes: int
 
+    @classmethod
+    def of(cls, results: list["EpisodeResult"], seconds: float) -> "RecordSummary":
+        frames = sum(result.frames for result in results)
+        return cls(
+            episodes=len(results),
+            frames=frames,
+            commands=sum(result.commands for result in results),
+            seconds=seconds,
+            frames_per_second=frames / seconds if seconds > 0 else 0.0,
+            successes=sum(result.success for result in results),
+        )
+
 
 @dataclass(frozen=True)
 class EpisodeResult:
@@ -168,7 +180,7 @@ def record_dataset(
 ) -> RecordSummary:
     """Record `episodes` episodes into `out/episodes/episode_XXXXXX`; episode i uses seed+i."""
     start = time.perf_counter()
-    frames = commands = successes = 0
+    results: list[EpisodeResult] = []
     with tqdm(
         total=None, unit="frame", desc="recording", disable=not config.show_progress
     ) as progress:
@@ -181,21 +193,11 @@ def record_dataset(
                     episode_meta(sim, episode_seed, config),
                 ) as recorder,
             ):
-                result = drive_episode(sim, recorder, episode_seed, config, progress.update)
-                recorder.close(**result.final_meta())
-            frames += result.frames
-            commands += result.commands
-            successes += result.success
+                results.append(drive_episode(sim, recorder, episode_seed, config, progress.update))
+                recorder.close(**results[-1].final_meta())
+            successes = sum(result.success for result in results)
             progress.set_postfix(episodes=f"{i + 1}/{episodes}", successes=successes)
-    seconds = time.perf_counter() - start
-    return RecordSummary(
-        episodes=episodes,
-        frames=frames,
-        commands=commands,
-        seconds=seconds,
-        frames_per_second=frames / seconds if seconds > 0 else 0.0,
-        successes=successes,
-    )
+    return RecordSummary.of(results, time.perf_counter() - start)
 
 
 def record_recoveries(
@@ -218,25 +220,13 @@ def record_recoveries(
     """
     start = time.perf_counter()
     short = replace(config, time_limit_s=duration_s)
-    frames = commands = successes = episodes = 0
+    results: list[EpisodeResult] = []
     for index, (seed, pose) in enumerate(starts, start=first_index):
         with TurtleBotSim(seed, config.sim) as sim:
             sim.place(pose.x, pose.y, pose.yaw)
             meta = {**episode_meta(sim, seed, config), "start_pose": [pose.x, pose.y, pose.yaw]}
             episode_dir = Path(out) / "episodes" / f"episode_{index:06d}"
             with EpisodeRecorder(episode_dir, {**meta, "split": "train", "recovery": True}) as rec:
-                result = drive_episode(sim, rec, seed * 1000 + index, short)  # its own noise
-                rec.close(**result.final_meta())
-        episodes += 1
-        frames += result.frames
-        commands += result.commands
-        successes += result.success
-    seconds = time.perf_counter() - start
-    return RecordSummary(
-        episodes=episodes,
-        frames=frames,
-        commands=commands,
-        seconds=seconds,
-        frames_per_second=frames / seconds if seconds > 0 else 0.0,
-        successes=successes,
-    )
+                results.append(drive_episode(sim, rec, seed * 1000 + index, short))  # own noise
+                rec.close(**results[-1].final_meta())
+    return RecordSummary.of(results, time.perf_counter() - start)
