@@ -42,9 +42,23 @@ def forward_then_stall(config):
     return Scripted("forward_0.1_5.0s", healthy=10, then="stall")
 
 
-def plan_then_stall(config):
-    """A plan on the first query after the warm-up, then a query that never returns."""
-    return Scripted(PLAN, healthy=2, then="stall")
+class PlanOnGo(Scripted):
+    """``stop`` until the file ``LITEVLA_TEST_GO_FILE`` exists, then ``PLAN`` once, then a query
+    that never returns. The test creates the file once its listeners have received the node's
+    messages: a plan published while discovery is still under way would be lost to them."""
+
+    def __init__(self) -> None:
+        super().__init__(PLAN, healthy=1, then="stall")
+
+    def predict(self, image, instruction):
+        if not os.path.exists(os.environ["LITEVLA_TEST_GO_FILE"]):
+            time.sleep(0.05)
+            return prediction_from_text("stop", {"total": 0.05})
+        return super().predict(image, instruction)
+
+
+def plan_on_go(config):
+    return PlanOnGo()
 
 
 PLAN = "turn_left_0.5_1.0s forward_0.1_1.0s stop"

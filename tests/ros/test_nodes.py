@@ -14,6 +14,7 @@ from std_msgs.msg import String
 from litevla.data.prepare import prepare_dataset
 from litevla.ros.convert import image_to_rgb, stamp_ns
 from litevla.ros.parameters import STATUS_TOPIC
+from tests.ros.fakes import PLAN
 
 CONTROL_PERIOD_S = 0.05
 OPEN_ARENA = 1001
@@ -92,13 +93,21 @@ def test_a_policy_exception_stops_the_robot_within_two_control_periods(ros, tmp_
     assert "policy failed, stopping" in ros.log("infer")
 
 
-def test_a_plan_runs_its_actions_in_order_at_the_control_rate(ros):
+def test_a_plan_runs_its_actions_in_order_at_the_control_rate(ros, tmp_path):
+    go = tmp_path / "go"
+    ros.env["LITEVLA_TEST_GO_FILE"] = str(go)
     ros.listen("/cmd_vel", Twist)
     ros.listen("/litevla/action", String)
     ros.start("bridge", "sim_bridge", seed=OPEN_ARENA)
-    ros.start("infer", "infer_node", backend="tests.ros.fakes:plan_then_stall", stale_timeout_s=5.0)
-    ros.wait_for("/litevla/action", 1, timeout_s=60)  # the plan; the next query never returns
-    time.sleep(3.0)  # 1 s of turning, 1 s of driving, then the plan's stop
+    ros.start("infer", "infer_node", backend="tests.ros.fakes:plan_on_go", stale_timeout_s=5.0)
+    ros.wait_for("/litevla/action", 1, timeout_s=60)  # stops, until both listeners hear them
+    ros.wait_for("/cmd_vel", 1, timeout_s=60)
+    go.touch()
+    deadline = time.time() + 30
+    while PLAN not in [msg.data for _, msg in ros.messages("/litevla/action")]:
+        assert time.time() < deadline, f"no plan on /litevla/action\n{ros.log_tails()}"
+        time.sleep(0.05)
+    time.sleep(3.0)  # 1 s of turning, 1 s of driving, then the plan's stop; the next query stalls
     commands = [(msg.linear.x, msg.angular.z) for _, msg in ros.messages("/cmd_vel")]
     moving = [c for c in commands if c != (0.0, 0.0)]
     assert moving and moving == sorted(moving, key=lambda c: c[0]), "the turn, then the drive"
