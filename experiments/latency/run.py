@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import textwrap
 import time
 from dataclasses import replace
 from datetime import UTC, datetime
@@ -301,7 +302,8 @@ def plot(results: dict[str, Any], path: Path) -> None:
                 axis.set_xscale("log")
                 axis.set_ylabel(label)
                 if row == 0:
-                    axis.set_title(describe(results["policies"][policy]["labels"]), fontsize=9)
+                    words = describe(results["policies"][policy]["labels"])
+                    axis.set_title(f"{policy}: " + textwrap.fill(words, 30), fontsize=8)
                 if row == len(rows) - 1:
                     axis.set_xlabel("latency (s; 0 drawn at 0.05)")
         axes[0][0].legend(fontsize=8)
