@@ -20,7 +20,7 @@ from dataclasses import replace
 from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -28,6 +28,9 @@ import yaml
 from experiments import sweep
 from litevla.figures import saved_figure
 from litevla.runs import EXPERIMENTS
+
+if TYPE_CHECKING:
+    from litevla.sim.robot import Pose
 
 HERE = Path(__file__).resolve().parent
 RESULTS = EXPERIMENTS / "latency" / "results.json"
@@ -57,14 +60,15 @@ def default_policy_name() -> str:
     return policy_name({"chunk_horizon_s": PrepareConfig().chunk_horizon_s})
 
 
-def label_policy(labels: dict[str, Any], recoveries: dict[str, Any]) -> Path:
+def label_policy(labels: dict[str, Any], recovery: dict[str, Any]) -> Path:
     """The default recipe's merged policy with dataset labels ``labels`` (``PrepareConfig``
     fields, and ``recoveries``: a count of recovery episodes), trained when missing.
 
     The default labels give the default policy itself; others relabel the default dataset's
     episodes (a copy beside it) and fine-tune the same pre-trained base. With ``recoveries``
     the copy also holds that many of the operator's episodes from states the same labels'
-    policy visited (:func:`recovery_starts`, settings ``recoveries``).
+    policy visited (:func:`recovery_starts` with the settings ``recovery``). The folders are
+    named by the count alone: other ``recovery`` settings need the old folders removed.
     """
     from litevla.config import from_mapping
     from litevla.data.prepare import PrepareConfig, prepare_dataset
@@ -73,7 +77,8 @@ def label_policy(labels: dict[str, Any], recoveries: dict[str, Any]) -> Path:
     from litevla.training.config import TrainConfig
 
     count = labels.get("recoveries", 0)
-    prepare = from_mapping(PrepareConfig(), {k: v for k, v in labels.items() if k != "recoveries"})
+    without = {key: value for key, value in labels.items() if key != "recoveries"}
+    prepare = from_mapping(PrepareConfig(), without)
     if prepare == PrepareConfig() and not count:
         return default_policy() / "merged"
     default = TrainConfig()
@@ -87,23 +92,24 @@ def label_policy(labels: dict[str, Any], recoveries: dict[str, Any]) -> Path:
         if not (dataset / "samples.parquet").exists():
             starts = []
             if count:
-                without = {k: v for k, v in labels.items() if k != "recoveries"}
-                starts = recovery_starts(label_policy(without, recoveries), count, recoveries)
+                starts = recovery_starts(label_policy(without, recovery), count, recovery)
             ensure_default_dataset(default.dataset)
             shutil.rmtree(dataset, ignore_errors=True)
             shutil.copytree(default.dataset / "episodes", dataset / "episodes")
             if starts:
-                made = record_recoveries(dataset, starts, recoveries["duration_s"])
+                made = record_recoveries(dataset, starts, recovery["duration_s"])
                 print(f"recorded {made.episodes} recovery episodes, {made.frames} frames")
             print(prepare_dataset(dataset, prepare).summary())
         train_policy(replace(default, dataset=dataset, out=out))
     return out / "merged"
 
 
-def recovery_starts(checkpoint: Path, count: int, settings: dict[str, Any]) -> list[Any]:
+def recovery_starts(
+    checkpoint: Path, count: int, settings: dict[str, Any]
+) -> list[tuple[int, Pose]]:
     """``count`` (arena seed, pose) pairs drawn from where ``checkpoint`` drove: the policy in
-    the training arenas ``settings["arenas"]`` under ``settings["execution"]``, each answer
-    arriving after a latency drawn from ``settings["latencies_s"]``, a pose every
+    the arenas ``settings["arenas"]`` (the default dataset's) under ``settings["execution"]``,
+    each answer arriving after a latency drawn from ``settings["latencies_s"]``; a pose every
     ``settings["every_s"]`` of its drives (the start left out), ``count`` of them at random."""
     from litevla.control import ExecutorConfig
     from litevla.runtime import PolicyConfig, load_policy
@@ -122,6 +128,12 @@ def recovery_starts(checkpoint: Path, count: int, settings: dict[str, Any]) -> l
         for episode in report.episodes
         for tick in range(step, len(episode.trajectory), step)
     ]
+    if len(visited) < count:
+        raise ValueError(
+            f"{checkpoint} passed {len(visited)} states (one every {settings['every_s']} s) in "
+            f"arenas {settings['arenas']}, fewer than the {count} recoveries asked for; lower "
+            "the count or every_s"
+        )
     rng = np.random.default_rng(settings["seed"])
     return [visited[i] for i in sorted(rng.choice(len(visited), count, replace=False))]
 
@@ -158,12 +170,12 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
         partial(_drive, OraclePolicy, seeds, at_once, "operator"),
     )
     results: dict[str, Any] = {"operator": operator, "policies": {}, "cells": []}
+    recovery = {**config.get("recovery", {}), "latencies_s": config["latencies_s"]}
     for labels in config["policies"]:
         policy_id = policy_name(labels)
         if names and policy_id not in names:
             continue
-        recoveries = {**config["recoveries"], "latencies_s": config["latencies_s"]}
-        checkpoint = label_policy(labels, recoveries)
+        checkpoint = label_policy(labels, recovery)
         final = json.loads((checkpoint.parent / "metadata.json").read_text())["final"]
         results["policies"][policy_id] = {
             "labels": labels,

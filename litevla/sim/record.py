@@ -53,7 +53,7 @@ class RecordConfig:
 
 @dataclass(frozen=True)
 class RecordSummary:
-    """What `record_dataset` wrote and how fast (seconds are wall-clock)."""
+    """What `record_dataset` or `record_recoveries` wrote and how fast (seconds are wall-clock)."""
 
     episodes: int
     frames: int
@@ -64,6 +64,7 @@ class RecordSummary:
 
     @classmethod
     def of(cls, results: list["EpisodeResult"], seconds: float) -> "RecordSummary":
+        """The totals of ``results``, recorded in ``seconds``."""
         frames = sum(result.frames for result in results)
         return cls(
             episodes=len(results),
@@ -215,8 +216,9 @@ def record_recoveries(
     to (beside the target but facing away, close to a wall), so it does not know what to do
     there, least of all when each answer comes seconds late and a plan runs open loop. These
     episodes label such states with what the operator does from them. They are training
-    episodes (``split: train`` in their meta.json), so the validation frames remain the
-    operator's own, numbered from ``first_index``, clear of a recorded dataset's own.
+    episodes (``split: train`` in their meta.json), so no validation frame is one of them.
+    They are numbered from ``first_index``, clear of a recorded dataset's own episodes.
+    A frame whose label window outlasts ``duration_s`` gets a plan cut short at the end.
     """
     start = time.perf_counter()
     short = replace(config, time_limit_s=duration_s)
