@@ -146,6 +146,22 @@ def test_latency_policy_names_and_descriptions_tell_chunks_from_plans():
     assert latency.describe(recovering).endswith(", 150 recovery episodes")
 
 
+def test_recovery_states_leave_out_the_start_and_are_drawn_reproducibly():
+    latency = load("latency")
+    waiting = [(0.0, 0.0, 0.0)] * 10  # a slow policy standing at its start
+    moving = [(0.1 * tick, 0.0, 0.0) for tick in range(1, 11)]
+    drives = [(7, waiting + moving), (8, waiting)]
+    every_state = latency.draw_states(drives, every=2, count=5, seed=0)
+    assert [seed for seed, _ in every_state] == [7] * 5
+    assert [pose.x for _, pose in every_state] == pytest.approx([0.1, 0.3, 0.5, 0.7, 0.9])
+    some = latency.draw_states(drives, every=2, count=3, seed=0)
+    assert some == latency.draw_states(drives, every=2, count=3, seed=0)
+    assert len(some) == 3 and all(state in every_state for state in some)
+    assert [pose.x for _, pose in some] == sorted(pose.x for _, pose in some)
+    with pytest.raises(ValueError, match=r"5 states away from their start.*fewer than the 6"):
+        latency.draw_states(drives, every=2, count=6, seed=0)
+
+
 def test_latency_bars_compare_with_no_latency_and_with_the_operator():
     latency = load("latency")
     default = latency_results({("replace_on_arrival", 0): (1.0, 0.0, 4.0)}, "h0.5")["cells"]

@@ -7,23 +7,21 @@ executions: [stop_and_wait, replace_on_arrival, latency_aware]
 # One tiny policy per label setting (PrepareConfig fields, and `recoveries`: see `recovery`):
 # the default recipe with its own labels, the others on the default dataset's episodes
 # relabelled. plan_actions > 1 answers a plan: the operator's next runs within the horizon, one
-# action each. lookahead_s labels each frame with the operator's command that much later: the
-# answer of a policy that needs that long names what to do when it arrives.
+# action each.
 policies:
   - {chunk_horizon_s: 0.5}
   - {chunk_horizon_s: 1.0}
   - {chunk_horizon_s: 2.0}
-  - {chunk_horizon_s: 1.5, plan_actions: 2}
-  - {chunk_horizon_s: 1.0, lookahead_s: 1.0}   # labelled for an answer 1 s after its frame
   - {chunk_horizon_s: 3.0, plan_actions: 2}    # a plan that outlasts two 1 s queries
   - {chunk_horizon_s: 3.0, plan_actions: 2, recoveries: 150}  # and the operator's recoveries
 recovery:                 # a policy's `recoveries`: the operator's episodes from states the same
-  arenas: [0, 80]         # labels' policy visited in the default dataset's arenas (both splits),
-  execution: latency_aware  # each answer arriving after one of latencies_s (drawn per query);
-  every_s: 1.0            # a state every second of its drives, `recoveries` of them at random,
-  duration_s: 3.0         # the operator driving this long from each (one round of DAgger)
-  seed: 0
-# Tried and left out, since the tiny policy collided already at 0 s (README.md): two actions
-# within 2.5 s, four within 3.0 s (on the former tiny base, as was two within 3.0 s).
+  execution: latency_aware  # labels' policy visited in the default dataset's training arenas,
+  every_s: 1.0            # each answer arriving after one of latencies_s (drawn per query); a
+  duration_s: 3.0         # state every second away from the start, `recoveries` of them at
+  seed: 0                 # random, the operator's frames for this long from each (one round of
+                          # DAgger), its commands for the labels' horizon longer
+# Tried and left out (README.md): two actions within 1.5 s, and 1 s chunks labelled 1 s after
+# the frame (lookahead_s: 1.0), both below one action per answer on the current base; two
+# actions within 2.5 s and four within 3.0 s, which collided already at 0 s on the former base.
 eval:                     # EvalConfig fields shared by every cell
   time_limit_s: 60.0

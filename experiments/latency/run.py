@@ -16,6 +16,7 @@ import os
 import shutil
 import textwrap
 import time
+from collections.abc import Sequence
 from dataclasses import replace
 from datetime import UTC, datetime
 from functools import partial
@@ -67,8 +68,8 @@ def label_policy(labels: dict[str, Any], recovery: dict[str, Any]) -> Path:
     The default labels give the default policy itself; others relabel the default dataset's
     episodes (a copy beside it) and fine-tune the same pre-trained base. With ``recoveries``
     the copy also holds that many of the operator's episodes from states the same labels'
-    policy visited (:func:`recovery_starts` with the settings ``recovery``). The folders are
-    named by the count alone: other ``recovery`` settings need the old folders removed.
+    policy visited (:func:`recovery_starts` with the settings ``recovery``). The copy's
+    ``recipe.json`` names what it was made from: other settings make it and its policy again.
     """
     from litevla.config import from_mapping
     from litevla.data.prepare import PrepareConfig, prepare_dataset
@@ -88,6 +89,12 @@ def label_policy(labels: dict[str, Any], recovery: dict[str, Any]) -> Path:
     suffix += f"_dagger{count}" if count else ""
     dataset = default.dataset.with_name(default.dataset.name + suffix)
     out = default.out.with_name(default.out.name + suffix)
+    recipe = {"labels": labels, "recovery": recovery if count else None}
+    made_from = dataset / "recipe.json"
+    if made_from.exists() and json.loads(made_from.read_text()) != recipe:
+        print(f"{dataset} was made with other settings; making it and {out} again", flush=True)
+        shutil.rmtree(dataset)
+        shutil.rmtree(out, ignore_errors=True)
     if not (out / "merged" / "config.json").exists():
         if not (dataset / "samples.parquet").exists():
             starts = []
@@ -97,44 +104,72 @@ def label_policy(labels: dict[str, Any], recovery: dict[str, Any]) -> Path:
             shutil.rmtree(dataset, ignore_errors=True)
             shutil.copytree(default.dataset / "episodes", dataset / "episodes")
             if starts:
-                made = record_recoveries(dataset, starts, recovery["duration_s"])
+                window_s = prepare.chunk_horizon_s + prepare.lookahead_s
+                made = record_recoveries(dataset, starts, recovery["duration_s"], window_s)
                 print(f"recorded {made.episodes} recovery episodes, {made.frames} frames")
             print(prepare_dataset(dataset, prepare).summary())
+            made_from.write_text(json.dumps(recipe, indent=2) + "\n")
         train_policy(replace(default, dataset=dataset, out=out))
     return out / "merged"
+
+
+def training_arenas(dataset: Path) -> list[int]:
+    """The arena seeds of a prepared dataset's training episodes (its ``manifest.json``)."""
+    names = json.loads((dataset / "manifest.json").read_text())["split"]["train"]
+    return sorted(
+        json.loads((dataset / "episodes" / name / "meta.json").read_text())["seed"]
+        for name in names
+    )
 
 
 def recovery_starts(
     checkpoint: Path, count: int, settings: dict[str, Any]
 ) -> list[tuple[int, Pose]]:
     """``count`` (arena seed, pose) pairs drawn from where ``checkpoint`` drove: the policy in
-    the arenas ``settings["arenas"]`` (the default dataset's) under ``settings["execution"]``,
-    each answer arriving after a latency drawn from ``settings["latencies_s"]``; a pose every
-    ``settings["every_s"]`` of its drives (the start left out), ``count`` of them at random."""
+    the arenas of the default dataset's training split (none of the validation frames' arenas)
+    under ``settings["execution"]``, each answer arriving after a latency drawn from
+    ``settings["latencies_s"]``; :func:`draw_states` picks the poses."""
     from litevla.control import ExecutorConfig
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import EvalConfig, evaluate
-    from litevla.sim.robot import Pose
+    from litevla.training.config import TrainConfig
 
     latencies = tuple(float(x) for x in settings["latencies_s"])
     executor = ExecutorConfig(execution=settings["execution"]).covering(max(latencies))
     config = EvalConfig(executor=executor, latency_s=latencies)
     policy = load_policy(PolicyConfig(backend="torch", checkpoint=checkpoint, threads=1))
-    report = evaluate(lambda sim: policy, range(*settings["arenas"]), config, progress=False)
+    arenas = training_arenas(TrainConfig().dataset)
+    report = evaluate(lambda sim: policy, arenas, config, progress=False)
     print(f"recovery starts from {checkpoint}: {report.summary()}", flush=True)
-    step = config.ticks(settings["every_s"])
-    visited = [
-        (episode.seed, Pose(*episode.trajectory[tick]))
-        for episode in report.episodes
-        for tick in range(step, len(episode.trajectory), step)
-    ]
+    drives = [(episode.seed, episode.trajectory) for episode in report.episodes]
+    return draw_states(drives, config.ticks(settings["every_s"]), count, settings["seed"])
+
+
+def draw_states(
+    drives: list[tuple[int, Sequence[tuple[float, float, float]]]],
+    every: int,
+    count: int,
+    seed: int,
+) -> list[tuple[int, Pose]]:
+    """``count`` (arena seed, pose) pairs at random, in drive order, from the poses every
+    ``every`` ticks of each (arena seed, trajectory) drive, leaving out those still at the
+    drive's start (where a slow policy waits for its first answer): the operator's own
+    episodes start there already."""
+    from litevla.sim.robot import Pose
+
+    visited = []
+    for seed, trajectory in drives:
+        start = np.asarray(trajectory[0])
+        for pose in trajectory[every::every]:
+            if not np.allclose(pose, start, atol=1e-3):
+                visited.append((seed, Pose(*pose)))
     if len(visited) < count:
         raise ValueError(
-            f"{checkpoint} passed {len(visited)} states (one every {settings['every_s']} s) in "
-            f"arenas {settings['arenas']}, fewer than the {count} recoveries asked for; lower "
-            "the count or every_s"
+            f"the drives passed {len(visited)} states away from their start (one every {every} "
+            f"ticks) in {len(drives)} arenas, fewer than the {count} recoveries asked for; "
+            "lower the count or every_s"
         )
-    rng = np.random.default_rng(settings["seed"])
+    rng = np.random.default_rng(seed)
     return [visited[i] for i in sorted(rng.choice(len(visited), count, replace=False))]
 
 

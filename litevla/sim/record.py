@@ -6,6 +6,7 @@ pipeline meets the same synchronisation problem as with a ROS 2 bag. All randomn
 from generators seeded by the episode seed: a seed records the same episode every time.
 """
 
+import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
@@ -133,12 +134,15 @@ def drive_episode(
     seed: int,
     config: RecordConfig,
     on_frame: Callable[[], object] | None = None,
+    frames_until_s: float = math.inf,
 ) -> EpisodeResult:
     """Let the operator drive `sim` and feed both streams to `recorder` until it is done.
 
     Each teleop tick first takes the camera frame (when one is due), then the operator's
     command for what it sees, then advances the physics by one teleop period.
     `on_frame`, if given, is called after every stored frame (progress reporting).
+    No frame is stored from sim time `frames_until_s` on, while the commands go on until the
+    operator is done or `config.time_limit_s`: they label the last frames' future.
     """
     operator = Operator(sim, config.operator, np.random.default_rng([seed, OPERATOR_STREAM]))
     stamps = np.random.default_rng([seed, STAMP_STREAM])
@@ -155,7 +159,11 @@ def drive_episode(
         if tick % frame_every == 0:
             pose = sim.pose()
             trajectory.append((pose.x, pose.y, pose.yaw))
-        if tick % frame_every == 0 and stamps.random() >= config.frame_drop_prob:
+        if (
+            tick % frame_every == 0
+            and stamps.random() >= config.frame_drop_prob
+            and sim.time_s < frames_until_s
+        ):
             recorder.add_frame(sim.render(), stamp())
             frames += 1
             if on_frame is not None:
@@ -205,30 +213,43 @@ def record_recoveries(
     out: Path,
     starts: Iterable[tuple[int, Pose]],
     duration_s: float,
+    label_window_s: float,
     config: RecordConfig = RecordConfig(),
     first_index: int = 1000,
 ) -> RecordSummary:
-    """Record the operator driving for ``duration_s`` from each (arena seed, pose) of
-    ``starts``: its labels for states a learned policy visited (one round of DAgger, Ross et
-    al. 2011).
+    """Record the operator driving from each (arena seed, pose) of ``starts``: its labels for
+    states a learned policy visited (one round of DAgger, Ross et al. 2011).
 
     A policy trained on the operator's own episodes never sees the states its mistakes lead
     to (beside the target but facing away, close to a wall), so it does not know what to do
     there, least of all when each answer comes seconds late and a plan runs open loop. These
-    episodes label such states with what the operator does from them. They are training
-    episodes (``split: train`` in their meta.json), so no validation frame is one of them.
-    They are numbered from ``first_index``, clear of a recorded dataset's own episodes.
-    A frame whose label window outlasts ``duration_s`` gets a plan cut short at the end.
+    episodes label such states with what the operator does from them: frames for
+    ``duration_s``, commands for ``label_window_s`` longer (the labels' horizon and lookahead),
+    so that the last frame's label is as whole as any frame's of an operator episode. They are
+    training episodes (``split: train`` in their meta.json), so no validation frame is one of
+    them, numbered from ``first_index``, clear of a recorded dataset's own episodes.
     """
     start = time.perf_counter()
-    short = replace(config, time_limit_s=duration_s)
+    drive = replace(config, time_limit_s=duration_s + label_window_s)
     results: list[EpisodeResult] = []
     for index, (seed, pose) in enumerate(starts, start=first_index):
+        operator_seed = seed * 1000 + index  # its own noise, not the arena's episode's
         with TurtleBotSim(seed, config.sim) as sim:
             sim.place(pose.x, pose.y, pose.yaw)
-            meta = {**episode_meta(sim, seed, config), "start_pose": [pose.x, pose.y, pose.yaw]}
+            meta = {
+                **episode_meta(sim, seed, config),
+                "start_pose": [pose.x, pose.y, pose.yaw],
+                "split": "train",
+                "recovery": {
+                    "operator_seed": operator_seed,
+                    "frames_s": duration_s,
+                    "label_window_s": label_window_s,
+                },
+            }
             episode_dir = Path(out) / "episodes" / f"episode_{index:06d}"
-            with EpisodeRecorder(episode_dir, {**meta, "split": "train", "recovery": True}) as rec:
-                results.append(drive_episode(sim, rec, seed * 1000 + index, short))  # own noise
-                rec.close(**results[-1].final_meta())
+            with EpisodeRecorder(episode_dir, meta) as recorder:
+                results.append(
+                    drive_episode(sim, recorder, operator_seed, drive, frames_until_s=duration_s)
+                )
+                recorder.close(**results[-1].final_meta())
     return RecordSummary.of(results, time.perf_counter() - start)
