@@ -162,8 +162,8 @@ def pi4_estimate(key: str) -> Measured:
 
 def latency(key: str) -> Measured:
     """The default policy's figures; the verdict of the policy that supports the claim best
-    (the bars held at 1 s, then the most success at the slowest latency, then the fewest
-    collisions there), named."""
+    (the most of its checks held, then the most success at the slowest latency, then the
+    fewest collisions there), named, with the checks it missed."""
     if not LATENCY_RESULTS.exists():
         return "not run", "not run yet", "`python -m experiments.latency.run`"
     results = json.loads(LATENCY_RESULTS.read_text())
@@ -171,12 +171,12 @@ def latency(key: str) -> Measured:
     def cells(name: str, execution: str) -> dict[float, dict]:
         return {c["latency_s"]: c for c in latency_run._cells(results, name, execution)}
 
-    def support(name: str) -> tuple[bool, float, float, str]:
+    def support(name: str) -> tuple[int, float, float, str, list[str]]:
         execution = latency_run.recommended(results, name)
-        holds = all(ok for _, ok in latency_run.bars(results, name, execution))
+        missed = [check for check, ok in latency_run.bars(results, name, execution) if not ok]
         by_latency = cells(name, execution)
         slowest = by_latency[max(by_latency)]
-        return holds, slowest["success_rate"], -slowest["collision_rate"], execution
+        return -len(missed), slowest["success_rate"], -slowest["collision_rate"], execution, missed
 
     default = latency_run.default_policy_name()
     default_execution = results["environment"]["default_execution"]
@@ -187,14 +187,16 @@ def latency(key: str) -> Measured:
     )
     supports = {name: support(name) for name in results["policies"]}
     best = max(supports, key=lambda name: supports[name][:3])
-    holds, slowest_success, _, execution = supports[best]
+    _, slowest_success, _, execution, missed = supports[best]
     slowest = max(cells(best, execution))
     verdict = (
         (
-            f"reproduced up to {latency_run.CHECKED_LATENCY_S:g} s; "
-            if holds
-            else f"not reproduced at {latency_run.CHECKED_LATENCY_S:g} s; "
+            f"not reproduced at {latency_run.CHECKED_LATENCY_S:g}-{latency_run.SLOW_LATENCY_S:g} s"
+            f" (missed: {'; '.join(missed)})"
+            if missed
+            else f"reproduced at {latency_run.CHECKED_LATENCY_S:g}-{latency_run.SLOW_LATENCY_S:g} s"
         )
+        + "; "
         + ("reproduced" if slowest_success >= 0.8 else "not reproduced")
         + f" at {slowest:g} s"
     )

@@ -91,8 +91,13 @@ def test_figure3_lists_every_roadmap_phase(tmp_path, monkeypatch):
         assert f"| {phase.number} | {phase.name} | `{phase.package}` |" in text
 
 
-def latency_results(cells, policy="h2"):
-    operator = {"success_rate": 1.0, "collision_rate": 0.05, "mean_time_to_target_s": 4.0}
+def latency_results(cells, policy="h2", operator_times=None):
+    operator = {
+        "success_rate": 1.0,
+        "collision_rate": 0.05,
+        "mean_time_to_target_s": 4.0,
+        "times_s": operator_times or {"1": 4.0, "2": 4.0},
+    }
     rows = []
     for (execution, latency), (success, collision, time_s, *extra) in cells.items():
         times_s = {"1": time_s, "2": time_s, **(extra[0] if extra else {})}
@@ -162,9 +167,8 @@ def test_recovery_states_leave_out_the_start_and_are_drawn_reproducibly():
         latency.draw_states(drives, every=2, count=6, seed=0)
 
 
-def test_latency_bars_compare_with_no_latency_and_with_the_operator():
+def test_latency_bars_compare_with_the_operator_without_latency():
     latency = load("latency")
-    default = latency_results({("replace_on_arrival", 0): (1.0, 0.0, 4.0)}, "h0.5")["cells"]
     cells = {
         ("latency_aware", 0): (1.0, 0.05, 8.0),  # slow already at 0 s: time is not its own
         ("latency_aware", 1.0): (0.85, 0.05, 5.9),
@@ -172,12 +176,10 @@ def test_latency_bars_compare_with_no_latency_and_with_the_operator():
     }
 
     def checks() -> list[bool]:
-        results = latency_results(cells)
-        results["cells"] += default
-        return [holds for _, holds in latency.bars(results, "h2", "latency_aware")]
+        return [holds for _, holds in latency.bars(latency_results(cells), "h2", "latency_aware")]
 
     assert checks() == [True, True, True, True]
-    cells[("latency_aware", 1.0)] = (0.85, 0.1, 6.1)  # 6.1 s > 1.5 x the default's 4.0 s
+    cells[("latency_aware", 1.0)] = (0.85, 0.1, 6.1)  # 6.1 s > 1.5 x the operator's 4.0 s
     assert checks() == [True, False, False, True]
     cells[("latency_aware", 2.5)] = (0.5, 0.1, 9.0)
     assert checks() == [True, False, False, False]
@@ -185,14 +187,12 @@ def test_latency_bars_compare_with_no_latency_and_with_the_operator():
 
 def test_latency_time_bar_compares_the_arenas_both_cells_reached():
     latency = load("latency")
-    default = latency_results({("replace_on_arrival", 0): (0.5, 0.0, 4.0, {"3": None})}, "h0.5")
     cells = {
         ("latency_aware", 0): (1.0, 0.0, 4.0),
         ("latency_aware", 1.0): (1.0, 0.0, 5.5, {"3": 30.0}),  # a long arena only it reached
         ("latency_aware", 2.5): (1.0, 0.0, 9.0),
     }
-    results = latency_results(cells)
-    results["cells"] += default["cells"]
+    results = latency_results(cells, operator_times={"1": 4.0, "2": 4.0, "3": None})
     assert [holds for _, holds in latency.bars(results, "h2", "latency_aware")][2]
     results["cells"][1]["times_s"]["2"] = 7.0  # (5.5 + 7.0) / 2 > 1.5 x 4.0
     assert not [holds for _, holds in latency.bars(results, "h2", "latency_aware")][2]

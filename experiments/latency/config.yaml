@@ -11,7 +11,6 @@ executions: [stop_and_wait, replace_on_arrival, latency_aware]
 policies:
   - {chunk_horizon_s: 0.5}
   - {chunk_horizon_s: 1.0}
-  - {chunk_horizon_s: 2.0}
   - {chunk_horizon_s: 3.0, plan_actions: 2}    # a plan that outlasts two 1 s queries
   - {chunk_horizon_s: 3.0, plan_actions: 2, recoveries: 150}  # and the operator's recoveries
 recovery:                 # a policy's `recoveries`: the operator's episodes from states the same
@@ -20,8 +19,9 @@ recovery:                 # a policy's `recoveries`: the operator's episodes fro
   duration_s: 3.0         # state every second away from the start, `recoveries` of them at
   seed: 0                 # random, the operator's frames for this long from each (one round of
                           # DAgger), its commands for the labels' horizon longer
-# Tried and left out (README.md): two actions within 1.5 s, and 1 s chunks labelled 1 s after
-# the frame (lookahead_s: 1.0), both below one action per answer on the current base; two
-# actions within 2.5 s and four within 3.0 s, which collided already at 0 s on the former base.
+# Measured before and left out of this run (README.md): 2 s chunks (like 1 s ones, but less
+# accurate), two actions within 1.5 s and 1 s chunks labelled 1 s after the frame
+# (lookahead_s: 1.0), both below one action per answer; two actions within 2.5 s and four
+# within 3.0 s, which collided already at 0 s on the former base.
 eval:                     # EvalConfig fields shared by every cell
   time_limit_s: 60.0

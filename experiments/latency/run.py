@@ -272,12 +272,6 @@ def recommended(results: dict[str, Any], policy: str) -> str:
     return min(executions, key=score)
 
 
-def no_latency_cell(results: dict[str, Any]) -> dict[str, Any]:
-    """The robot without latency: the default policy under the default execution policy at 0 s."""
-    default = _cells(results, default_policy_name(), results["environment"]["default_execution"])
-    return next(c for c in default if c["latency_s"] == 0)
-
-
 def paired_times(cell: dict[str, Any], reference: dict[str, Any]) -> tuple[float, float] | None:
     """Mean times to target of ``cell`` and ``reference`` over the arenas both reached.
 
@@ -297,14 +291,16 @@ def paired_times(cell: dict[str, Any], reference: dict[str, Any]) -> tuple[float
 def bars(results: dict[str, Any], policy: str, execution: str) -> list[tuple[str, bool]]:
     """The checks of the moving-while-reasoning claim on one policy and execution policy.
 
-    Time is compared with the robot without latency (:func:`no_latency_cell`), not with the
-    same policy at 0 s: a policy that already stands still at 0 s (``stop_and_wait``) or was
-    trained for a latency would otherwise pass by being slow everywhere.
+    Time is compared with the scripted operator's, answering at once in the same arenas: the
+    robot moving without latency. Not with the same policy at 0 s, since a policy that
+    already stands still there (``stop_and_wait``) or was trained for a latency would pass by
+    being slow everywhere, nor with the default policy at 0 s, which can dither for half a
+    minute in an arena and so let a stop-and-go policy pass.
     """
     by_latency = {c["latency_s"]: c for c in _cells(results, policy, execution)}
     at_zero, checked = by_latency[0], by_latency[CHECKED_LATENCY_S]
     operator = results["operator"]
-    times = paired_times(checked, no_latency_cell(results))
+    times = paired_times(checked, operator)
     slow = by_latency.get(SLOW_LATENCY_S)
     return [
         (f"success at {CHECKED_LATENCY_S:g} s >= 80%", checked["success_rate"] >= 0.8),
@@ -313,8 +309,13 @@ def bars(results: dict[str, Any], policy: str, execution: str) -> list[tuple[str
             checked["collision_rate"] <= operator["collision_rate"],
         ),
         (
-            f"time to target at {CHECKED_LATENCY_S:g} s <= 1.5x the default policy's at 0 s "
-            "(arenas both reached)",
+            f"time to target at {CHECKED_LATENCY_S:g} s <= 1.5x the operator's without latency "
+            + (
+                f"({times[0]:.1f} s against {times[1]:.1f} s, {times[0] / times[1]:.2f}x, over "
+                "the arenas both reached)"
+                if times
+                else "(no arena both reached)"
+            ),
             times is not None and times[0] <= 1.5 * times[1],
         ),
         (
