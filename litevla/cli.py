@@ -31,6 +31,20 @@ def _sim_record(args: argparse.Namespace) -> None:
     )
 
 
+def _sim_recover(args: argparse.Namespace) -> None:
+    from litevla.runtime import PolicyConfig, load_policy
+    from litevla.sim.dagger import RecoveryConfig, record_round
+
+    config = load_config(RecoveryConfig(), args.config, args.set)
+    policy = load_policy(PolicyConfig(backend=args.backend, checkpoint=args.policy))
+    drives, made = record_round(args.dataset, policy, config)
+    print(f"{args.policy} in the training arenas: {drives.summary()}")
+    print(
+        f"recorded {made.episodes} recovery episodes, {made.frames} frames -> {args.dataset}; "
+        f"prepare it again (litevla data prepare {args.dataset}) and train on it"
+    )
+
+
 def _sim_label_ceiling(args: argparse.Namespace) -> None:
     from litevla.sim.ceiling import label_ceiling
 
@@ -209,6 +223,17 @@ def build_parser() -> argparse.ArgumentParser:
     record.add_argument("--seed", type=int, default=0, help="arena seed of the first episode")
     record.add_argument("--out", type=Path, required=True, help="dataset folder to write")
     add_config_arguments(record, "RecordConfig")
+    recover = add(
+        sim,
+        "recover",
+        _sim_recover,
+        "a DAgger round: drive a policy in a dataset's training arenas, record the operator "
+        "from states it visited",
+    )
+    recover.add_argument("dataset", type=Path, help="prepared simulated dataset to add them to")
+    recover.add_argument("--policy", type=Path, required=True, help="merged checkpoint folder")
+    recover.add_argument("--backend", default="torch", choices=BACKENDS)
+    add_config_arguments(recover, "RecoveryConfig")
     ceiling = add(
         sim,
         "label-ceiling",

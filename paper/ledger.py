@@ -162,44 +162,38 @@ def pi4_estimate(key: str) -> Measured:
 
 def latency(key: str) -> Measured:
     """The default policy's figures; the verdict of the policy that supports the claim best
-    (the most of its checks held, then the most success at the slowest latency, then the
-    fewest collisions there), named, with the checks it missed."""
+    (``claim_policy``), named, with the checks it missed, in the sweep's arenas and in the
+    other arenas it was driven in again."""
     if not LATENCY_RESULTS.exists():
         return "not run", "not run yet", "`python -m experiments.latency.run`"
     results = json.loads(LATENCY_RESULTS.read_text())
 
-    def cells(name: str, execution: str) -> dict[float, dict]:
-        return {c["latency_s"]: c for c in latency_run._cells(results, name, execution)}
-
-    def support(name: str) -> tuple[int, float, float, str, list[str]]:
-        execution = latency_run.recommended(results, name)
-        missed = [check for check, ok in latency_run.bars(results, name, execution) if not ok]
-        by_latency = cells(name, execution)
-        slowest = by_latency[max(by_latency)]
-        return -len(missed), slowest["success_rate"], -slowest["collision_rate"], execution, missed
-
     default = latency_run.default_policy_name()
     default_execution = results["environment"]["default_execution"]
+    default_cells = latency_run._cells(results, default, default_execution)
     text = "default policy: " + ", ".join(
-        f"{latency:g} s: {cell['success_rate']:.0%} success"
+        f"{cell['latency_s']:g} s: {cell['success_rate']:.0%} success"
         + ("" if (time_s := cell["mean_time_to_target_s"]) is None else f" in {time_s:.1f} s")
-        for latency, cell in sorted(cells(default, default_execution).items())
+        for cell in sorted(default_cells, key=lambda cell: cell["latency_s"])
     )
-    supports = {name: support(name) for name in results["policies"]}
-    best = max(supports, key=lambda name: supports[name][:3])
-    _, slowest_success, _, execution, missed = supports[best]
-    slowest = max(cells(best, execution))
+    best, execution, missed = latency_run.claim_policy(results)
+    checked = f"{latency_run.CHECKED_LATENCY_S:g}-{latency_run.SLOW_LATENCY_S:g} s"
+    slowest = max(latency_run._cells(results, best, execution), key=lambda c: c["latency_s"])
     verdict = (
         (
-            f"not reproduced at {latency_run.CHECKED_LATENCY_S:g}-{latency_run.SLOW_LATENCY_S:g} s"
-            f" (missed: {'; '.join(missed)})"
+            f"not reproduced at {checked} (missed: {'; '.join(missed)})"
             if missed
-            else f"reproduced at {latency_run.CHECKED_LATENCY_S:g}-{latency_run.SLOW_LATENCY_S:g} s"
+            else f"reproduced at {checked}"
         )
         + "; "
-        + ("reproduced" if slowest_success >= 0.8 else "not reproduced")
-        + f" at {slowest:g} s"
+        + _verdict(slowest["success_rate"] >= 0.8)
+        + f" at {slowest['latency_s']:g} s"
     )
+    for other in results.get("confirmations", []):
+        missed_there = [c for c, ok in latency_run.bars(other, best, execution) if not ok]
+        verdict += f"; arenas {other['arenas']}: " + (
+            f"missed {'; '.join(missed_there)}" if missed_there else "every check held"
+        )
     labels = latency_run.describe(results["policies"][best]["labels"])
     env = results["environment"]
     origin = f"simulated, arenas {env['arenas']}; verdict from {labels}, `{execution}`"

@@ -149,22 +149,13 @@ def test_latency_policy_names_and_descriptions_tell_chunks_from_plans():
     recovering = {"chunk_horizon_s": 3.0, "plan_actions": 2, "recoveries": 150}
     assert latency.policy_name(recovering) == "h3_plan2_dagger150"
     assert latency.describe(recovering).endswith(", 150 recovery episodes")
-
-
-def test_recovery_states_leave_out_the_start_and_are_drawn_reproducibly():
-    latency = load("latency")
-    waiting = [(0.0, 0.0, 0.0)] * 10  # a slow policy standing at its start
-    moving = [(0.1 * tick, 0.0, 0.0) for tick in range(1, 11)]
-    drives = [(7, waiting + moving), (8, waiting)]
-    every_state = latency.draw_states(drives, every=2, count=5, seed=0)
-    assert [seed for seed, _ in every_state] == [7] * 5
-    assert [pose.x for _, pose in every_state] == pytest.approx([0.1, 0.3, 0.5, 0.7, 0.9])
-    some = latency.draw_states(drives, every=2, count=3, seed=0)
-    assert some == latency.draw_states(drives, every=2, count=3, seed=0)
-    assert len(some) == 3 and all(state in every_state for state in some)
-    assert [pose.x for _, pose in some] == sorted(pose.x for _, pose in some)
-    with pytest.raises(ValueError, match=r"5 states away from their start.*fewer than the 6"):
-        latency.draw_states(drives, every=2, count=6, seed=0)
+    second = {**recovering, "rounds": 2}
+    assert latency.policy_name(second) == "h3_plan2_dagger150x2"
+    assert latency.describe(second).endswith(", 2 rounds of 150 recovery episodes")
+    assert latency.previous_round(second) == recovering
+    assert latency.previous_round({**recovering, "rounds": 3}) == second
+    assert latency.previous_round(recovering) == {"chunk_horizon_s": 3.0, "plan_actions": 2}
+    assert latency.label_dirs(second)[0].name == "sim_default_horizon_3s_plan2_dagger150x2"
 
 
 def test_latency_bars_compare_with_the_operator_without_latency():
@@ -196,6 +187,26 @@ def test_latency_time_bar_compares_the_arenas_both_cells_reached():
     assert [holds for _, holds in latency.bars(results, "h2", "latency_aware")][2]
     results["cells"][1]["times_s"]["2"] = 7.0  # (5.5 + 7.0) / 2 > 1.5 x 4.0
     assert not [holds for _, holds in latency.bars(results, "h2", "latency_aware")][2]
+
+
+def test_latency_claim_rests_on_the_policy_with_most_checks_and_is_confirmed_elsewhere():
+    latency = load("latency")
+    holds = {
+        ("latency_aware", 0): (1.0, 0.0, 4.0),
+        ("latency_aware", 1.0): (0.9, 0.0, 5.0),
+        ("latency_aware", 2.5): (0.9, 0.0, 9.0),
+    }
+    slow = {("stop_and_wait", 0): (1.0, 0.0, 4.0), ("stop_and_wait", 1.0): (1.0, 0.0, 9.0)}
+    slow[("stop_and_wait", 2.5)] = (1.0, 0.0, 15.0)
+    results = latency_results(holds, "h3_plan2")
+    results["cells"] += latency_results(slow, "h0.5")["cells"]
+    results["policies"] = {"h0.5": {}, "h3_plan2": {}}
+    assert latency.claim_policy(results) == ("h3_plan2", "latency_aware", [])
+    elsewhere = latency_results({**holds, ("latency_aware", 2.5): (0.9, 0.1, 9.0)}, "h3_plan2")
+    results["confirmations"] = [{**elsewhere, "arenas": "3000-3019"}]
+    table = "\n".join(latency._confirmations(results))
+    assert "`h3_plan2` under `latency_aware`" in table
+    assert "| 3000-3019 |" in table and "missed: episodes with a collision at 2.5 s" in table
 
 
 def test_instruction_results_give_every_colour_and_the_mean_over_colours(tmp_path, monkeypatch):

@@ -85,3 +85,40 @@ def test_the_smollm2_policys_actions_join_the_real_weight_stability_row(tmp_path
     text, verdict = ledger.real_weights("nf4_unstable", claims["claims"]["nf4_unstable"])
     assert "the SmolLM2 policy's actions: bnb-hybrid 99.0% / bnb-nf4 80.0%" in text
     assert verdict == "reproduced", "no gap in the text, a 19-point gap in the actions"
+
+
+def test_the_latency_verdict_names_the_checks_missed_in_the_other_arenas(tmp_path, monkeypatch):
+    def cell(policy, execution, latency_s, collision_rate, time_s):
+        times = {"1": time_s, "2": time_s}
+        return {
+            "policy": policy,
+            "execution": execution,
+            "latency_s": latency_s,
+            "success_rate": 1.0,
+            "collision_rate": collision_rate,
+            "mean_time_to_target_s": time_s,
+            "times_s": times,
+        }
+
+    operator = cell("operator", "replace_on_arrival", 0, 0.0, 4.0)
+    plans = [cell("h3_plan2", "latency_aware", x, 0.0, 5.0) for x in (0, 1.0, 2.5, 11)]
+    chunks = [cell("h0.5", "stop_and_wait", x, 0.0, 12.0) for x in (0, 1.0, 2.5, 11)]
+    elsewhere = [cell("h3_plan2", "latency_aware", x, 0.05 * (x > 2), 5.0) for x in (0, 1.0, 2.5)]
+    results = {
+        "operator": operator,
+        "policies": {
+            "h0.5": {"labels": {"chunk_horizon_s": 0.5}},
+            "h3_plan2": {"labels": {"chunk_horizon_s": 3.0, "plan_actions": 2}},
+        },
+        "cells": plans + chunks,
+        "environment": {"default_execution": "stop_and_wait", "arenas": "2000-2019"},
+        "confirmations": [{"arenas": "3000-3019", "operator": operator, "cells": elsewhere}],
+    }
+    path = tmp_path / "latency.json"
+    path.write_text(ledger.json.dumps(results))
+    monkeypatch.setattr(ledger, "LATENCY_RESULTS", path)
+    text, verdict, origin = ledger.latency("default")
+    assert text.startswith("default policy: 0 s: 100% success in 12.0 s")
+    assert verdict.startswith("reproduced at 1-2.5 s; reproduced at 11 s")
+    assert "arenas 3000-3019: missed episodes with a collision at 2.5 s <= at 0 s" in verdict
+    assert "plans of up to 2 actions" in origin and "`latency_aware`" in origin

@@ -16,12 +16,11 @@ import os
 import shutil
 import textwrap
 import time
-from collections.abc import Sequence
 from dataclasses import replace
 from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import yaml
@@ -29,9 +28,6 @@ import yaml
 from experiments import sweep
 from litevla.figures import saved_figure
 from litevla.runs import EXPERIMENTS
-
-if TYPE_CHECKING:
-    from litevla.sim.robot import Pose
 
 HERE = Path(__file__).resolve().parent
 RESULTS = EXPERIMENTS / "latency" / "results.json"
@@ -46,12 +42,30 @@ SLOW_LATENCY_S = 2.5
 def policy_name(labels: dict[str, Any]) -> str:
     """A label setting's short name: ``h0.5`` (0.5 s chunks), ``h3_plan4`` (plans of up to 4
     actions within 3 s), ``h1_ahead1`` (1 s chunks labelled 1 s after their frame),
-    ``h3_plan2_dagger150`` (with 150 recovery episodes)."""
+    ``h3_plan2_dagger150`` (with 150 recovery episodes), ``h3_plan2_dagger150x2`` (two rounds
+    of 150)."""
     plan_actions, lookahead_s = labels.get("plan_actions", 1), labels.get("lookahead_s", 0)
     name = f"h{labels['chunk_horizon_s']:g}"
     name += f"_plan{plan_actions}" if plan_actions > 1 else ""
     name += f"_ahead{lookahead_s:g}" if lookahead_s else ""
-    return name + (f"_dagger{labels['recoveries']}" if labels.get("recoveries") else "")
+    return name + _dagger_suffix(labels)
+
+
+def _dagger_suffix(labels: dict[str, Any]) -> str:
+    if not labels.get("recoveries"):
+        return ""
+    rounds = labels.get("rounds", 1)
+    return f"_dagger{labels['recoveries']}" + (f"x{rounds}" if rounds > 1 else "")
+
+
+def previous_round(labels: dict[str, Any]) -> dict[str, Any]:
+    """The label setting whose policy a DAgger round's recovery starts come from: the same
+    labels one round fewer, the operator's episodes alone before the first."""
+    rounds = labels.get("rounds", 1)
+    if rounds > 1:
+        fewer = {key: value for key, value in labels.items() if key != "rounds"}
+        return fewer | ({"rounds": rounds - 1} if rounds > 2 else {})
+    return _prepare_fields(labels)
 
 
 def default_policy_name() -> str:
@@ -61,34 +75,55 @@ def default_policy_name() -> str:
     return policy_name({"chunk_horizon_s": PrepareConfig().chunk_horizon_s})
 
 
+def label_dirs(labels: dict[str, Any]) -> tuple[Path, Path]:
+    """The relabelled dataset and the training run of a label setting other than the default's
+    (beside the default ones, named by their settings)."""
+    from litevla.config import from_mapping
+    from litevla.data.prepare import PrepareConfig
+    from litevla.training.config import TrainConfig
+
+    prepare = from_mapping(PrepareConfig(), _prepare_fields(labels))
+    default = TrainConfig()
+    suffix = f"_horizon_{prepare.chunk_horizon_s:g}s"
+    suffix += f"_plan{prepare.plan_actions}" if prepare.plan_actions > 1 else ""
+    suffix += f"_lookahead_{prepare.lookahead_s:g}s" if prepare.lookahead_s else ""
+    suffix += _dagger_suffix(labels)
+    return (
+        default.dataset.with_name(default.dataset.name + suffix),
+        default.out.with_name(default.out.name + suffix),
+    )
+
+
+def _prepare_fields(labels: dict[str, Any]) -> dict[str, Any]:
+    return {key: value for key, value in labels.items() if key not in ("recoveries", "rounds")}
+
+
 def label_policy(labels: dict[str, Any], recovery: dict[str, Any]) -> Path:
     """The default recipe's merged policy with dataset labels ``labels`` (``PrepareConfig``
-    fields, and ``recoveries``: a count of recovery episodes), trained when missing.
+    fields, ``recoveries``: a count of recovery episodes per DAgger round, and ``rounds``: how
+    many, one unless given), trained when missing.
 
     The default labels give the default policy itself; others relabel the default dataset's
-    episodes (a copy beside it) and fine-tune the same pre-trained base. With ``recoveries``
-    the copy also holds that many of the operator's episodes from states the same labels'
-    policy visited (:func:`recovery_starts` with the settings ``recovery``). The copy's
-    ``recipe.json`` names what it was made from: other settings make it and its policy again.
+    episodes (a copy beside it, :func:`label_dirs`) and fine-tune the same pre-trained base.
+    Each DAgger round (:mod:`litevla.sim.dagger`, with the settings ``recovery``) adds
+    ``recoveries`` of the operator's episodes, from states that the previous round's policy
+    (:func:`previous_round`) visited in the default dataset's training arenas, to the
+    episodes of that round's dataset: the data aggregate. The copy's ``recipe.json`` names
+    what it was made from: other settings make it and its policy again.
     """
     from litevla.config import from_mapping
     from litevla.data.prepare import PrepareConfig, prepare_dataset
     from litevla.recipe import default_policy, ensure_default_dataset, train_policy
-    from litevla.sim.record import record_recoveries
+    from litevla.runtime import PolicyConfig, load_policy
+    from litevla.sim.dagger import RecoveryConfig, record_round, training_arenas
     from litevla.training.config import TrainConfig
 
-    count = labels.get("recoveries", 0)
-    without = {key: value for key, value in labels.items() if key != "recoveries"}
-    prepare = from_mapping(PrepareConfig(), without)
+    count, rounds = labels.get("recoveries", 0), labels.get("rounds", 1)
+    prepare = from_mapping(PrepareConfig(), _prepare_fields(labels))
     if prepare == PrepareConfig() and not count:
         return default_policy() / "merged"
     default = TrainConfig()
-    horizon_s, plan_actions = prepare.chunk_horizon_s, prepare.plan_actions
-    suffix = f"_horizon_{horizon_s:g}s" + (f"_plan{plan_actions}" if plan_actions > 1 else "")
-    suffix += f"_lookahead_{prepare.lookahead_s:g}s" if prepare.lookahead_s else ""
-    suffix += f"_dagger{count}" if count else ""
-    dataset = default.dataset.with_name(default.dataset.name + suffix)
-    out = default.out.with_name(default.out.name + suffix)
+    dataset, out = label_dirs(labels)
     recipe = {"labels": labels, "recovery": recovery if count else None}
     made_from = dataset / "recipe.json"
     if made_from.exists() and json.loads(made_from.read_text()) != recipe:
@@ -97,80 +132,26 @@ def label_policy(labels: dict[str, Any], recovery: dict[str, Any]) -> Path:
         shutil.rmtree(out, ignore_errors=True)
     if not (out / "merged" / "config.json").exists():
         if not (dataset / "samples.parquet").exists():
-            starts = []
-            if count:
-                starts = recovery_starts(label_policy(without, recovery), count, recovery)
             ensure_default_dataset(default.dataset)
+            previous = previous_round(labels)
+            earlier = label_dirs(previous)[0] if rounds > 1 else default.dataset
             shutil.rmtree(dataset, ignore_errors=True)
-            shutil.copytree(default.dataset / "episodes", dataset / "episodes")
-            if starts:
+            shutil.copytree(earlier / "episodes", dataset / "episodes")
+            if count:
                 window_s = prepare.chunk_horizon_s + prepare.lookahead_s
-                made = record_recoveries(dataset, starts, recovery["duration_s"], window_s)
+                settings = {**recovery, "count": count, "label_window_s": window_s}
+                checkpoint = label_policy(previous, recovery)
+                policy = load_policy(PolicyConfig(checkpoint=checkpoint, threads=1))
+                arenas = training_arenas(default.dataset)  # none of the validation frames'
+                drives, made = record_round(
+                    dataset, policy, from_mapping(RecoveryConfig(), settings), arenas
+                )
+                print(f"{checkpoint} driven for recovery starts: {drives.summary()}")
                 print(f"recorded {made.episodes} recovery episodes, {made.frames} frames")
             print(prepare_dataset(dataset, prepare).summary())
             made_from.write_text(json.dumps(recipe, indent=2) + "\n")
         train_policy(replace(default, dataset=dataset, out=out))
     return out / "merged"
-
-
-def training_arenas(dataset: Path) -> list[int]:
-    """The arena seeds of a prepared dataset's training episodes (its ``manifest.json``)."""
-    names = json.loads((dataset / "manifest.json").read_text())["split"]["train"]
-    return sorted(
-        json.loads((dataset / "episodes" / name / "meta.json").read_text())["seed"]
-        for name in names
-    )
-
-
-def recovery_starts(
-    checkpoint: Path, count: int, settings: dict[str, Any]
-) -> list[tuple[int, Pose]]:
-    """``count`` (arena seed, pose) pairs drawn from where ``checkpoint`` drove: the policy in
-    the arenas of the default dataset's training split (none of the validation frames' arenas)
-    under ``settings["execution"]``, each answer arriving after a latency drawn from
-    ``settings["latencies_s"]``; :func:`draw_states` picks the poses."""
-    from litevla.control import ExecutorConfig
-    from litevla.runtime import PolicyConfig, load_policy
-    from litevla.sim.evaluate import EvalConfig, evaluate
-    from litevla.training.config import TrainConfig
-
-    latencies = tuple(float(x) for x in settings["latencies_s"])
-    executor = ExecutorConfig(execution=settings["execution"]).covering(max(latencies))
-    config = EvalConfig(executor=executor, latency_s=latencies)
-    policy = load_policy(PolicyConfig(backend="torch", checkpoint=checkpoint, threads=1))
-    arenas = training_arenas(TrainConfig().dataset)
-    report = evaluate(lambda sim: policy, arenas, config, progress=False)
-    print(f"recovery starts from {checkpoint}: {report.summary()}", flush=True)
-    drives = [(episode.seed, episode.trajectory) for episode in report.episodes]
-    return draw_states(drives, config.ticks(settings["every_s"]), count, settings["seed"])
-
-
-def draw_states(
-    drives: list[tuple[int, Sequence[tuple[float, float, float]]]],
-    every: int,
-    count: int,
-    seed: int,
-) -> list[tuple[int, Pose]]:
-    """``count`` (arena seed, pose) pairs at random, in drive order, from the poses every
-    ``every`` ticks of each (arena seed, trajectory) drive, leaving out those still at the
-    drive's start (where a slow policy waits for its first answer): the operator's own
-    episodes start there already."""
-    from litevla.sim.robot import Pose
-
-    visited = []
-    for seed, trajectory in drives:
-        start = np.asarray(trajectory[0])
-        for pose in trajectory[every::every]:
-            if not np.allclose(pose, start, atol=1e-3):
-                visited.append((seed, Pose(*pose)))
-    if len(visited) < count:
-        raise ValueError(
-            f"the drives passed {len(visited)} states away from their start (one every {every} "
-            f"ticks) in {len(drives)} arenas, fewer than the {count} recoveries asked for; "
-            "lower the count or every_s"
-        )
-    rng = np.random.default_rng(seed)
-    return [visited[i] for i in sorted(rng.choice(len(visited), count, replace=False))]
 
 
 def _cell(report: Any) -> dict[str, Any]:
@@ -187,25 +168,21 @@ def _cell(report: Any) -> dict[str, Any]:
 
 def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
     """Every cell of the sweep; cells already in ``runs/`` for the same settings are reused, so
-    processes given different policy ``names`` can share the work."""
-    from litevla.config import from_mapping, to_json
+    processes given different policy ``names`` can share the work. A run of every policy then
+    drives the one that supports the claim best (:func:`claim_policy`) again in the arenas of
+    ``confirm_first_seeds``, at 0 s and at the checked latencies (:func:`confirm`)."""
+    from litevla.config import from_mapping
     from litevla.control import ExecutorConfig
     from litevla.hardware import cpu_name
     from litevla.runtime import PolicyConfig, load_policy
-    from litevla.sim.evaluate import EvalConfig, OraclePolicy
+    from litevla.sim.evaluate import EvalConfig
 
     config = yaml.safe_load(config_path.read_text())
     shared = from_mapping(EvalConfig(), config["eval"])
     seeds = range(config["first_seed"], config["first_seed"] + config["episodes"])
-    at_once = replace(shared, executor=ExecutorConfig(execution="replace_on_arrival"))
-    key = {"eval": to_json(at_once), "seeds": list(seeds)}
-    operator = sweep.cached(
-        CELLS / "operator.json",
-        key,
-        partial(_drive, OraclePolicy, seeds, at_once, "operator"),
-    )
-    results: dict[str, Any] = {"operator": operator, "policies": {}, "cells": []}
+    results: dict[str, Any] = {"operator": _operator(shared, seeds), "policies": {}, "cells": []}
     recovery = {**config.get("recovery", {}), "latencies_s": config["latencies_s"]}
+    policies = {}
     for labels in config["policies"]:
         policy_id = policy_name(labels)
         if names and policy_id not in names:
@@ -219,26 +196,85 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
             "verb_accuracy": final["verb_accuracy"],
         }
         policy = load_policy(PolicyConfig(backend="torch", checkpoint=checkpoint, threads=1))
+        policies[policy_id] = (policy, final)
         for execution in config["executions"]:
             for latency_s in config["latencies_s"]:
-                executor = ExecutorConfig(execution=execution).covering(latency_s)
-                cell_config = replace(shared, executor=executor, latency_s=(float(latency_s),))
-                key = {"eval": to_json(cell_config), "seeds": list(seeds), "policy": final}
-                name = f"{policy_id}_{execution}_{latency_s:g}"
-                drive = partial(_drive, lambda sim, p=policy: p, seeds, cell_config, name)
-                cell = sweep.cached(CELLS / f"{name}.json", key, drive)
-                cell.update(policy=policy_id, execution=execution, latency_s=latency_s)
+                cell = _measure(policy_id, policies[policy_id], execution, latency_s, shared, seeds)
                 results["cells"].append(cell)
     results["environment"] = {
         "cpu": cpu_name(),
         "cores": os.cpu_count(),
         "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "arenas": f"{seeds.start}-{seeds.stop - 1}",
+        "arenas": _arenas(seeds),
         "default_execution": ExecutorConfig().execution,
     }
     if names is None:
+        policy_id, execution, _ = claim_policy(results)
+        results["confirmations"] = [
+            confirm(policy_id, policies[policy_id], execution, shared, range(first, first + count))
+            for first in config.get("confirm_first_seeds", [])
+            for count in [config["episodes"]]
+        ]
         RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     return results
+
+
+def confirm(
+    policy_id: str,
+    policy: tuple[Any, dict[str, Any]],
+    execution: str,
+    shared: Any,
+    seeds: range,
+) -> dict[str, Any]:
+    """The operator and one policy under one execution policy at 0 s and at the checked
+    latencies in other arenas: results of their own, for :func:`bars`."""
+    latencies = (0.0, CHECKED_LATENCY_S, SLOW_LATENCY_S)
+    suffix = f"_arenas{seeds.start}"
+    cells = [_measure(policy_id, policy, execution, x, shared, seeds, suffix) for x in latencies]
+    operator = _operator(shared, seeds, suffix)
+    return {"arenas": _arenas(seeds), "operator": operator, "cells": cells}
+
+
+def _arenas(seeds: range) -> str:
+    return f"{seeds.start}-{seeds.stop - 1}"
+
+
+def _operator(shared: Any, seeds: range, suffix: str = "") -> dict[str, Any]:
+    """The scripted operator answering at once: the robot moving without latency."""
+    from litevla.config import to_json
+    from litevla.control import ExecutorConfig
+    from litevla.sim.evaluate import OraclePolicy
+
+    at_once = replace(shared, executor=ExecutorConfig(execution="replace_on_arrival"))
+    key = {"eval": to_json(at_once), "seeds": list(seeds)}
+    name = "operator" + suffix
+    return sweep.cached(
+        CELLS / f"{name}.json", key, partial(_drive, OraclePolicy, seeds, at_once, name)
+    )
+
+
+def _measure(
+    policy_id: str,
+    policy: tuple[Any, dict[str, Any]],
+    execution: str,
+    latency_s: float,
+    shared: Any,
+    seeds: range,
+    suffix: str = "",
+) -> dict[str, Any]:
+    """One cell: ``policy`` (the loaded policy and its final metrics) in ``seeds``, saved
+    under a name that ends in ``suffix``."""
+    from litevla.config import to_json
+    from litevla.control import ExecutorConfig
+
+    loaded, final = policy
+    executor = ExecutorConfig(execution=execution).covering(latency_s)
+    config = replace(shared, executor=executor, latency_s=(float(latency_s),))
+    key = {"eval": to_json(config), "seeds": list(seeds), "policy": final}
+    name = f"{policy_id}_{execution}_{latency_s:g}{suffix}"
+    drive = partial(_drive, lambda sim: loaded, seeds, config, name)
+    cell = sweep.cached(CELLS / f"{name}.json", key, drive)
+    return {**cell, "policy": policy_id, "execution": execution, "latency_s": latency_s}
 
 
 def _drive(make_policy: Any, seeds: range, config: Any, name: str) -> dict[str, Any]:
@@ -270,6 +306,24 @@ def recommended(results: dict[str, Any], policy: str) -> str:
 
     executions = sorted({c["execution"] for c in results["cells"] if c["policy"] == policy})
     return min(executions, key=score)
+
+
+def claim_policy(results: dict[str, Any]) -> tuple[str, str, list[str]]:
+    """The policy that supports the moving-while-reasoning claim best, its recommended
+    execution policy and the checks of :func:`bars` it missed: the most checks held, then the
+    most success at the slowest latency, then the fewest collisions there."""
+
+    def support(name: str) -> tuple[tuple[int, float, float], str, list[str]]:
+        execution = recommended(results, name)
+        missed = [check for check, ok in bars(results, name, execution) if not ok]
+        by_latency = {c["latency_s"]: c for c in _cells(results, name, execution)}
+        slowest = by_latency[max(by_latency)]
+        rank = (-len(missed), slowest["success_rate"], -slowest["collision_rate"])
+        return rank, execution, missed
+
+    supports = {name: support(name) for name in results["policies"]}
+    best = max(supports, key=lambda name: supports[name][0])
+    return best, supports[best][1], supports[best][2]
 
 
 def paired_times(cell: dict[str, Any], reference: dict[str, Any]) -> tuple[float, float] | None:
@@ -366,7 +420,9 @@ def describe(labels: dict[str, Any]) -> str:
         text = f"plans of up to {plan_actions} actions, horizon {horizon_s:g} s"
     lookahead_s = labels.get("lookahead_s", 0)
     text += f", labelled {lookahead_s:g} s after the frame" if lookahead_s else ""
-    count = labels.get("recoveries", 0)
+    count, rounds = labels.get("recoveries", 0), labels.get("rounds", 1)
+    if rounds > 1:
+        return text + f", {rounds} rounds of {count} recovery episodes"
     return text + (f", {count} recovery episodes" if count else "")
 
 
@@ -421,11 +477,36 @@ def render(results: dict[str, Any]) -> Path:
             + ".",
             "",
         ]
+    lines += _confirmations(results)
     lines += ["![latency](latency.png)", ""]
     plot(results, HERE / "latency.png")
     out = HERE / "RESULTS.md"
     out.write_text("\n".join(lines))
     return out
+
+
+def _confirmations(results: dict[str, Any]) -> list[str]:
+    """The claim's policy driven again in other arenas, one row per set of arenas."""
+    others = results.get("confirmations", [])
+    if not others:
+        return []
+    policy, execution = others[0]["cells"][0]["policy"], others[0]["cells"][0]["execution"]
+    latencies = [c["latency_s"] for c in others[0]["cells"]]
+    lines = [
+        "## Other arenas",
+        "",
+        f"The policy that supports the claim best, `{policy}` under `{execution}`, driven again "
+        "in arenas the sweep never used, beside the operator answering at once.",
+        "",
+        "| arenas | operator | " + " | ".join(f"{x:g} s" for x in latencies) + " | checks |",
+        "| --- | --- | " + " | ".join("---" for _ in latencies) + " | --- |",
+    ]
+    for other in others:
+        missed = [check for check, ok in bars(other, policy, execution) if not ok]
+        cells = " | ".join(_fmt(c) for c in other["cells"])
+        verdict = "missed: " + "; ".join(missed) if missed else "every check held"
+        lines.append(f"| {other['arenas']} | {_fmt(other['operator'])} | {cells} | {verdict} |")
+    return [*lines, ""]
 
 
 def main() -> None:

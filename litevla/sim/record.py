@@ -8,8 +8,8 @@ from generators seeded by the episode seed: a seed records the same episode ever
 
 import math
 import time
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from litevla.data.recorder import EpisodeRecorder
 from litevla.sim.operator import Operator, OperatorConfig
-from litevla.sim.robot import Pose, TurtleBotSim
+from litevla.sim.robot import TurtleBotSim
 from litevla.sim.world import SimConfig
 
 OPERATOR_STREAM, STAMP_STREAM = 1, 2
@@ -206,50 +206,4 @@ def record_dataset(
                 recorder.close(**results[-1].final_meta())
             successes = sum(result.success for result in results)
             progress.set_postfix(episodes=f"{i + 1}/{episodes}", successes=successes)
-    return RecordSummary.of(results, time.perf_counter() - start)
-
-
-def record_recoveries(
-    out: Path,
-    starts: Iterable[tuple[int, Pose]],
-    duration_s: float,
-    label_window_s: float,
-    config: RecordConfig = RecordConfig(),
-    first_index: int = 1000,
-) -> RecordSummary:
-    """Record the operator driving from each (arena seed, pose) of ``starts``: its labels for
-    states a learned policy visited (one round of DAgger, Ross et al. 2011).
-
-    A policy trained on the operator's own episodes never sees the states its mistakes lead
-    to (beside the target but facing away, close to a wall), so it does not know what to do
-    there, least of all when each answer comes seconds late and a plan runs open loop. These
-    episodes label such states with what the operator does from them: frames for
-    ``duration_s``, commands for ``label_window_s`` longer (the labels' horizon and lookahead),
-    so that the last frame's label is as whole as any frame's of an operator episode. They are
-    training episodes (``split: train`` in their meta.json), so no validation frame is one of
-    them, numbered from ``first_index``, clear of a recorded dataset's own episodes.
-    """
-    start = time.perf_counter()
-    drive = replace(config, time_limit_s=duration_s + label_window_s)
-    results: list[EpisodeResult] = []
-    for index, (seed, pose) in enumerate(starts, start=first_index):
-        operator_seed = seed * 1000 + index  # its own noise, not the arena's episode's
-        with TurtleBotSim(seed, config.sim) as sim:
-            sim.place(pose.x, pose.y, pose.yaw)
-            meta = {
-                **episode_meta(sim, seed, config),
-                "start_pose": [pose.x, pose.y, pose.yaw],
-                "split": "train",
-                "recovery": {
-                    "operator_seed": operator_seed,
-                    "frames_s": duration_s,
-                    "label_window_s": label_window_s,
-                },
-            }
-            episode_dir = Path(out) / "episodes" / f"episode_{index:06d}"
-            with EpisodeRecorder(episode_dir, meta) as recorder:
-                results.append(
-                    drive_episode(sim, recorder, operator_seed, drive, frames_until_s=duration_s)
-                )
-                recorder.close(**results[-1].final_meta())
     return RecordSummary.of(results, time.perf_counter() - start)

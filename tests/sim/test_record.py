@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from litevla.sim.record import RecordConfig, drive_episode, record_dataset, record_recoveries
-from litevla.sim.robot import Pose, TurtleBotSim
+from litevla.sim.record import RecordConfig, drive_episode, record_dataset
+from litevla.sim.robot import TurtleBotSim
 from litevla.sim.world import SimConfig
 
 SMALL = RecordConfig(
@@ -86,34 +86,3 @@ def test_record_dataset_writes_episodes_with_the_real_recorder(tmp_path: Path) -
         frames += meta["num_frames"]
         assert len(list((episode / "frames").glob("*.png"))) == meta["num_frames"]
     assert summary.frames == frames
-
-
-def test_recoveries_start_at_the_given_poses_and_are_training_episodes(tmp_path: Path) -> None:
-    config = RecordConfig(sim=SimConfig(image_height=48, image_width=64), show_progress=False)
-    starts = []
-    for seed in (40, 41):
-        with TurtleBotSim(seed, config.sim) as sim:
-            x, y, yaw = sim.arena.start_pose
-        starts.append((seed, Pose(x, y, yaw + 1.0)))  # not where the arena's episode starts
-    summary = record_recoveries(
-        tmp_path, starts, duration_s=1.0, label_window_s=0.5, config=config, first_index=7
-    )
-    assert summary.episodes == 2 and summary.commands == 2 * 30, "commands for 1.0 + 0.5 s"
-    names = sorted(path.name for path in (tmp_path / "episodes").iterdir())
-    assert names == ["episode_000007", "episode_000008"]
-    for (seed, pose), name in zip(starts, names, strict=True):
-        episode = tmp_path / "episodes" / name
-        meta = json.loads((episode / "meta.json").read_text())
-        assert meta["complete"] is True and meta["seed"] == seed
-        assert meta["split"] == "train"
-        assert meta["recovery"] == {
-            "operator_seed": seed * 1000 + int(name[-6:]),
-            "frames_s": 1.0,
-            "label_window_s": 0.5,
-        }
-        assert meta["start_pose"] == [pose.x, pose.y, pose.yaw]
-        frames = [json.loads(line) for line in (episode / "frames.jsonl").read_text().splitlines()]
-        commands = (episode / "commands.jsonl").read_text().splitlines()
-        assert frames and max(frame["stamp_ns"] for frame in frames) < 1.0e9 + 5e6
-        assert json.loads(commands[-1])["stamp_ns"] > 1.4e9, "the last frames' future"
-        assert meta["trajectory"][0] == pytest.approx([pose.x, pose.y, pose.yaw], abs=1e-3)

@@ -1,0 +1,168 @@
+"""Recovery episodes: one round of DAgger (Ross et al. 2011) on a simulated dataset.
+
+A policy trained on the operator's own episodes never sees the states its mistakes lead to
+(beside the target but facing away, close to a wall), so it does not know what to do there,
+least of all when each answer comes seconds late and a plan runs open loop. A round drives the
+policy in the dataset's training arenas, each answer arriving after a latency it will meet,
+draws states from where it went, and records the scripted operator driving from each: its
+labels for the policy's own states. Preparing the dataset again and training on it closes the
+round; the next round drives the policy trained so.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from litevla.config import check_choices
+from litevla.control import ExecutionPolicy, ExecutorConfig
+from litevla.data.recorder import EpisodeRecorder
+from litevla.policy import Policy
+from litevla.sim.evaluate import EvalConfig, EvalReport, evaluate
+from litevla.sim.record import (
+    EpisodeResult,
+    RecordConfig,
+    RecordSummary,
+    drive_episode,
+    episode_meta,
+)
+from litevla.sim.robot import Pose, TurtleBotSim
+
+RECOVERY_INDEX = 1000
+"""The first recovery episode's number, clear of a recorded dataset's own episodes."""
+
+
+@dataclass(frozen=True)
+class RecoveryConfig:
+    """Where the policy is driven, which of its states the operator starts from, how long."""
+
+    count: int = 150
+    """Recovery episodes to record."""
+    execution: ExecutionPolicy = "latency_aware"
+    """How the policy's answers are executed while it is driven (``ExecutorConfig``)."""
+    latencies_s: tuple[float, ...] = (0.0,)
+    """Sim seconds from frame to answer, one drawn per query: those the policy will meet."""
+    every_s: float = 1.0
+    """A candidate state every this many sim seconds of each drive."""
+    duration_s: float = 3.0
+    """Sim seconds of the operator's frames from each state."""
+    label_window_s: float = 0.5
+    """Sim seconds of the operator's commands after its last frame: the dataset's chunk
+    horizon plus lookahead (``PrepareConfig``), so that no frame's label is a plan cut short."""
+    seed: int = 0
+    """Seed of the draw of states."""
+    record: RecordConfig = field(default_factory=lambda: RecordConfig(show_progress=False))
+
+    def __post_init__(self) -> None:
+        check_choices(self)
+
+
+def training_arenas(dataset: Path) -> list[int]:
+    """The arena seeds of a prepared dataset's training episodes (its ``manifest.json``), each
+    once: recovery episodes are recorded in arenas that are there already."""
+    names = json.loads((dataset / "manifest.json").read_text())["split"]["train"]
+    episodes = dataset / "episodes"
+    return sorted(
+        {json.loads((episodes / name / "meta.json").read_text())["seed"] for name in names}
+    )
+
+
+def drive_config(config: RecoveryConfig) -> EvalConfig:
+    """How the policy is driven: each answer arriving after one of ``config.latencies_s``."""
+    executor = ExecutorConfig(execution=config.execution).covering(max(config.latencies_s))
+    return EvalConfig(sim=config.record.sim, executor=executor, latency_s=config.latencies_s)
+
+
+def visited_states(report: EvalReport, config: RecoveryConfig) -> list[tuple[int, Pose]]:
+    """``config.count`` (arena seed, pose) pairs from the drives of ``report``
+    (:func:`draw_states`, a candidate every ``config.every_s``)."""
+    drives = [(episode.seed, episode.trajectory) for episode in report.episodes]
+    every = drive_config(config).ticks(config.every_s)
+    return draw_states(drives, every, config.count, config.seed)
+
+
+def draw_states(
+    drives: list[tuple[int, Sequence[tuple[float, float, float]]]],
+    every: int,
+    count: int,
+    seed: int,
+) -> list[tuple[int, Pose]]:
+    """``count`` (arena seed, pose) pairs at random, in drive order, from the poses every
+    ``every`` ticks of each (arena seed, trajectory) drive, leaving out those still at the
+    drive's start (where a slow policy waits for its first answer): the operator's own
+    episodes start there already."""
+    visited = []
+    for seed, trajectory in drives:
+        start = np.asarray(trajectory[0])
+        for pose in trajectory[every::every]:
+            if not np.allclose(pose, start, atol=1e-3):
+                visited.append((seed, Pose(*pose)))
+    if len(visited) < count:
+        raise ValueError(
+            f"the drives passed {len(visited)} states away from their start (one every {every} "
+            f"ticks) in {len(drives)} arenas, fewer than the {count} recoveries asked for; "
+            "lower the count or every_s"
+        )
+    rng = np.random.default_rng(seed)
+    return [visited[i] for i in sorted(rng.choice(len(visited), count, replace=False))]
+
+
+def record_recoveries(
+    out: Path,
+    starts: Iterable[tuple[int, Pose]],
+    duration_s: float,
+    label_window_s: float,
+    config: RecordConfig,
+) -> RecordSummary:
+    """Record the operator driving from each (arena seed, pose) of ``starts`` into
+    ``out/episodes``: frames for ``duration_s``, commands for ``label_window_s`` longer, so
+    that the last frame's label is as whole as any frame's of an operator episode. They are
+    training episodes (``split: train`` in their meta.json), so no validation frame is one of
+    them, numbered from :data:`RECOVERY_INDEX` or after the last episode there, whichever is
+    later: an earlier round's episodes stay."""
+    start = time.perf_counter()
+    episodes = Path(out) / "episodes"
+    numbers = [int(path.name.removeprefix("episode_")) for path in episodes.glob("episode_*")]
+    first_index = max([RECOVERY_INDEX - 1, *numbers]) + 1
+    drive = replace(config, time_limit_s=duration_s + label_window_s)
+    results: list[EpisodeResult] = []
+    for index, (seed, pose) in enumerate(starts, start=first_index):
+        operator_seed = seed * 1000 + index  # its own noise, not the arena's episode's
+        with TurtleBotSim(seed, config.sim) as sim:
+            sim.place(pose.x, pose.y, pose.yaw)
+            meta = {
+                **episode_meta(sim, seed, config),
+                "start_pose": [pose.x, pose.y, pose.yaw],
+                "split": "train",
+                "recovery": {
+                    "operator_seed": operator_seed,
+                    "frames_s": duration_s,
+                    "label_window_s": label_window_s,
+                },
+            }
+            with EpisodeRecorder(episodes / f"episode_{index:06d}", meta) as recorder:
+                results.append(
+                    drive_episode(sim, recorder, operator_seed, drive, frames_until_s=duration_s)
+                )
+                recorder.close(**results[-1].final_meta())
+    return RecordSummary.of(results, time.perf_counter() - start)
+
+
+def record_round(
+    dataset: Path, policy: Policy, config: RecoveryConfig, arenas: Sequence[int] | None = None
+) -> tuple[EvalReport, RecordSummary]:
+    """One round on ``dataset``: ``policy`` driven in ``arenas`` (default: the dataset's
+    training arenas), then ``config.count`` recovery episodes recorded beside its episodes.
+    The dataset must be prepared again before training on them."""
+    arenas = arenas or training_arenas(dataset)
+    report = evaluate(lambda sim: policy, arenas, drive_config(config), progress=False)
+    starts = visited_states(report, config)
+    summary = record_recoveries(
+        dataset, starts, config.duration_s, config.label_window_s, config.record
+    )
+    return report, summary

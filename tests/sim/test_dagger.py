@@ -1,0 +1,98 @@
+"""DAgger rounds: states drawn from a policy's drives, the operator recorded from them."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from litevla.sim.dagger import (
+    RECOVERY_INDEX,
+    RecoveryConfig,
+    draw_states,
+    record_recoveries,
+    record_round,
+    training_arenas,
+)
+from litevla.sim.evaluate import ConstantPolicy
+from litevla.sim.record import RecordConfig
+from litevla.sim.robot import Pose, TurtleBotSim
+from litevla.sim.world import SimConfig
+
+SMALL = RecordConfig(sim=SimConfig(image_height=48, image_width=64), show_progress=False)
+
+
+def test_recoveries_start_at_the_given_poses_and_are_training_episodes(tmp_path: Path) -> None:
+    starts = []
+    for seed in (40, 41):
+        with TurtleBotSim(seed, SMALL.sim) as sim:
+            x, y, yaw = sim.arena.start_pose
+        starts.append((seed, Pose(x, y, yaw + 1.0)))  # not where the arena's episode starts
+    summary = record_recoveries(tmp_path, starts, duration_s=1.0, label_window_s=0.5, config=SMALL)
+    assert summary.episodes == 2 and summary.commands == 2 * 30, "commands for 1.0 + 0.5 s"
+    names = sorted(path.name for path in (tmp_path / "episodes").iterdir())
+    assert names == [f"episode_{RECOVERY_INDEX:06d}", f"episode_{RECOVERY_INDEX + 1:06d}"]
+    for (seed, pose), name in zip(starts, names, strict=True):
+        episode = tmp_path / "episodes" / name
+        meta = json.loads((episode / "meta.json").read_text())
+        assert meta["complete"] is True and meta["seed"] == seed
+        assert meta["split"] == "train"
+        assert meta["recovery"] == {
+            "operator_seed": seed * 1000 + int(name[-6:]),
+            "frames_s": 1.0,
+            "label_window_s": 0.5,
+        }
+        assert meta["start_pose"] == [pose.x, pose.y, pose.yaw]
+        frames = [json.loads(line) for line in (episode / "frames.jsonl").read_text().splitlines()]
+        commands = (episode / "commands.jsonl").read_text().splitlines()
+        assert frames and max(frame["stamp_ns"] for frame in frames) < 1.0e9 + 5e6
+        assert json.loads(commands[-1])["stamp_ns"] > 1.4e9, "the last frames' future"
+        assert meta["trajectory"][0] == pytest.approx([pose.x, pose.y, pose.yaw], abs=1e-3)
+
+
+def test_recovery_states_leave_out_the_start_and_are_drawn_reproducibly():
+    waiting = [(0.0, 0.0, 0.0)] * 10  # a slow policy standing at its start
+    moving = [(0.1 * tick, 0.0, 0.0) for tick in range(1, 11)]
+    drives = [(7, waiting + moving), (8, waiting)]
+    every_state = draw_states(drives, every=2, count=5, seed=0)
+    assert [seed for seed, _ in every_state] == [7] * 5
+    assert [pose.x for _, pose in every_state] == pytest.approx([0.1, 0.3, 0.5, 0.7, 0.9])
+    some = draw_states(drives, every=2, count=3, seed=0)
+    assert some == draw_states(drives, every=2, count=3, seed=0)
+    assert len(some) == 3 and all(state in every_state for state in some)
+    assert [pose.x for _, pose in some] == sorted(pose.x for _, pose in some)
+    with pytest.raises(ValueError, match=r"5 states away from their start.*fewer than the 6"):
+        draw_states(drives, every=2, count=6, seed=0)
+
+
+def _dataset(root: Path, seeds: dict[str, tuple[int, str]]) -> Path:
+    """Episode folders with a meta.json each and a manifest naming their splits."""
+    split: dict[str, list[str]] = {"train": [], "val": []}
+    for name, (seed, part) in seeds.items():
+        (root / "episodes" / name).mkdir(parents=True)
+        (root / "episodes" / name / "meta.json").write_text(json.dumps({"seed": seed}))
+        split[part].append(name)
+    (root / "manifest.json").write_text(json.dumps({"split": split}))
+    return root
+
+
+def test_a_round_drives_the_training_arenas_and_numbers_its_episodes_after_the_last(tmp_path):
+    dataset = _dataset(
+        tmp_path,
+        {
+            "episode_000000": (3, "train"),
+            "episode_000001": (4, "val"),
+            "episode_001000": (3, "train"),  # an earlier round's, in the same arena
+        },
+    )
+    assert training_arenas(dataset) == [3]
+    config = RecoveryConfig(count=2, duration_s=0.5, label_window_s=0.5, record=SMALL)
+    drives, made = record_round(dataset, ConstantPolicy("forward_0.2_1.0s"), config)
+    assert [episode.seed for episode in drives.episodes] == [3], "not the validation arena"
+    assert made.episodes == 2
+    names = sorted(path.name for path in (dataset / "episodes").iterdir())
+    assert names[-2:] == ["episode_001001", "episode_001002"]
+    for name in names[-2:]:
+        meta = json.loads((dataset / "episodes" / name / "meta.json").read_text())
+        with TurtleBotSim(3, SMALL.sim) as sim:
+            start = sim.arena.start_pose
+        assert meta["seed"] == 3 and meta["start_pose"] != pytest.approx(list(start))
