@@ -187,7 +187,9 @@ def latency(key: str) -> Measured:
         )
         + "; "
         + _verdict(slowest["success_rate"] >= 0.8)
-        + f" at {slowest['latency_s']:g} s"
+        + f" at {slowest['latency_s']:g} s ({slowest['success_rate']:.0%} success"
+        + ("" if (time_s := slowest["mean_time_to_target_s"]) is None else f" in {time_s:.1f} s")
+        + ")"
     )
     for other in results.get("confirmations", []):
         missed_there = [c for c, ok in latency_run.bars(other, best, execution) if not ok]
