@@ -65,11 +65,22 @@ class RecoveryConfig:
 def training_arenas(dataset: Path) -> list[int]:
     """The arena seeds of a prepared dataset's training episodes (its ``manifest.json``), each
     once: recovery episodes are recorded in arenas that are there already."""
-    names = json.loads((dataset / "manifest.json").read_text())["split"]["train"]
-    episodes = dataset / "episodes"
-    return sorted(
-        {json.loads((episodes / name / "meta.json").read_text())["seed"] for name in names}
-    )
+    manifest = dataset / "manifest.json"
+    if not manifest.exists():
+        raise FileNotFoundError(
+            f"{manifest} is missing: prepare the dataset first (litevla data prepare {dataset})"
+        )
+    seeds = set()
+    for name in json.loads(manifest.read_text())["split"]["train"]:
+        meta_path = dataset / "episodes" / name / "meta.json"
+        meta = json.loads(meta_path.read_text())
+        if meta.get("source") != "sim" or "seed" not in meta:
+            raise ValueError(
+                f"{meta_path} names no simulated arena (source {meta.get('source')!r}): "
+                "recovery episodes are recorded in the simulator's arenas only"
+            )
+        seeds.add(meta["seed"])
+    return sorted(seeds)
 
 
 def drive_config(config: RecoveryConfig) -> EvalConfig:

@@ -69,7 +69,8 @@ def _dataset(root: Path, seeds: dict[str, tuple[int, str]]) -> Path:
     split: dict[str, list[str]] = {"train": [], "val": []}
     for name, (seed, part) in seeds.items():
         (root / "episodes" / name).mkdir(parents=True)
-        (root / "episodes" / name / "meta.json").write_text(json.dumps({"seed": seed}))
+        meta = {"source": "sim", "seed": seed}
+        (root / "episodes" / name / "meta.json").write_text(json.dumps(meta))
         split[part].append(name)
     (root / "manifest.json").write_text(json.dumps({"split": split}))
     return root
@@ -96,3 +97,13 @@ def test_a_round_drives_the_training_arenas_and_numbers_its_episodes_after_the_l
         with TurtleBotSim(3, SMALL.sim) as sim:
             start = sim.arena.start_pose
         assert meta["seed"] == 3 and meta["start_pose"] != pytest.approx(list(start))
+
+
+def test_a_round_needs_a_prepared_simulated_dataset_and_says_so(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"manifest.json is missing: prepare the dataset"):
+        training_arenas(tmp_path)
+    dataset = _dataset(tmp_path, {"episode_000000": (3, "train")})
+    meta = dataset / "episodes" / "episode_000000" / "meta.json"
+    meta.write_text(json.dumps({"source": "rosbag", "instruction": "go to the red cylinder"}))
+    with pytest.raises(ValueError, match=r"episode_000000/meta.json names no simulated arena"):
+        training_arenas(dataset)
