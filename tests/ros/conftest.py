@@ -202,11 +202,12 @@ class SchedulingProbe:
         )
 
     def jitter_p99_ms(self) -> float:
-        """Stop the probe; the 99th percentile of how far its periods were from 50 ms."""
+        """Stop the probe; the 99th percentile of how far its periods were from 50 ms (its
+        periods stay in :attr:`periods_ms`)."""
         self.process.send_signal(signal.SIGINT)
         out, _ = self.process.communicate(timeout=10)
-        periods_ms = np.diff([float(v) for v in out.split()])
-        return float(np.percentile(period_jitter_ms(periods_ms), 99))
+        self.periods_ms = np.diff([float(v) for v in out.split()])
+        return float(np.percentile(period_jitter_ms(self.periods_ms), 99))
 
 
 @pytest.fixture

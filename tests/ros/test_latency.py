@@ -3,13 +3,14 @@
 The fake (``tests.ros.fakes:slow_oracle``) plans from the true pose and sleeps 1.0 s or 2.5 s
 per query; every fifth query takes twice as long and answers a ``backward`` chunk that must be
 discarded as computed on a frame older than ``max_frame_age_s``. Each execution policy runs on
-the node's own clock. Rates and jitter come from the ``TwistStamped`` stamps the
-node sets when it publishes, so they measure the node, not this listener. The rate is asserted
-everywhere. The p99 jitter bar (< 5 ms) is held against what the host allows: a bare process
-sleeping beside the nodes from their start (``scheduling_probe``) has periods as uneven as the
-host makes them, measured the same way, which the node may add to its 5 ms; where even that
-process is 5 ms off at p99 (other tenants hold the cores of a shared host) no bar applies.
-The test prints both figures; ``litevla bench ros`` measures the node's.
+the node's own clock. Rates and jitter come from the ``TwistStamped`` stamps the node sets when
+it publishes, so they measure the node, not this listener. The rate is asserted everywhere, and
+that no gap between commands reaches the base's timeout, where it would stop. The p99 jitter
+bar (< 5 ms) is held against what the host allows: a bare process sleeping beside the nodes
+from their start (``scheduling_probe``) has periods as uneven as the host makes them, measured
+the same way, which the node may add to its 5 ms; where even that process is 5 ms off at p99
+(other tenants hold the cores of a shared host) no bar applies. The test prints the figures of
+both; ``litevla bench ros`` measures the node's.
 """
 
 import json
@@ -22,7 +23,7 @@ from std_msgs.msg import String
 
 from litevla.control import EXECUTION_POLICIES
 from litevla.ros.convert import stamp_ns
-from litevla.ros.parameters import STATUS_TOPIC, TIMING_TOPIC
+from litevla.ros.parameters import STATUS_TOPIC, TIMING_TOPIC, SimBridgeParameters
 
 from .conftest import period_jitter_ms
 from .fakes import SlowOracle
@@ -78,13 +79,15 @@ def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(
     print(
         f"{execution}, latency {latency_s} s: {len(commands)} commands, median period "
         f"{np.median(publish_ms):.2f} ms, jitter p99 {np.percentile(jitter_ms, 99):.2f} ms, "
-        f"max {jitter_ms.max():.2f} ms (a bare sleeper beside it: p99 {host_p99_ms:.2f} ms); "
-        f"{len(timings)} queries; final {statuses[-1]}"
+        f"max {jitter_ms.max():.2f} ms at period {int(publish_ms.argmax())} (a bare sleeper "
+        f"beside it: p99 {host_p99_ms:.2f} ms, its longest period "
+        f"{scheduling_probe.periods_ms.max():.1f} ms); {len(timings)} queries; final {statuses[-1]}"
     )
     assert len(commands) > 200
     span_s = (stamp_ns(commands[-1].header.stamp) - stamp_ns(commands[0].header.stamp)) / 1e9
     assert abs((len(commands) - 1) / span_s - 20.0) < 1.0, "20 Hz: the timer does not fall behind"
-    assert publish_ms.max() < 250.0, "the base (0.5 s command timeout) never goes without"
+    timeout_ms = 1e3 * SimBridgeParameters().cmd_timeout_s
+    assert publish_ms.max() < timeout_ms, "the base never goes without a command until it stops"
     if host_p99_ms < JITTER_BAR_MS:  # the host was not saturated
         bar_ms = JITTER_BAR_MS + host_p99_ms
         assert float(np.percentile(jitter_ms, 99)) < bar_ms, f"p99 jitter under {bar_ms:.2f} ms"
