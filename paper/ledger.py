@@ -192,7 +192,7 @@ def latency(key: str) -> Measured:
         + ")"
     )
     for other in results.get("confirmations", []):
-        missed_there = [c for c, ok in latency_run.bars(other, best, execution) if not ok]
+        missed_there = latency_run.missed_checks(other, best, execution)
         verdict += f"; arenas {other['arenas']}: " + (
             f"missed {'; '.join(missed_there)}" if missed_there else "every check held"
         )

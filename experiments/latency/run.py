@@ -210,10 +210,10 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
     }
     if names is None:
         policy_id, execution, _ = claim_policy(results)
+        count = config["episodes"]
         results["confirmations"] = [
             confirm(policy_id, policies[policy_id], execution, shared, range(first, first + count))
             for first in config.get("confirm_first_seeds", [])
-            for count in [config["episodes"]]
         ]
         RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     return results
@@ -308,6 +308,11 @@ def recommended(results: dict[str, Any], policy: str) -> str:
     return min(executions, key=score)
 
 
+def missed_checks(results: dict[str, Any], policy: str, execution: str) -> list[str]:
+    """The checks of :func:`bars` that ``policy`` under ``execution`` did not hold."""
+    return [check for check, holds in bars(results, policy, execution) if not holds]
+
+
 def claim_policy(results: dict[str, Any]) -> tuple[str, str, list[str]]:
     """The policy that supports the moving-while-reasoning claim best, its recommended
     execution policy and the checks of :func:`bars` it missed: the most checks held, then the
@@ -315,7 +320,7 @@ def claim_policy(results: dict[str, Any]) -> tuple[str, str, list[str]]:
 
     def support(name: str) -> tuple[tuple[int, float, float], str, list[str]]:
         execution = recommended(results, name)
-        missed = [check for check, ok in bars(results, name, execution) if not ok]
+        missed = missed_checks(results, name, execution)
         by_latency = {c["latency_s"]: c for c in _cells(results, name, execution)}
         slowest = by_latency[max(by_latency)]
         rank = (-len(missed), slowest["success_rate"], -slowest["collision_rate"])
@@ -502,7 +507,7 @@ def _confirmations(results: dict[str, Any]) -> list[str]:
         "| --- | --- | " + " | ".join("---" for _ in latencies) + " | --- |",
     ]
     for other in others:
-        missed = [check for check, ok in bars(other, policy, execution) if not ok]
+        missed = missed_checks(other, policy, execution)
         cells = " | ".join(_fmt(c) for c in other["cells"])
         verdict = "missed: " + "; ".join(missed) if missed else "every check held"
         lines.append(f"| {other['arenas']} | {_fmt(other['operator'])} | {cells} | {verdict} |")
