@@ -7,12 +7,22 @@ from litevla.policy import prediction_from_text
 
 
 class Scripted:
-    """Answers ``text`` for ``healthy`` queries, then does ``then`` (raise or stall)."""
+    """Answers ``text`` for ``healthy`` queries, then does ``then`` (raise or stall).
 
-    def __init__(self, text: str, healthy: int = 10**9, then: str = "") -> None:
+    Where ``LITEVLA_TEST_GO_FILE`` is set, it answers ``waiting`` (default: ``text``) until that
+    file exists and counts the healthy queries from then on. The test creates the file once its
+    listeners hear the node: a fault that came while discovery was still under way would leave
+    them nothing to compare with (on a loaded CI host, discovery outlasted ten 50 ms queries)."""
+
+    def __init__(self, text: str, healthy: int = 10**9, then: str = "", waiting: str = "") -> None:
         self.text, self.healthy, self.then, self.calls = text, healthy, then, 0
+        self.waiting = waiting or text
 
     def predict(self, image, instruction):
+        go = os.environ.get("LITEVLA_TEST_GO_FILE")
+        if go and not os.path.exists(go):
+            time.sleep(0.05)
+            return prediction_from_text(self.waiting, {"total": 0.05})
         self.calls += 1
         if self.calls > self.healthy:
             mark = os.environ.get("LITEVLA_TEST_FAULT_FILE")
@@ -42,23 +52,10 @@ def forward_then_stall(config):
     return Scripted("forward_0.1_5.0s", healthy=10, then="stall")
 
 
-class PlanOnGo(Scripted):
-    """``stop`` until the file ``LITEVLA_TEST_GO_FILE`` exists, then ``PLAN`` once, then a query
-    that never returns. The test creates the file once its listeners have received the node's
-    messages: a plan published while discovery is still under way would be lost to them."""
-
-    def __init__(self) -> None:
-        super().__init__(PLAN, healthy=1, then="stall")
-
-    def predict(self, image, instruction):
-        if not os.path.exists(os.environ["LITEVLA_TEST_GO_FILE"]):
-            time.sleep(0.05)
-            return prediction_from_text("stop", {"total": 0.05})
-        return super().predict(image, instruction)
-
-
 def plan_on_go(config):
-    return PlanOnGo()
+    """``stop`` until the test's go file exists, then ``PLAN`` once, then a query that never
+    returns."""
+    return Scripted(PLAN, healthy=1, then="stall", waiting="stop")
 
 
 PLAN = "turn_left_0.5_1.0s forward_0.1_1.0s stop"

@@ -26,14 +26,19 @@ def statuses(ros):
 
 
 def start_loop(ros, backend, execution="replace_on_arrival", **infer):
-    """The bridge and the inference node on a fake policy. Each answer replaces the running
-    chunk, so the fakes' chunks run back to back (test_latency runs every execution policy)."""
+    """The bridge and the inference node on a fake policy, which starts its script (and its
+    fault) once the listeners hear both nodes. Each answer replaces the running chunk, so the
+    fakes' chunks run back to back (test_latency runs every execution policy)."""
+    go = ros.tmp_path / "go"
+    ros.env["LITEVLA_TEST_GO_FILE"] = str(go)
     for topic, kind in (("/cmd_vel", Twist), ("/litevla/action", String), (STATUS_TOPIC, String)):
         ros.listen(topic, kind)
     ros.start("bridge", "sim_bridge", seed=OPEN_ARENA)
     ros.start("infer", "infer_node", backend=backend, execution=execution, **infer)
     ros.wait_for("/litevla/action", 3, timeout_s=60)
+    ros.wait_for("/cmd_vel", 3, timeout_s=30)
     ros.wait_for(STATUS_TOPIC, 2, timeout_s=30)
+    go.touch()
 
 
 def test_the_bridge_publishes_camera_and_odometry(ros):
@@ -93,16 +98,8 @@ def test_a_policy_exception_stops_the_robot_within_two_control_periods(ros, tmp_
     assert "policy failed, stopping" in ros.log("infer")
 
 
-def test_a_plan_runs_its_actions_in_order_at_the_control_rate(ros, tmp_path):
-    go = tmp_path / "go"
-    ros.env["LITEVLA_TEST_GO_FILE"] = str(go)
-    ros.listen("/cmd_vel", Twist)
-    ros.listen("/litevla/action", String)
-    ros.start("bridge", "sim_bridge", seed=OPEN_ARENA)
-    ros.start("infer", "infer_node", backend="tests.ros.fakes:plan_on_go", stale_timeout_s=5.0)
-    ros.wait_for("/litevla/action", 1, timeout_s=60)  # stops, until both listeners hear them
-    ros.wait_for("/cmd_vel", 1, timeout_s=60)
-    go.touch()
+def test_a_plan_runs_its_actions_in_order_at_the_control_rate(ros):
+    start_loop(ros, "tests.ros.fakes:plan_on_go", "stop_and_wait", stale_timeout_s=5.0)
     deadline = time.time() + 30
     while PLAN not in [msg.data for _, msg in ros.messages("/litevla/action")]:
         assert time.time() < deadline, f"no plan on /litevla/action\n{ros.log_tails()}"
