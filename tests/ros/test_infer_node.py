@@ -217,6 +217,9 @@ def test_on_sim_time_timer_executor_and_stamps_follow_the_bridges_clock(ros):
     assert all(0.0 <= t["frame_age_s"] < 1.0 and t["executed"] for t in timings), timings
     assert all(t["frame_stamp_ns"] < 3600e9 for t in timings), "sim time starts at 0, not 1970"
     assert "sim time" in ros.log("infer")
-    arrivals = [t for t, m in ros.messages("/cmd_vel")[-40:]]
+    # A bridge that falls behind catches up by stepping its clock several periods at once, and
+    # the timer then fires once per step within milliseconds (a CI run: 5 of the first 10
+    # commands): the median period is taken over 40 commands after the first 20.
+    arrivals = [t for t, m in ros.wait_for("/cmd_vel", 60, timeout_s=60)[20:60]]
     assert abs(float(np.median(np.diff(arrivals))) - CONTROL_PERIOD_S) < 0.01
     assert any(m.linear.x == 0.1 for _, m in ros.messages("/cmd_vel")[-20:])
