@@ -24,7 +24,7 @@ LLAMA_CPP := $(shell grep -o 'llama-cpp-python==[0-9.]*' pyproject.toml)
 LLAMA_WHEELS := .wheels/$(subst ==,-,$(LLAMA_CPP))-$(shell printf '%s' '$(CMAKE_ARGS)' | sha256sum | cut -c1-12)
 export MUJOCO_GL ?= egl
 
-.PHONY: setup setup-jazzy debian-packages demo test lint data-cards train train-smollm2 reproduce-table1 reproduce clean
+.PHONY: setup setup-jazzy debian-packages demo test lint data-cards train train-plan train-smollm2 reproduce-table1 reproduce clean
 
 setup: debian-packages $(VENV)/.installed
 
@@ -90,6 +90,14 @@ data-cards: demo
 train: setup
 	$(VENV)/bin/litevla train --config configs/train/tiny_sim.yaml
 	$(VENV)/bin/litevla eval sim --policy runs/train/tiny_sim/merged
+
+# The slow-model recipe (README, ROS 2): plans of two actions within 3 s, with two DAgger rounds
+# of 150 of the operator's recovery episodes in simulation, each round trained when missing,
+# then driven in the latency sweep's 20 held-out arenas at every latency and execution policy.
+# About two and a half hours on 2 cores; the policy lands in
+# runs/train/tiny_sim_horizon_3s_plan2_dagger150x2.
+train-plan: setup
+	$(PY) -m experiments.latency.run --policies h3_plan2_dagger150x2
 
 # The paper's language model: SmolLM2-135M-Instruct's released weights behind the tiny base's
 # tower, LoRA-fine-tuned on the four-colour instruction task (recorded first), the tiny default

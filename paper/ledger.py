@@ -162,8 +162,8 @@ def pi4_estimate(key: str) -> Measured:
 
 def latency(key: str) -> Measured:
     """The default policy's figures; the verdict of the policy that supports the claim best
-    (``claim_policy``), named, with the checks it missed, in the sweep's arenas and in the
-    other arenas it was driven in again."""
+    (``claim_policy``), named, with the checks it missed, in the sweep's arenas, in the
+    other arenas it was driven in again and fine-tuned again with other seeds."""
     if not LATENCY_RESULTS.exists():
         return "not run", "not run yet", "`python -m experiments.latency.run`"
     results = json.loads(LATENCY_RESULTS.read_text())
@@ -195,6 +195,12 @@ def latency(key: str) -> Measured:
         missed_there = latency_run.missed_checks(other, best, execution)
         verdict += f"; arenas {other['arenas']}: " + (
             f"missed {'; '.join(missed_there)}" if missed_there else "every check held"
+        )
+    for again in latency_run.retrainings(results, best):
+        seed = results["policies"][again]["labels"]["train_seed"]
+        missed_again = latency_run.missed_checks(results, again, execution)
+        verdict += f"; fine-tuned again with seed {seed}: " + (
+            f"missed {'; '.join(missed_again)}" if missed_again else "every check held"
         )
     labels = latency_run.describe(results["policies"][best]["labels"])
     env = results["environment"]

@@ -156,6 +156,13 @@ def test_latency_policy_names_and_descriptions_tell_chunks_from_plans():
     assert latency.previous_round({**recovering, "rounds": 3}) == second
     assert latency.previous_round(recovering) == {"chunk_horizon_s": 3.0, "plan_actions": 2}
     assert latency.label_dirs(second)[0].name == "sim_default_horizon_3s_plan2_dagger150x2"
+    again = {**second, "train_seed": 1}
+    assert latency.policy_name(again) == "h3_plan2_dagger150x2_seed1"
+    assert latency.describe(again).endswith("recovery episodes, fine-tuned again with seed 1")
+    assert latency.first_training(again) == second
+    assert latency.previous_round(again) == recovering, "the first training's rounds"
+    assert latency.label_dirs(again)[0] == latency.label_dirs(second)[0], "the same dataset"
+    assert latency.label_dirs(again)[1].name == "tiny_sim_horizon_3s_plan2_dagger150x2_seed1"
 
 
 def test_latency_bars_compare_with_the_operator_without_latency():
@@ -200,8 +207,24 @@ def test_latency_claim_rests_on_the_policy_with_most_checks_and_is_confirmed_els
     slow[("stop_and_wait", 2.5)] = (1.0, 0.0, 15.0)
     results = latency_results(holds, "h3_plan2")
     results["cells"] += latency_results(slow, "h0.5")["cells"]
-    results["policies"] = {"h0.5": {}, "h3_plan2": {}}
+    plans = {"chunk_horizon_s": 3.0, "plan_actions": 2}
+    results["policies"] = {
+        "h0.5": {"labels": {"chunk_horizon_s": 0.5}},
+        "h3_plan2": {"labels": plans, "exact_match": 0.6},
+    }
     assert latency.claim_policy(results) == ("h3_plan2", "latency_aware", [])
+    # A retraining that holds as much (or more) is a test of the choice, not a candidate.
+    results["policies"]["h3_plan2_seed1"] = {"labels": {**plans, "train_seed": 1}}
+    results["policies"]["h3_plan2_seed1"]["exact_match"] = 0.5
+    again = {**holds, ("latency_aware", 2.5): (1.0, 0.1, 9.0), ("latency_aware", 11): (1, 0, 20)}
+    results["cells"] += latency_results(again, "h3_plan2_seed1")["cells"]
+    assert latency.claim_policy(results) == ("h3_plan2", "latency_aware", [])
+    assert latency.retrainings(results, "h3_plan2") == ["h3_plan2_seed1"]
+    results["environment"]["arenas"] = "2000-2019"
+    seeds = "\n".join(latency._retrainings(results))
+    assert "| `h3_plan2` | 0 | 60.0% | 100% / 0% / 4.0 s | 90% / 0% / 5.0 s |" in seeds
+    assert "| `h3_plan2_seed1` | 1 | 50.0% |" in seeds
+    assert seeds.endswith("| missed: episodes with a collision at 2.5 s <= at 0 s |\n")
     elsewhere = latency_results({**holds, ("latency_aware", 2.5): (0.9, 0.1, 9.0)}, "h3_plan2")
     results["confirmations"] = [{**elsewhere, "arenas": "3000-3019"}]
     table = "\n".join(latency._confirmations(results))

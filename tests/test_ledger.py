@@ -102,6 +102,7 @@ def test_the_latency_verdict_names_the_checks_missed_in_the_other_arenas(tmp_pat
 
     operator = cell("operator", "replace_on_arrival", 0, 0.0, 4.0)
     plans = [cell("h3_plan2", "latency_aware", x, 0.0, 5.0) for x in (0, 1.0, 2.5, 11)]
+    again = [cell("h3_plan2_seed1", "latency_aware", x, 0.0, 7.0) for x in (0, 1.0, 2.5)]
     chunks = [cell("h0.5", "stop_and_wait", x, 0.0, 12.0) for x in (0, 1.0, 2.5, 11)]
     elsewhere = [cell("h3_plan2", "latency_aware", x, 0.05 * (x > 2), 5.0) for x in (0, 1.0, 2.5)]
     results = {
@@ -109,8 +110,11 @@ def test_the_latency_verdict_names_the_checks_missed_in_the_other_arenas(tmp_pat
         "policies": {
             "h0.5": {"labels": {"chunk_horizon_s": 0.5}},
             "h3_plan2": {"labels": {"chunk_horizon_s": 3.0, "plan_actions": 2}},
+            "h3_plan2_seed1": {
+                "labels": {"chunk_horizon_s": 3.0, "plan_actions": 2, "train_seed": 1}
+            },
         },
-        "cells": plans + chunks,
+        "cells": plans + chunks + again,
         "environment": {"default_execution": "stop_and_wait", "arenas": "2000-2019"},
         "confirmations": [{"arenas": "3000-3019", "operator": operator, "cells": elsewhere}],
     }
@@ -121,4 +125,5 @@ def test_the_latency_verdict_names_the_checks_missed_in_the_other_arenas(tmp_pat
     assert text.startswith("default policy: 0 s: 100% success in 12.0 s")
     assert verdict.startswith("reproduced at 1-2.5 s; reproduced at 11 s")
     assert "arenas 3000-3019: missed episodes with a collision at 2.5 s <= at 0 s" in verdict
+    assert "; fine-tuned again with seed 1: missed time to target at 1 s <= 1.5x" in verdict
     assert "plans of up to 2 actions" in origin and "`latency_aware`" in origin

@@ -15,6 +15,8 @@ policies:
   - {chunk_horizon_s: 3.0, plan_actions: 2}    # a plan that outlasts two 1 s queries
   - {chunk_horizon_s: 3.0, plan_actions: 2, recoveries: 150}  # and the operator's recoveries
   - {chunk_horizon_s: 3.0, plan_actions: 2, recoveries: 150, rounds: 2}  # from the last's states
+  # the same data, its last fine-tuning with another seed (train_seed, 0 unless given)
+  - {chunk_horizon_s: 3.0, plan_actions: 2, recoveries: 150, rounds: 2, train_seed: 1}
 recovery:                 # each of a policy's `rounds` (one unless given) of DAgger: `recoveries`
   execution: latency_aware  # of the operator's episodes from states that the previous round's
   every_s: 1.0            # policy (before the first, the same labels') visited in the default

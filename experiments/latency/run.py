@@ -43,12 +43,12 @@ def policy_name(labels: dict[str, Any]) -> str:
     """A label setting's short name: ``h0.5`` (0.5 s chunks), ``h3_plan4`` (plans of up to 4
     actions within 3 s), ``h1_ahead1`` (1 s chunks labelled 1 s after their frame),
     ``h3_plan2_dagger150`` (with 150 recovery episodes), ``h3_plan2_dagger150x2`` (two rounds
-    of 150)."""
+    of 150), ``h3_plan2_dagger150x2_seed1`` (the last fine-tuning with seed 1)."""
     plan_actions, lookahead_s = labels.get("plan_actions", 1), labels.get("lookahead_s", 0)
     name = f"h{labels['chunk_horizon_s']:g}"
     name += f"_plan{plan_actions}" if plan_actions > 1 else ""
     name += f"_ahead{lookahead_s:g}" if lookahead_s else ""
-    return name + _dagger_suffix(labels)
+    return name + _dagger_suffix(labels) + _seed_suffix(labels)
 
 
 def _dagger_suffix(labels: dict[str, Any]) -> str:
@@ -58,9 +58,21 @@ def _dagger_suffix(labels: dict[str, Any]) -> str:
     return f"_dagger{labels['recoveries']}" + (f"x{rounds}" if rounds > 1 else "")
 
 
+def _seed_suffix(labels: dict[str, Any]) -> str:
+    return f"_seed{labels['train_seed']}" if labels.get("train_seed") else ""
+
+
+def first_training(labels: dict[str, Any]) -> dict[str, Any]:
+    """The label setting without ``train_seed``: the policy that a retraining with another
+    seed replicates, on the same dataset."""
+    return {key: value for key, value in labels.items() if key != "train_seed"}
+
+
 def previous_round(labels: dict[str, Any]) -> dict[str, Any]:
     """The label setting whose policy a DAgger round's recovery starts come from: the same
-    labels one round fewer, the operator's episodes alone before the first."""
+    labels one round fewer, the operator's episodes alone before the first. A retraining's
+    rounds are the first training's: only its last fine-tuning has another seed."""
+    labels = first_training(labels)
     rounds = labels.get("rounds", 1)
     if rounds > 1:
         fewer = {key: value for key, value in labels.items() if key != "rounds"}
@@ -77,7 +89,8 @@ def default_policy_name() -> str:
 
 def label_dirs(labels: dict[str, Any]) -> tuple[Path, Path]:
     """The relabelled dataset and the training run of a label setting other than the default's
-    (beside the default ones, named by their settings)."""
+    (beside the default ones, named by their settings; a retraining with another seed shares
+    its first training's dataset)."""
     from litevla.config import from_mapping
     from litevla.data.prepare import PrepareConfig
     from litevla.training.config import TrainConfig
@@ -90,18 +103,23 @@ def label_dirs(labels: dict[str, Any]) -> tuple[Path, Path]:
     suffix += _dagger_suffix(labels)
     return (
         default.dataset.with_name(default.dataset.name + suffix),
-        default.out.with_name(default.out.name + suffix),
+        default.out.with_name(default.out.name + suffix + _seed_suffix(labels)),
     )
 
 
 def _prepare_fields(labels: dict[str, Any]) -> dict[str, Any]:
-    return {key: value for key, value in labels.items() if key not in ("recoveries", "rounds")}
+    return {
+        key: value
+        for key, value in labels.items()
+        if key not in ("recoveries", "rounds", "train_seed")
+    }
 
 
 def label_policy(labels: dict[str, Any], recovery: dict[str, Any]) -> Path:
     """The default recipe's merged policy with dataset labels ``labels`` (``PrepareConfig``
     fields, ``recoveries``: a count of recovery episodes per DAgger round, and ``rounds``: how
-    many, one unless given), trained when missing.
+    many, one unless given; ``train_seed``: the seed of the last fine-tuning, 0 unless
+    given), trained when missing.
 
     The default labels give the default policy itself; others relabel the default dataset's
     episodes (a copy beside it, :func:`label_dirs`) and fine-tune the same pre-trained base.
@@ -109,7 +127,9 @@ def label_policy(labels: dict[str, Any], recovery: dict[str, Any]) -> Path:
     ``recoveries`` of the operator's episodes, from states that the previous round's policy
     (:func:`previous_round`) visited in the default dataset's training arenas, to the
     episodes of that round's dataset: the data aggregate. The copy's ``recipe.json`` names
-    what it was made from: other settings make it and its policy again.
+    what it was made from: other settings make it and its policy again. A ``train_seed``
+    fine-tunes on the first training's dataset (made first if missing) with that seed, and
+    again when that dataset changed.
     """
     from litevla.config import from_mapping
     from litevla.data.prepare import PrepareConfig, prepare_dataset
@@ -120,10 +140,19 @@ def label_policy(labels: dict[str, Any], recovery: dict[str, Any]) -> Path:
 
     count, rounds = labels.get("recoveries", 0), labels.get("rounds", 1)
     prepare = from_mapping(PrepareConfig(), _prepare_fields(labels))
-    if prepare == PrepareConfig() and not count:
-        return default_policy() / "merged"
     default = TrainConfig()
     dataset, out = label_dirs(labels)
+    if seed := labels.get("train_seed", 0):
+        first = label_policy(first_training(labels), recovery)
+        made_on = json.loads((first.parent / "metadata.json").read_text())
+        mine = out / "metadata.json"
+        sha = "dataset_samples_sha256"
+        if not mine.exists() or json.loads(mine.read_text())[sha] != made_on[sha]:
+            train_dataset = Path(made_on["config"]["dataset"])
+            train_policy(replace(default, dataset=train_dataset, out=out, seed=seed))
+        return out / "merged"
+    if prepare == PrepareConfig() and not count:
+        return default_policy() / "merged"
     recipe = {"labels": labels, "recovery": recovery if count else None}
     made_from = dataset / "recipe.json"
     if made_from.exists() and json.loads(made_from.read_text()) != recipe:
@@ -316,7 +345,9 @@ def missed_checks(results: dict[str, Any], policy: str, execution: str) -> list[
 def claim_policy(results: dict[str, Any]) -> tuple[str, str, list[str]]:
     """The policy that supports the moving-while-reasoning claim best, its recommended
     execution policy and the checks of :func:`bars` it missed: the most checks held, then the
-    most success at the slowest latency, then the fewest collisions there."""
+    most success at the slowest latency, then the fewest collisions there. Chosen among first
+    trainings: a retraining with another seed (:func:`retrainings`) tests the choice and is
+    not a candidate, or the claim would rest on the luckiest seed."""
 
     def support(name: str) -> tuple[tuple[int, float, float], str, list[str]]:
         execution = recommended(results, name)
@@ -326,9 +357,20 @@ def claim_policy(results: dict[str, Any]) -> tuple[str, str, list[str]]:
         rank = (-len(missed), slowest["success_rate"], -slowest["collision_rate"])
         return rank, execution, missed
 
-    supports = {name: support(name) for name in results["policies"]}
+    firsts = [n for n, p in results["policies"].items() if not p["labels"].get("train_seed")]
+    supports = {name: support(name) for name in firsts}
     best = max(supports, key=lambda name: supports[name][0])
     return best, supports[best][1], supports[best][2]
+
+
+def retrainings(results: dict[str, Any], policy: str) -> list[str]:
+    """The policies that fine-tune ``policy``'s dataset again with another seed."""
+    labels = results["policies"][policy]["labels"]
+    return [
+        name
+        for name, other in results["policies"].items()
+        if other["labels"].get("train_seed") and first_training(other["labels"]) == labels
+    ]
 
 
 def paired_times(cell: dict[str, Any], reference: dict[str, Any]) -> tuple[float, float] | None:
@@ -427,8 +469,11 @@ def describe(labels: dict[str, Any]) -> str:
     text += f", labelled {lookahead_s:g} s after the frame" if lookahead_s else ""
     count, rounds = labels.get("recoveries", 0), labels.get("rounds", 1)
     if rounds > 1:
-        return text + f", {rounds} rounds of {count} recovery episodes"
-    return text + (f", {count} recovery episodes" if count else "")
+        text += f", {rounds} rounds of {count} recovery episodes"
+    elif count:
+        text += f", {count} recovery episodes"
+    seed = labels.get("train_seed", 0)
+    return text + (f", fine-tuned again with seed {seed}" if seed else "")
 
 
 def _fmt(cell: dict[str, Any]) -> str:
@@ -482,12 +527,44 @@ def render(results: dict[str, Any]) -> Path:
             + ".",
             "",
         ]
+    lines += _retrainings(results)
     lines += _confirmations(results)
     lines += ["![latency](latency.png)", ""]
     plot(results, HERE / "latency.png")
     out = HERE / "RESULTS.md"
     out.write_text("\n".join(lines))
     return out
+
+
+def _retrainings(results: dict[str, Any]) -> list[str]:
+    """The claim's policy beside its fine-tunings with other seeds, in the sweep's arenas."""
+    best, execution, _ = claim_policy(results)
+    names = [best, *retrainings(results, best)]
+    if len(names) == 1:
+        return []
+    latencies = (0.0, CHECKED_LATENCY_S, SLOW_LATENCY_S)
+    lines = [
+        "## Fine-tuning seeds",
+        "",
+        f"The policy that supports the claim best, `{best}` under `{execution}`, beside its "
+        "last fine-tuning again with another seed on the same dataset (the same recovery "
+        "episodes: they came from the first training's rounds), arenas "
+        f"{results['environment']['arenas']}.",
+        "",
+        "| policy | seed | exact-match | "
+        + " | ".join(f"{x:g} s" for x in latencies)
+        + " | checks |",
+        "| --- | --- | --- | " + " | ".join("---" for _ in latencies) + " | --- |",
+    ]
+    for name in names:
+        policy = results["policies"][name]
+        by_latency = {c["latency_s"]: c for c in _cells(results, name, execution)}
+        cells = " | ".join(_fmt(by_latency[x]) if x in by_latency else "-" for x in latencies)
+        missed = missed_checks(results, name, execution)
+        verdict = "missed: " + "; ".join(missed) if missed else "every check held"
+        seed = policy["labels"].get("train_seed", 0)
+        lines.append(f"| `{name}` | {seed} | {policy['exact_match']:.1%} | {cells} | {verdict} |")
+    return [*lines, ""]
 
 
 def _confirmations(results: dict[str, Any]) -> list[str]:
