@@ -191,16 +191,20 @@ def latency(key: str) -> Measured:
         + ("" if (time_s := slowest["mean_time_to_target_s"]) is None else f" in {time_s:.1f} s")
         + ")"
     )
-    for other in results.get("confirmations", []):
-        missed_there = latency_run.missed_checks(other, best, execution)
-        verdict += f"; arenas {other['arenas']}: " + (
-            f"missed {'; '.join(missed_there)}" if missed_there else "every check held"
+    elsewhere = [
+        (f"arenas {other['arenas']}", latency_run.missed_checks(other, best, execution))
+        for other in results.get("confirmations", [])
+    ]
+    elsewhere += [
+        (
+            f"fine-tuned again with seed {results['policies'][again]['labels']['train_seed']}",
+            latency_run.missed_checks(results, again, execution),
         )
-    for again in latency_run.retrainings(results, best):
-        seed = results["policies"][again]["labels"]["train_seed"]
-        missed_again = latency_run.missed_checks(results, again, execution)
-        verdict += f"; fine-tuned again with seed {seed}: " + (
-            f"missed {'; '.join(missed_again)}" if missed_again else "every check held"
+        for again in latency_run.retrainings(results, best)
+    ]
+    for where, missed_there in elsewhere:
+        verdict += f"; {where}: " + (
+            f"missed {'; '.join(missed_there)}" if missed_there else "every check held"
         )
     labels = latency_run.describe(results["policies"][best]["labels"])
     env = results["environment"]

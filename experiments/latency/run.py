@@ -37,6 +37,8 @@ CHECKED_LATENCY_S = 1.0
 """The latency at which the recommended execution policy must keep the robot moving."""
 SLOW_LATENCY_S = 2.5
 """The latency at which it must still collide no more often than with none."""
+CONFIRMED_LATENCIES_S = (0.0, CHECKED_LATENCY_S, SLOW_LATENCY_S)
+"""The latencies that the checks of :func:`bars` read: those of a confirmation's cells."""
 
 
 def policy_name(labels: dict[str, Any]) -> str:
@@ -257,9 +259,11 @@ def confirm(
 ) -> dict[str, Any]:
     """The operator and one policy under one execution policy at 0 s and at the checked
     latencies in other arenas: results of their own, for :func:`bars`."""
-    latencies = (0.0, CHECKED_LATENCY_S, SLOW_LATENCY_S)
     suffix = f"_arenas{seeds.start}"
-    cells = [_measure(policy_id, policy, execution, x, shared, seeds, suffix) for x in latencies]
+    cells = [
+        _measure(policy_id, policy, execution, x, shared, seeds, suffix)
+        for x in CONFIRMED_LATENCIES_S
+    ]
     operator = _operator(shared, seeds, suffix)
     return {"arenas": _arenas(seeds), "operator": operator, "cells": cells}
 
@@ -542,7 +546,7 @@ def _retrainings(results: dict[str, Any]) -> list[str]:
     names = [best, *retrainings(results, best)]
     if len(names) == 1:
         return []
-    latencies = (0.0, CHECKED_LATENCY_S, SLOW_LATENCY_S)
+    latencies = CONFIRMED_LATENCIES_S
     lines = [
         "## Fine-tuning seeds",
         "",
@@ -560,11 +564,14 @@ def _retrainings(results: dict[str, Any]) -> list[str]:
         policy = results["policies"][name]
         by_latency = {c["latency_s"]: c for c in _cells(results, name, execution)}
         cells = " | ".join(_fmt(by_latency[x]) if x in by_latency else "-" for x in latencies)
-        missed = missed_checks(results, name, execution)
-        verdict = "missed: " + "; ".join(missed) if missed else "every check held"
+        verdict = _verdict(missed_checks(results, name, execution))
         seed = policy["labels"].get("train_seed", 0)
         lines.append(f"| `{name}` | {seed} | {policy['exact_match']:.1%} | {cells} | {verdict} |")
     return [*lines, ""]
+
+
+def _verdict(missed: list[str]) -> str:
+    return "missed: " + "; ".join(missed) if missed else "every check held"
 
 
 def _confirmations(results: dict[str, Any]) -> list[str]:
@@ -584,9 +591,8 @@ def _confirmations(results: dict[str, Any]) -> list[str]:
         "| --- | --- | " + " | ".join("---" for _ in latencies) + " | --- |",
     ]
     for other in others:
-        missed = missed_checks(other, policy, execution)
         cells = " | ".join(_fmt(c) for c in other["cells"])
-        verdict = "missed: " + "; ".join(missed) if missed else "every check held"
+        verdict = _verdict(missed_checks(other, policy, execution))
         lines.append(f"| {other['arenas']} | {_fmt(other['operator'])} | {cells} | {verdict} |")
     return [*lines, ""]
 
