@@ -95,6 +95,24 @@ SMOLVLM_256M = ArchSpec(
 """HuggingFaceTB/SmolVLM-256M-Instruct's shape: 512 px, 64 image tokens, vocab 49 280."""
 SMOLVLM_256M_VOCAB = 49_280
 
+TINY = ArchSpec(
+    image_size=224,
+    patch_size=16,
+    vision_hidden=96,
+    vision_intermediate=192,
+    vision_layers=3,
+    vision_heads=4,
+    scale_factor=2,
+    text_hidden=192,
+    text_intermediate=512,
+    text_layers=4,
+    text_heads=6,
+    text_kv_heads=2,
+    rope_theta=100_000.0,
+    max_positions=512,
+)
+"""224-px frames, 14x14 patches shuffled by 2 into 49 image tokens; about 2 M parameters."""
+
 
 def prompt_corpus() -> list[str]:
     """The chat template's words, the default question and every action label as an answer."""

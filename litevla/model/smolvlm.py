@@ -25,6 +25,7 @@ from typing import Any
 from litevla.model.build import (
     SMOLVLM_256M,
     SMOLVLM_256M_VOCAB,
+    TINY,
     ArchSpec,
     _processor,
     idefics3_config,
@@ -135,8 +136,6 @@ def init_smollm2_sim(out: Path, tiny_base: Path, seed: int = 0) -> Path:
     the tower while LoRA adapts the language model. :data:`SIM_LABEL` says so wherever used.
     """
     from transformers import Idefics3ForConditionalGeneration
-
-    from litevla.training.tiny_base import TINY
 
     tiny = Idefics3ForConditionalGeneration.from_pretrained(tiny_base)
     vision = tiny.model.vision_model.state_dict()

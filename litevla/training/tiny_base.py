@@ -26,8 +26,8 @@ from tqdm import tqdm
 
 from litevla.actions import label_strings
 from litevla.model.build import (
+    TINY,
     VOCAB_MULTIPLE,
-    ArchSpec,
     prompt_corpus,
     save_random_checkpoint,
     train_tokenizer,
@@ -39,23 +39,6 @@ from litevla.training.config import PretrainConfig, PretrainStageConfig, TrainCo
 from litevla.training.data import caption_samples
 from litevla.training.train import fit, score
 
-TINY = ArchSpec(
-    image_size=224,
-    patch_size=16,
-    vision_hidden=96,
-    vision_intermediate=192,
-    vision_layers=3,
-    vision_heads=4,
-    scale_factor=2,
-    text_hidden=192,
-    text_intermediate=512,
-    text_layers=4,
-    text_heads=6,
-    text_kv_heads=2,
-    rope_theta=100_000.0,
-    max_positions=512,
-)
-"""224-px frames, 14x14 patches shuffled by 2 into 49 image tokens; about 2 M parameters."""
 SIDES = ("left", "slightly left", "ahead", "slightly right", "right")
 NOT_IN_VIEW = "not in view"
 WHERE_QUESTION = "Where is the {colour} cylinder?"

@@ -5,7 +5,7 @@ import pytest
 import torch
 from transformers import AutoProcessor, Idefics3Config, Idefics3ForConditionalGeneration
 
-from litevla.model.build import SMOLVLM_256M, SMOLVLM_256M_VOCAB, ArchSpec, idefics3_config
+from litevla.model.build import SMOLVLM_256M, SMOLVLM_256M_VOCAB, TINY, ArchSpec, idefics3_config
 from litevla.model.prompt import (
     DEFAULT_INSTRUCTION,
     action_question,
@@ -14,7 +14,7 @@ from litevla.model.prompt import (
     render_generation_prompt,
     strip_answer,
 )
-from litevla.training.tiny_base import TINY, init_tiny
+from litevla.training.tiny_base import init_tiny
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from litevla.model.build import SMOLVLM_256M
+from litevla.model.build import SMOLVLM_256M, TINY
 from litevla.sim.robot import TurtleBotSim
 from litevla.sim.world import SimConfig, obstacle_distance
-from litevla.training.tiny_base import TINY, init_tiny
+from litevla.training.tiny_base import init_tiny
 from roadmap.multimodal import DepthImage, ThermalImage, VisualTokenBudget, mosaic, pack_views
 from roadmap.multimodal.render import ModalityCamera
 
