@@ -158,6 +158,83 @@ def _eval_sim(args: argparse.Namespace) -> None:
         print(f"updated {write_model_card(run)}")
 
 
+def _eval_suite(args: argparse.Namespace) -> None:
+    import sys
+
+    from litevla.control import EXECUTION_POLICIES
+    from litevla.sim.benchmark import (
+        BenchmarkConfig,
+        PolicySpecError,
+        check_policy_spec,
+        default_backend,
+        episodes_path,
+        run_suite,
+        write_results,
+    )
+    from litevla.sim.evaluate import measured_latency_s
+    from litevla.sim.suite import (
+        EPISODES_PER_FAMILY,
+        FAMILIES,
+        make_episode,
+        split_episodes,
+        split_of,
+    )
+
+    def refuse(message: str) -> None:
+        print(f"litevla eval suite: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+    try:
+        check_policy_spec(args.policy)
+    except PolicySpecError as error:
+        refuse(str(error))
+    if args.family is not None and args.family not in FAMILIES:
+        refuse(f"no family {args.family!r}; the families are {', '.join(FAMILIES)}")
+    if (args.split is None) == (args.first_seed is None):
+        refuse("give --split dev|test, or --family F --first-seed S --episodes N")
+    families = tuple(FAMILIES) if args.family is None else (args.family,)
+    if args.split is not None:
+        if args.split not in ("dev", "test"):
+            refuse(f"no split {args.split!r}; the splits are dev, test")
+        count = args.episodes or EPISODES_PER_FAMILY
+        episodes = split_episodes(args.split, families, count)
+        split, label = args.split, f"{args.split} split, {count} per family"
+    else:
+        if args.family is None:
+            refuse("--first-seed needs --family")
+        count = args.episodes or EPISODES_PER_FAMILY
+        seeds = range(args.first_seed, args.first_seed + count)
+        episodes = [make_episode(args.family, seed) for seed in seeds]
+        split = "test" if "test" in {split_of(seed) for seed in seeds} else None
+        label = f"{args.family} seeds {seeds.start}-{seeds.stop - 1}"
+    config = load_config(BenchmarkConfig(), args.config, args.set)
+    if args.execution is not None and args.execution not in EXECUTION_POLICIES:
+        refuse(f"no execution {args.execution!r}; it is one of {', '.join(EXECUTION_POLICIES)}")
+    if args.execution:
+        config = replace(config, executor=replace(config.executor, execution=args.execution))
+    backend = args.backend or default_backend(args.policy)
+    latency: tuple[float, ...] = (args.latency_s,)
+    if args.latency_from:
+        latency = measured_latency_s(args.latency_from, backend)
+    rows = run_suite(args.policy, episodes, config, latency, backend, args.workers)
+    out = args.json or EVAL_OUT / "suite" / "results.json"
+    write_results(
+        rows,
+        out,
+        spec=args.policy,
+        backend=backend,
+        episodes_label=label,
+        split=split,
+        config=config,
+        latency_s=latency,
+        latency_source=str(args.latency_from) if args.latency_from else None,
+    )
+    print(out.with_suffix(".md").read_text())
+    print(f"wrote {out}, {out.with_suffix('.md')} and {episodes_path(out)}")
+    if split == "test":
+        print("logged this test-split run in experiments/benchmark/test_log.jsonl")
+
+
 def _quantize(args: argparse.Namespace) -> None:
     from litevla.runtime.quantize import quantize
 
@@ -331,6 +408,33 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim_eval.add_argument("--latency-backend", help="its row to draw from (default: --backend)")
     add_config_arguments(sim_eval, "EvalConfig")
+    suite = add(
+        evaluate,
+        "suite",
+        _eval_suite,
+        "a policy on the benchmark's task suites, beside the trivial baselines",
+    )
+    suite.add_argument(
+        "--policy",
+        required=True,
+        help="merged checkpoint folder, GGUF export folder, or baseline:stop|nearest|operator",
+    )
+    suite.add_argument("--split", default=None, help="dev (design, tuning) or test (reporting)")
+    suite.add_argument("--family", default=None, help="reach, search, choose or obstacle")
+    suite.add_argument("--first-seed", type=int, default=None, help="with --family: first seed")
+    suite.add_argument("--episodes", type=int, default=None, help="per family (default 100)")
+    suite.add_argument("--backend", default=None, choices=BACKENDS, help="default: from folder")
+    latency = suite.add_mutually_exclusive_group()
+    latency.add_argument("--latency-s", type=float, default=0.0, help="sim seconds per query")
+    latency.add_argument(
+        "--latency-from", type=Path, help="per-query seconds from `litevla bench latency --json`"
+    )
+    suite.add_argument(
+        "--execution", default=None, help="stop_and_wait, replace_on_arrival or latency_aware"
+    )
+    suite.add_argument("--workers", type=int, default=1, help="processes running episodes")
+    suite.add_argument("--json", type=Path, default=None, help="results.json to write")
+    add_config_arguments(suite, "BenchmarkConfig")
 
     bench = commands.add_parser("bench", help="benchmarks that print").add_subparsers(
         dest="bench_command", required=True

@@ -1,8 +1,11 @@
-"""The machine a figure was measured on, named the same way in model cards and experiments."""
+"""Where a figure was measured: the machine, named by one id in model cards and experiments,
+and the commit of the code that measured it."""
 
 from __future__ import annotations
 
+import os
 import platform
+import subprocess
 from pathlib import Path
 
 CPUINFO = Path("/proc/cpuinfo")
@@ -49,3 +52,22 @@ def openvino_kernels() -> str:
     capabilities = ov.Core().get_property("CPU", "OPTIMIZATION_CAPABILITIES")
     precisions = " ".join(c for c in capabilities if c in ("FP32", "BF16", "FP16", "INT8"))
     return f"OpenVINO {ov.__version__.split('-')[0]}, CPU plugin {precisions}"
+
+
+def host_id(cpuinfo: Path = CPUINFO) -> str:
+    """The one name of this machine in every result: CPU model, its matmul flags, cores."""
+    return (
+        f"{cpu_name(cpuinfo)} ({cpu_flags(cpuinfo) or 'no matmul flags'}; {os.cpu_count()} cores)"
+    )
+
+
+def git_revision() -> str:
+    """The checkout's commit, with ``-dirty`` when files differ from it; "unknown" outside git."""
+    try:
+        revision = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain"], capture_output=True, text=True)
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return revision + ("-dirty" if dirty.stdout.strip() else "")

@@ -37,7 +37,7 @@ from litevla.sim.operator import Operator, OperatorConfig
 from litevla.sim.plot import plot_trajectories
 from litevla.sim.record import OPERATOR_STREAM
 from litevla.sim.robot import TurtleBotSim
-from litevla.sim.world import SimConfig, make_arena
+from litevla.sim.world import Arena, SimConfig, make_arena
 
 PolicyFactory = Callable[[TurtleBotSim], Policy]
 """Builds the policy for one episode from its sim (learned policies ignore the argument)."""
@@ -106,6 +106,9 @@ class EpisodeEval:
     """Pose (x m, y m, yaw rad) at the start and after every control tick."""
     final_distance_m: float
     """Robot centre to target surface at the end, in metres."""
+    stopped_at: str | None
+    """Colour of the cylinder whose success zone the robot last held a predicted stop in for
+    ``success_hold_s`` (the target's on success); None if it held no stop at any."""
     policy_wall_s: float
     """Wall-clock seconds spent inside ``policy.predict``."""
     stalled: bool = False
@@ -219,11 +222,14 @@ class OraclePolicy:
     At each query it takes the operator's (v, omega) command for the current privileged state and
     labels it like the dataset does, held for ``duration_s``: the score of a policy that imitates
     the labels perfectly at this query rate. Its operator noise is seeded by the arena's seed.
+    ``target_index`` drives it to another cylinder than the instruction's (a baseline).
     """
 
-    def __init__(self, sim: TurtleBotSim, duration_s: float = 0.5) -> None:
+    def __init__(
+        self, sim: TurtleBotSim, duration_s: float = 0.5, target_index: int | None = None
+    ) -> None:
         rng = np.random.default_rng([sim.arena.seed, OPERATOR_STREAM])
-        self.operator = Operator(sim, OperatorConfig(), rng)
+        self.operator = Operator(sim, OperatorConfig(), rng, target_index)
         self.duration_s = duration_s
 
     def predict(self, image: np.ndarray, instruction: str) -> Prediction:
@@ -232,13 +238,16 @@ class OraclePolicy:
         return prediction_from_text(format_action(action), {})
 
 
-def evaluate_episode(make_policy: PolicyFactory, seed: int, config: EvalConfig) -> EpisodeEval:
-    """Run one arena seed until the success rule is met or the time limit passes."""
+def evaluate_episode(
+    make_policy: PolicyFactory, arena: Arena | int, config: EvalConfig
+) -> EpisodeEval:
+    """Run one arena (or the arena of a seed) until the success rule is met or the time limit
+    passes."""
     period_s = 1.0 / config.executor.control_rate_hz
     limit_ticks = config.ticks(config.time_limit_s)
     success_ticks = config.ticks(config.success_hold_s)
-    latencies = np.random.default_rng([seed, LATENCY_STREAM])
-    with TurtleBotSim(seed, config.sim) as sim:
+    with TurtleBotSim(arena, config.sim) as sim:
+        latencies = np.random.default_rng([sim.arena.seed, LATENCY_STREAM])
         policy = make_policy(sim)
         executor = ChunkExecutor(config.executor, clock=lambda: sim.time_s)
         start = sim.pose()
@@ -246,6 +255,8 @@ def evaluate_episode(make_policy: PolicyFactory, seed: int, config: EvalConfig) 
         texts: list[str] = []
         in_flight: tuple[float, float, Prediction] | None = None  # arrival, frame time, answer
         collision_ticks = parse_failures = held_ticks = still_ticks = 0
+        holding: str | None = None  # the colour whose zone the robot stands in under a stop
+        stopped_at: str | None = None
         stall_ticks = config.ticks(config.stall_s) if config.stall_s > 0 else None
         policy_wall_s = 0.0
         success = stalled = False
@@ -274,16 +285,20 @@ def evaluate_episode(make_policy: PolicyFactory, seed: int, config: EvalConfig) 
             collision_ticks += sim.in_collision()
             stopped = command.reason == "stop"
             at_target = sim.reached_target()
-            held_ticks = held_ticks + 1 if stopped and at_target else 0
+            zone = sim.zone_colour() if stopped else None
+            held_ticks = held_ticks + 1 if zone is not None and zone == holding else int(bool(zone))
+            holding = zone
             if held_ticks >= success_ticks:
-                success = True
-                break
+                stopped_at = zone
+                if at_target:
+                    success = True
+                    break
             still_ticks = still_ticks + 1 if stopped and not at_target and moved < 1e-4 else 0
             if stall_ticks is not None and still_ticks >= stall_ticks:
                 stalled = True
                 break
         return EpisodeEval(
-            seed=seed,
+            seed=sim.arena.seed,
             instruction=sim.instruction,
             success=success,
             time_to_target_s=sim.time_s if success else None,
@@ -295,6 +310,7 @@ def evaluate_episode(make_policy: PolicyFactory, seed: int, config: EvalConfig) 
             actions=tuple(texts),
             trajectory=tuple(trajectory),
             final_distance_m=sim.distance_to_target(),
+            stopped_at=stopped_at,
             policy_wall_s=policy_wall_s,
             stalled=stalled,
         )
@@ -306,7 +322,7 @@ def evaluate(
     config: EvalConfig = EvalConfig(),
     progress: bool = True,
 ) -> EvalReport:
-    """Evaluate a policy on every seed, one fresh policy per episode."""
+    """Evaluate a policy on the arena of every seed, one fresh policy per episode."""
     episodes = []
     with tqdm(list(seeds), unit="episode", desc="evaluating", disable=not progress) as bar:
         for seed in bar:

@@ -12,12 +12,12 @@ a choice the camera frame cannot foresee is label noise to a policy that sees on
 
 import heapq
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from litevla.sim.robot import TurtleBotSim
-from litevla.sim.world import obstacle_distance, wrap_angle
+from litevla.sim.world import Arena, obstacle_distance, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,47 @@ class OperatorConfig:
     """Range (s) of a hesitation pause's length, drawn uniformly."""
 
 
+def clearance_grid(
+    arena: Arena, robot_radius_m: float, config: OperatorConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cell centres (m, one axis) of the planning grid and each cell's gap (m) beyond the
+    robot's radius plus the planner's margin to walls, boxes and the distractors; a cell
+    with a gap above 0 is free."""
+    n = round(arena.size_m / config.planner_cell_m)
+    centres = -arena.size_m / 2 + (np.arange(n) + 0.5) * config.planner_cell_m
+    xs, ys = np.meshgrid(centres, centres, indexing="ij")
+    radius = robot_radius_m + config.planner_margin_m
+    return centres, obstacle_distance(arena, xs, ys, include_target=False) - radius
+
+
+def reachable(arena: Arena, x: float, y: float, robot_radius_m: float) -> bool:
+    """Whether the operator's planner finds a way from (x, y) to the target: the start's cell
+    is free and connected to the target's through free cells (8-neighbour flood fill)."""
+    config = OperatorConfig()
+    free = clearance_grid(arena, robot_radius_m, config)[1] > 0
+
+    def cell(value: float) -> int:
+        return int(np.clip((value + arena.size_m / 2) // config.planner_cell_m, 0, len(free) - 1))
+
+    start = cell(x), cell(y)
+    if not free[start]:
+        return False
+    seen = np.zeros_like(free)
+    seen[start] = True
+    while True:
+        grown = seen.copy()
+        grown[1:] |= seen[:-1]
+        grown[:-1] |= seen[1:]
+        grown[:, 1:] |= grown[:, :-1].copy()
+        grown[:, :-1] |= grown[:, 1:].copy()
+        grown &= free
+        if grown[cell(arena.target.x), cell(arena.target.y)]:
+            return True
+        if (grown == seen).all():
+            return False
+        seen = grown
+
+
 class PathPlanner:
     """Cost-to-go over a grid of the room, computed once towards the target (Dijkstra).
 
@@ -97,18 +138,12 @@ class PathPlanner:
     that boundary cost extra, so paths keep a comfortable distance instead of grazing corners.
     """
 
-    def __init__(self, sim: TurtleBotSim, config: OperatorConfig) -> None:
-        arena = sim.arena
+    def __init__(self, arena: Arena, robot_radius_m: float, config: OperatorConfig) -> None:
         self.cell = config.planner_cell_m
         self.half = arena.size_m / 2
-        n = round(arena.size_m / self.cell)
-        centres = -self.half + (np.arange(n) + 0.5) * self.cell
-        xs, ys = np.meshgrid(centres, centres, indexing="ij")
-        radius = sim.config.base_radius_m + config.planner_margin_m
-        gap = obstacle_distance(arena, xs, ys, include_target=False) - radius
+        self.centres, gap = clearance_grid(arena, robot_radius_m, config)
         self.free = gap > 0
         penalty = 1.0 + 4.0 * np.clip(1.0 - gap / 0.3, 0.0, 1.0)  # up to 5x within 0.3 m
-        self.centres = centres
         self.target = (arena.target.x, arena.target.y)
         self.cost_to_go = self._dijkstra(self._cell_of(arena.target.x, arena.target.y), penalty)
 
@@ -178,11 +213,21 @@ class PathPlanner:
 class Operator:
     """Issues (linear m/s, angular rad/s) teleop commands for one episode of `sim`."""
 
-    def __init__(self, sim: TurtleBotSim, config: OperatorConfig, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        sim: TurtleBotSim,
+        config: OperatorConfig,
+        rng: np.random.Generator,
+        target_index: int | None = None,
+    ) -> None:
+        """``target_index``: the cylinder to drive to, the episode's target by default (another
+        one makes the operator a privileged baseline that ignores the instruction)."""
         self.sim = sim
         self.config = config
         self.rng = rng
-        self.planner = PathPlanner(sim, config)
+        index = sim.arena.target_index if target_index is None else target_index
+        self.arena = replace(sim.arena, target_index=index)
+        self.planner = PathPlanner(self.arena, sim.config.base_radius_m, config)
         pose = sim.pose()
         self.waypoints = self.planner.path(pose.x, pose.y)
         self.turn_direction = 0  # +1 or -1 while turning in place (left or right), 0 driving
@@ -202,7 +247,7 @@ class Operator:
         cfg, sim, now = self.config, self.sim, self.sim.time_s
         if self.hold_until_s is not None or now < self.pause_until_s:
             return 0.0, 0.0
-        distance = sim.distance_to_target()
+        distance = self._distance_to_target()
         if distance < cfg.back_off_target_within_m:
             self.backing_off_target = True
         if self.backing_off_target and distance < cfg.back_off_target_until_m:
@@ -247,9 +292,14 @@ class Operator:
             fast = abs(error) > cfg.fast_turn_above_rad
             rate = cfg.fast_turn_radps if fast else cfg.slow_turn_radps
             return 0.0, float(self.turn_direction * rate)
-        near = self.sim.distance_to_target() < cfg.approach_within_m
+        near = self._distance_to_target() < cfg.approach_within_m
         steer = np.clip(cfg.steer_gain * error, -cfg.max_steer_radps, cfg.max_steer_radps)
         return (cfg.approach_mps if near else cfg.forward_mps), float(steer)
+
+    def _distance_to_target(self) -> float:
+        """Metres from the robot centre to the surface of the cylinder it drives to."""
+        pose, target = self.sim.pose(), self.arena.target
+        return float(np.hypot(target.x - pose.x, target.y - pose.y)) - target.radius
 
     def _noisy(self, linear: float, angular: float) -> tuple[float, float]:
         return (

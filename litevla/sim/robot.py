@@ -14,7 +14,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless; must precede the first mu
 import mujoco
 import numpy as np
 
-from litevla.sim.world import OBSTACLE_GROUP, TARGET_GROUP, SimConfig, arena_xml, make_arena
+from litevla.sim.world import (
+    OBSTACLE_GROUP,
+    TARGET_GROUP,
+    Arena,
+    SimConfig,
+    arena_xml,
+    make_arena,
+)
 
 
 @dataclass(frozen=True)
@@ -29,9 +36,10 @@ class Pose:
 class TurtleBotSim:
     """One episode's room and robot, commanded like a TurtleBot 4 with (v, omega) twists."""
 
-    def __init__(self, seed: int, config: SimConfig) -> None:
+    def __init__(self, arena: Arena | int, config: SimConfig) -> None:
+        """``arena``: a room (e.g. a benchmark episode's), or the seed that draws one."""
         self.config = config
-        self.arena = make_arena(seed, config)
+        self.arena = arena if isinstance(arena, Arena) else make_arena(arena, config)
         self.model = mujoco.MjModel.from_xml_string(arena_xml(self.arena, config))
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
@@ -98,6 +106,18 @@ class TurtleBotSim:
 
     def reached_target(self) -> bool:
         return self.distance_to_target() <= self.config.success_radius_m
+
+    def zone_colour(self) -> str | None:
+        """Colour of the cylinder whose success zone holds the robot centre (the target's
+        first, where zones overlap); None outside every zone."""
+        if self.reached_target():
+            return self.arena.target.colour
+        pose = self.pose()
+        for cylinder in self.arena.cylinders:
+            gap = np.hypot(cylinder.x - pose.x, cylinder.y - pose.y) - cylinder.radius
+            if gap <= self.config.success_radius_m:
+                return cylinder.colour
+        return None
 
     def in_collision(self) -> bool:
         """Whether the robot touches a wall, box or cylinder (MuJoCo contacts of the last step)."""

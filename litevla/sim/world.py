@@ -328,6 +328,18 @@ def wrap_angle(angle: float) -> float:
 
 def make_arena(seed: int, config: SimConfig) -> Arena:
     """Draw a room, its episode target and the robot's start pose from `seed`."""
+    arena, rng = _draw_room(seed, config)
+    return replace(arena, start_pose=_sample_start(arena, config, rng))
+
+
+def make_room(seed: int, config: SimConfig) -> Arena:
+    """The room and target of :func:`make_arena`, with the start pose left at the origin for
+    the caller to choose (the benchmark's families do)."""
+    return _draw_room(seed, config)[0]
+
+
+def _draw_room(seed: int, config: SimConfig) -> tuple[Arena, np.random.Generator]:
+    """The room and target drawn from `seed`, and the generator to draw the start from."""
     rng = np.random.default_rng(seed)
     cylinders, boxes = _place_objects(config, rng)
     floor = _muted(0.35, 0.75, 0.08, rng)
@@ -348,7 +360,7 @@ def make_arena(seed: int, config: SimConfig) -> Arena:
         light_diffuse=float(rng.uniform(0.4, 0.8)),
         ambient=float(rng.uniform(0.2, 0.4)),
     )
-    return replace(arena, start_pose=_sample_start(arena, config, rng))
+    return arena, rng
 
 
 def _f(*values: float) -> str:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import time
 from collections import Counter
 from pathlib import Path
@@ -22,6 +21,7 @@ from tqdm import tqdm
 
 from litevla.actions import VERBS, ActionParseError, parse_plan
 from litevla.config import to_json
+from litevla.hardware import git_revision
 from litevla.model.prompt import END_OF_UTTERANCE, generation_prompt, strip_answer
 from litevla.training.card import write_model_card
 from litevla.training.config import (
@@ -45,17 +45,6 @@ INVALID = "invalid"
 MAX_NEW_TOKENS = 64
 """Enough for the longest plan plus ``<end_of_utterance>`` in any tokenizer here (SmolLM2
 spends one token per digit)."""
-
-
-def _git_revision() -> str:
-    try:
-        revision = subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
-        ).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain"], capture_output=True, text=True)
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return revision + ("-dirty" if dirty.stdout.strip() else "")
 
 
 def _lr_at(step: int, total: int, optim: OptimConfig) -> float:
@@ -344,7 +333,7 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
         "config": to_json(config),
         "dataset": str(config.dataset),
         "dataset_samples_sha256": manifest.get("samples_sha256"),
-        "git_revision": _git_revision(),
+        "git_revision": git_revision(),
         "train_samples": len(train_samples),
         "val_samples": len(val_samples),
         "trainable_parameters": trainable,

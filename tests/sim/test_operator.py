@@ -88,7 +88,7 @@ def test_the_operator_turns_until_aligned_then_drives_until_the_error_grows() ->
 def test_the_path_ends_at_the_target_centre_not_its_grid_cell() -> None:
     sim = TurtleBotSim(1000, SimConfig())
     x, y, _ = sim.arena.start_pose
-    end = PathPlanner(sim, OperatorConfig()).path(x, y)[-1]
+    end = PathPlanner(sim.arena, sim.config.base_radius_m, OperatorConfig()).path(x, y)[-1]
     assert end == (sim.arena.target.x, sim.arena.target.y)
 
 
