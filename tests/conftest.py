@@ -1,8 +1,11 @@
 """Fixtures shared across test packages (a tiny policy overfit to three synthetic scenes), and
-the ``slow`` and ``ros`` markers: ``pytest -m "not slow and not ros"`` is the quick pass,
-``pytest`` (``make test``) runs everything.
+the ``slow`` and ``ros`` markers, set by what a test needs rather than where it lives:
+``pytest -m "not slow and not ros"`` is the quick pass, ``pytest`` (``make test``) runs
+everything.
 """
 
+import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -20,18 +23,46 @@ SLOW_FIXTURES = {
     "drives": "drives thirty simulated episodes",
 }
 """A test that uses one of these session or module fixtures is ``slow``."""
-ROS_TESTS = ("ros/", "roadmap/test_multi_agent_ros.py")
-"""Tests (under ``tests/``) that start ROS 2 processes: ``ros``, and ``slow`` too."""
+ROS_FIXTURES = {"ros", "ros_context"}
+"""Fixtures that start ROS 2 processes on loopback."""
+ROS_PACKAGES = {
+    "rclpy",
+    "geometry_msgs",
+    "std_msgs",
+    "sensor_msgs",
+    "nav_msgs",
+    "rosgraph_msgs",
+    "builtin_interfaces",
+    "catkin_pkg",
+}
+"""Packages that come only with a ROS 2 install (the PyPI wheels here)."""
+
+
+@functools.cache
+def imports_ros(module: Path) -> bool:
+    """Whether the test module imports a ROS 2 package anywhere (at the top or in a test)."""
+    for node in ast.walk(ast.parse(module.read_text())):
+        names = (
+            [alias.name for alias in node.names]
+            if isinstance(node, ast.Import)
+            else [node.module or ""]
+            if isinstance(node, ast.ImportFrom) and node.level == 0
+            else []
+        )
+        if any(name.split(".")[0] in ROS_PACKAGES for name in names):
+            return True
+    return False
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Mark ``slow`` and ``ros`` by fixture and by path, so no test module needs to repeat it."""
+    """``ros`` (and ``slow``) for a test that starts ROS 2 or imports it, ``slow`` for one that
+    uses a slow fixture; rclpy-free tests of the ROS nodes' parts run in the quick pass."""
     for item in items:
-        path = Path(item.path).resolve().relative_to(TESTS).as_posix()
-        if path.startswith(ROS_TESTS):
+        fixtures = set(getattr(item, "fixturenames", ()))
+        if ROS_FIXTURES & fixtures or imports_ros(Path(item.path)):
             item.add_marker(pytest.mark.ros)
             item.add_marker(pytest.mark.slow)
-        if SLOW_FIXTURES.keys() & set(getattr(item, "fixturenames", ())):
+        if SLOW_FIXTURES.keys() & fixtures:
             item.add_marker(pytest.mark.slow)
 
 
