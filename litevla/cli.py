@@ -14,6 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from litevla.config import ConfigError, add_config_arguments, load_config
+from litevla.policy_spec import PolicyFileError
 from litevla.runs import DEMO_OUT, EVAL_OUT
 from litevla.runtime.config import BACKENDS
 
@@ -132,6 +133,8 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _eval_sim(args: argparse.Namespace) -> None:
+    from litevla.control import ExecutorConfig
+    from litevla.policy_spec import default_execution
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import EvalConfig, compare_with_operator, measured_latency_s
     from litevla.training.card import EVAL_DIR, write_model_card
@@ -141,7 +144,8 @@ def _eval_sim(args: argparse.Namespace) -> None:
     out = args.out or (run / EVAL_DIR if is_run else EVAL_OUT)
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     policy = load_policy(PolicyConfig(backend=args.backend, checkpoint=args.policy))
-    config = load_config(EvalConfig(), args.config, args.set)
+    recommended = ExecutorConfig(execution=default_execution(args.policy))
+    config = load_config(EvalConfig(executor=recommended), args.config, args.set)
     sweep = [(latency,) for latency in args.latency_s]
     if args.latency_from:
         sweep.append(measured_latency_s(args.latency_from, args.latency_backend or args.backend))
@@ -160,14 +164,17 @@ def _eval_sim(args: argparse.Namespace) -> None:
 
 def _eval_suite(args: argparse.Namespace) -> None:
     import sys
+    import time
 
     from litevla.control import EXECUTION_POLICIES
+    from litevla.policy_spec import default_execution
     from litevla.sim.benchmark import (
         BenchmarkConfig,
         PolicySpecError,
         check_policy_spec,
         default_backend,
         episodes_path,
+        run_cost,
         run_suite,
         write_results,
     )
@@ -185,7 +192,7 @@ def _eval_suite(args: argparse.Namespace) -> None:
         raise SystemExit(2)
 
     try:
-        check_policy_spec(args.policy)
+        baseline = check_policy_spec(args.policy)
     except PolicySpecError as error:
         refuse(str(error))
     if args.family is not None and args.family not in FAMILIES:
@@ -207,7 +214,11 @@ def _eval_suite(args: argparse.Namespace) -> None:
         episodes = [make_episode(args.family, seed) for seed in seeds]
         split = "test" if "test" in {split_of(seed) for seed in seeds} else None
         label = f"{args.family} seeds {seeds.start}-{seeds.stop - 1}"
-    config = load_config(BenchmarkConfig(), args.config, args.set)
+    base = BenchmarkConfig()
+    if baseline is None:  # the policy's recommended executor, unless told otherwise
+        executor = replace(base.executor, execution=default_execution(Path(args.policy)))
+        base = replace(base, executor=executor)
+    config = load_config(base, args.config, args.set)
     if args.execution is not None and args.execution not in EXECUTION_POLICIES:
         refuse(f"no execution {args.execution!r}; it is one of {', '.join(EXECUTION_POLICIES)}")
     if args.execution:
@@ -216,7 +227,9 @@ def _eval_suite(args: argparse.Namespace) -> None:
     latency: tuple[float, ...] = (args.latency_s,)
     if args.latency_from:
         latency = measured_latency_s(args.latency_from, backend)
+    started = time.perf_counter()
     rows = run_suite(args.policy, episodes, config, latency, backend, args.workers)
+    cost = run_cost(rows, time.perf_counter() - started, args.workers)
     out = args.json or EVAL_OUT / "suite" / "results.json"
     write_results(
         rows,
@@ -228,6 +241,7 @@ def _eval_suite(args: argparse.Namespace) -> None:
         config=config,
         latency_s=latency,
         latency_source=str(args.latency_from) if args.latency_from else None,
+        cost=cost,
     )
     print(out.with_suffix(".md").read_text())
     print(f"wrote {out}, {out.with_suffix('.md')} and {episodes_path(out)}")
@@ -457,7 +471,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     args.bench_args = rest
     try:
         args.handler(args)
-    except ConfigError as error:
+    except (ConfigError, PolicyFileError) as error:
         parser.error(str(error))
 
 

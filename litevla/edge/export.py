@@ -23,6 +23,7 @@ from typing import Literal
 from litevla.cache import cache_dir, pip_download
 from litevla.config import check_choices
 from litevla.model.loading import saved_image_side
+from litevla.policy_spec import POLICY_FILE
 
 QuantType = Literal["Q4_0", "IQ4_NL", "Q4_K_M", "Q8_0", "F16", "F32"]
 MmprojType = Literal["f16", "bf16", "f32", "q8_0"]
@@ -134,7 +135,8 @@ def gguf_bytes(folder: Path) -> int:
 
 
 def export_gguf(checkpoint: Path, out: Path, config: ExportConfig = ExportConfig()) -> Path:
-    """Write ``model.gguf``, ``mmproj.gguf`` and ``export.json`` for ``checkpoint`` into ``out``."""
+    """Write ``model.gguf``, ``mmproj.gguf`` and ``export.json`` for ``checkpoint`` into ``out``,
+    with the checkpoint's ``policy.json`` where it has one."""
     checkpoint, out = Path(checkpoint), Path(out)
     if not (checkpoint / "config.json").exists():
         raise FileNotFoundError(f"{checkpoint} is not a merged checkpoint folder (no config.json)")
@@ -164,4 +166,6 @@ def export_gguf(checkpoint: Path, out: Path, config: ExportConfig = ExportConfig
         "bytes": {name: (out / name).stat().st_size for name in (TEXT_FILE, MMPROJ_FILE)},
     }
     (out / MANIFEST_FILE).write_text(json.dumps(manifest, indent=2) + "\n")
+    if (checkpoint / POLICY_FILE).is_file():  # the policy's facts travel with its weights
+        shutil.copyfile(checkpoint / POLICY_FILE, out / POLICY_FILE)
     return out

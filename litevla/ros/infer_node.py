@@ -109,7 +109,7 @@ class InferNode(Node):
         self.get_logger().info(
             f"{self.p.backend} policy on {self.p.image_topic} -> {self.p.cmd_topic}; "
             f"warm-up query {self.latency_s:.2f} s, stale_timeout_s {config.stale_timeout_s:.2f}, "
-            f"max_frame_age_s {config.max_frame_age_s:.2f}, execution {self.p.execution}, "
+            f"max_frame_age_s {config.max_frame_age_s:.2f}, execution {config.execution}, "
             f"{'enabled' if self.worker.enabled else 'DISABLED'} until {ENABLE_TOPIC} says "
             f"otherwise, {'sim' if self.use_sim_time else 'system'} time"
         )
@@ -165,7 +165,7 @@ class InferNode(Node):
             "latency_s": query.latency_s,
             "parsed": prediction.parsed,
             "executed": query.executed,
-            "execution": self.p.execution,
+            "execution": self.executor_.config.execution,
         }
         self.timing_pub.publish(String(data=json.dumps(timing)))
         status = "" if prediction.parsed else f" (NOT PARSED, stopping: {prediction.error})"
@@ -186,7 +186,7 @@ class InferNode(Node):
             **self.worker.counts,
             "discarded_predictions": self.executor_.discarded,
             "enabled": self.worker.enabled,
-            "execution": self.p.execution,
+            "execution": self.executor_.config.execution,
             "command_reason": self.last_reason,
             "warm_up_latency_s": self.latency_s,
             "stale_timeout_s": self.executor_.config.stale_timeout_s,

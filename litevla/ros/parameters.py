@@ -17,10 +17,11 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
-from litevla.actions import MAX_PLAN_ACTIONS, SafetyLimits, check_max_actions
-from litevla.control import EXECUTION_POLICIES, ExecutorConfig
+from litevla.actions import SafetyLimits, check_max_actions
+from litevla.control import EXECUTION_POLICIES, ExecutionPolicy, ExecutorConfig
 from litevla.model.prompt import DEFAULT_INSTRUCTION
 from litevla.policy import Policy
+from litevla.policy_spec import default_execution
 from litevla.ros.convert import MAX_FRAME_PIXELS
 from litevla.runs import EDGE_EXPORT, ROBOT_DATASET
 from litevla.runtime import BACKENDS, PolicyConfig, load_policy
@@ -57,8 +58,10 @@ class InferParameters:
     """Whether the robot may move before anything is received on ``/litevla/enable``. A
     latched ``false`` published before the node starts is received at start and wins."""
     control_rate_hz: float = ExecutorConfig.control_rate_hz
-    execution: str = ExecutorConfig.execution
-    """``stop_and_wait``, ``replace_on_arrival`` or ``latency_aware`` (see litevla.control)."""
+    execution: str = ""
+    """``stop_and_wait``, ``replace_on_arrival`` or ``latency_aware`` (see litevla.control);
+    empty takes the policy's recommendation from its ``policy.json`` (``stop_and_wait`` for a
+    checkpoint without one)."""
     stale_timeout_s: float = 0.0
     """Watchdog: stop when no prediction arrived for this long. 0 takes the executor's default
     raised to cover the warm-up query's latency; a value at or below that latency is refused
@@ -78,8 +81,9 @@ class InferParameters:
     the camera driver (or the simulator) for it: on 2 cores beside the sim bridge the tiny
     GGUF policy's camera-to-decision time went from 30 ms (1 thread) to 118 ms (2)."""
     image_size: int = 0
-    max_actions: int = MAX_PLAN_ACTIONS
-    """Most actions one answer may list (1 for a policy trained on single actions)."""
+    max_actions: int = 0
+    """Most actions one answer may list; 0 takes the policy's plan length (``policy.json``),
+    and another value that contradicts it is refused at start."""
 
     RUNTIME: ClassVar[frozenset[str]] = frozenset(
         {"instruction", "max_linear_mps", "max_angular_radps", "max_duration_s"}
@@ -88,7 +92,7 @@ class InferParameters:
     executor checks every prediction against."""
 
     def __post_init__(self) -> None:
-        if self.execution not in EXECUTION_POLICIES:
+        if self.execution and self.execution not in EXECUTION_POLICIES:
             raise ValueError(
                 f"execution {self.execution!r}: choose from {', '.join(EXECUTION_POLICIES)}"
             )
@@ -100,7 +104,8 @@ class InferParameters:
                 bound = "> 0" if name in positive else ">= 0"
                 raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
         self.limits()  # validates the three limits
-        check_max_actions(self.max_actions)
+        if self.max_actions:
+            check_max_actions(self.max_actions)
         if not self.instruction.strip():
             raise ValueError("instruction must not be empty")
 
@@ -117,7 +122,7 @@ class InferParameters:
         base = ExecutorConfig(
             control_rate_hz=self.control_rate_hz,
             limits=self.limits(),
-            execution=self.execution,  # type: ignore[arg-type]  # validated above
+            execution=self.execution_policy(),
         )
         covering = base.covering(latency_s)
         config = replace(
@@ -126,6 +131,12 @@ class InferParameters:
         )
         config.check_latency(latency_s)
         return config
+
+    def execution_policy(self) -> ExecutionPolicy:
+        """The execution policy given, else the checkpoint's recommendation (policy.json)."""
+        if self.execution:
+            return self.execution  # type: ignore[return-value]  # validated at start
+        return default_execution(Path(self.checkpoint))
 
     def policy_config(self) -> PolicyConfig:
         return PolicyConfig(

@@ -9,13 +9,15 @@ asked for; ``gguf`` never imports torch.
 from __future__ import annotations
 
 from litevla.policy import Policy
-from litevla.runtime.config import BACKENDS, PolicyConfig
+from litevla.runtime.config import BACKENDS, PolicyConfig, resolve
 
 __all__ = ["BACKENDS", "PolicyConfig", "load_policy"]
 
 
 def load_policy(config: PolicyConfig) -> Policy:
-    """Build the policy ``config.backend`` names."""
+    """Build the policy ``config.backend`` names, with what ``config`` leaves open taken from
+    the checkpoint's ``policy.json`` (:func:`~litevla.runtime.config.resolve`)."""
+    config = resolve(config)
     if config.backend == "gguf":
         from litevla.runtime.gguf_backend import GgufPolicy
 

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal, get_args
 
 from litevla.actions import MAX_PLAN_ACTIONS, SafetyLimits, check_max_actions
 from litevla.config import check_choices
+from litevla.model.prompt import action_question
+from litevla.policy_spec import POLICY_FILE, PolicyFileError, read_policy_spec
 from litevla.runs import DEFAULT_CHECKPOINT
 
 Backend = Literal[
@@ -37,9 +39,10 @@ class PolicyConfig:
     """CPU threads for inference; 0 uses every core (torch's default; set for llama.cpp)."""
     max_new_tokens: int = 64
     """Cap for unconstrained decoding (constrained answers end by themselves)."""
-    max_actions: int = MAX_PLAN_ACTIONS
-    """Most actions a constrained answer may list: 1 for a policy trained on single actions
-    (as in the paper), which also keeps an untrained model's answer to one action's tokens."""
+    max_actions: int = 0
+    """Most actions a constrained answer may list; 0 takes the policy's ``plan_actions`` from
+    its ``policy.json`` (the grammar's longest plan where it has none). 1 keeps an untrained
+    model's answer to one action's tokens."""
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     bnb_bf16_repack: bool = False
     """Let bitsandbytes repack 4-bit weights and compute in bf16 on AVX512-BF16 CPUs (faster
@@ -47,4 +50,34 @@ class PolicyConfig:
 
     def __post_init__(self) -> None:
         check_choices(self)
-        check_max_actions(self.max_actions)
+        if self.max_actions:
+            check_max_actions(self.max_actions)
+
+
+def resolve(config: PolicyConfig) -> PolicyConfig:
+    """``config`` with what it leaves open taken from its checkpoint's ``policy.json``.
+
+    ``max_actions`` 0 becomes the policy's plan length (the grammar's longest plan for a model
+    without ``policy.json``); a plan length or image size given by hand that differs from the
+    policy's, or a prompt that is not the one it was trained with, is refused.
+    """
+    spec = read_policy_spec(config.checkpoint)
+    if spec is None:
+        return replace(config, max_actions=config.max_actions or MAX_PLAN_ACTIONS)
+    where = config.checkpoint / POLICY_FILE
+    if config.max_actions not in (0, spec.plan_actions):
+        raise PolicyFileError(
+            f"max_actions={config.max_actions} contradicts {where} (plan_actions="
+            f"{spec.plan_actions}); leave max_actions at 0 to use the policy's"
+        )
+    if config.image_size not in (0, spec.image_side_px):
+        raise PolicyFileError(
+            f"image_size={config.image_size} contradicts {where} (image_side_px="
+            f"{spec.image_side_px}); leave image_size at 0 to use the policy's"
+        )
+    if spec.prompt != action_question("{instruction}"):
+        raise PolicyFileError(
+            f"{where} was trained with the prompt {spec.prompt!r}, and this code asks "
+            f"{action_question('{instruction}')!r}"
+        )
+    return replace(config, max_actions=spec.plan_actions)

@@ -68,9 +68,9 @@ class BenchmarkConfig:
 
     suite: SuiteConfig = field(default_factory=SuiteConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
-    time_limit_s: float = 90.0
-    """Sim seconds before an episode ends as a timeout: room for a search turn, a detour and
-    a slow policy."""
+    time_limit_s: float = 60.0
+    """Sim seconds before an episode ends as a timeout: 1.6 times the operator's longest
+    episode on ``dev`` (37.5 s, a search with a detour). Raise it for a slow policy."""
     stall_s: float = 5.0
     """An episode stopped (under a predicted ``stop``) this long outside the named cylinder's
     zone ends as a failure: the frame no longer changes."""
@@ -275,7 +275,7 @@ def swap_metrics(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Every driver's metrics per family and overall, from the runs' rows."""
+    """Every driver's metrics per family, overall and per named colour, from the runs' rows."""
     reference = {r["id"]: r for r in rows if r["driver"] == "operator" and not r["swapped_from"]}
     drivers: dict[str, Any] = {}
     for driver in dict.fromkeys(r["driver"] for r in rows):
@@ -289,7 +289,16 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         choose = [r for r in own if r["family"] == "choose"]
         if "choose" in families and any(r["swapped_from"] for r in choose):
             families["choose"]["swap"] = swap_metrics(choose)
-        drivers[driver] = {"families": families, "overall": family_metrics(plain, reference)}
+        by_colour = {
+            colour: family_metrics([r for r in plain if r["colour"] == colour], reference)
+            for colour in COLOURS
+            if any(r["colour"] == colour for r in plain)
+        }
+        drivers[driver] = {
+            "families": families,
+            "overall": family_metrics(plain, reference),
+            "by_colour": by_colour,
+        }
     return drivers
 
 
@@ -386,6 +395,21 @@ def run_suite(
     return rows
 
 
+def run_cost(rows: list[dict[str, Any]], wall_s: float, workers: int) -> dict[str, Any]:
+    """Wall time of a run of ``rows`` and its throughput, per driver."""
+    runs = {
+        driver: sum(r["driver"] == driver for r in rows)
+        for driver in dict.fromkeys(r["driver"] for r in rows)
+    }
+    return {
+        "wall_s": round(wall_s, 1),
+        "workers": workers,
+        "host": host_id(),
+        "runs": runs,
+        "runs_per_minute": round(len(rows) / wall_s * 60, 1) if wall_s > 0 else None,
+    }
+
+
 def latency_label(latency_s: tuple[float, ...], source: str | None) -> str:
     if len(latency_s) == 1:
         return f"{latency_s[0]:g} s"
@@ -403,10 +427,12 @@ def write_results(
     config: BenchmarkConfig,
     latency_s: tuple[float, ...],
     latency_source: str | None = None,
+    cost: dict[str, Any] | None = None,
     test_log: Path = TEST_LOG,
 ) -> dict[str, Any]:
-    """Write ``out`` (results.json), its ``.md`` table and ``.episodes.jsonl`` rows beside it;
-    on the ``test`` split, append the run to ``test_log``. Returns the results."""
+    """Write ``out`` (results.json), its ``.md`` table and gzipped per-run rows beside it;
+    on the ``test`` split, append the run to ``test_log``. ``cost``: what the run took
+    (:func:`run_cost`). Returns the results."""
     drivers = summarize(rows)
     baseline = check_policy_spec(spec)
     own = "policy" if "policy" in drivers else baseline
@@ -425,6 +451,7 @@ def write_results(
         "host": host_id(),
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "config": to_json(config),
+        "cost": cost,
         "families": drivers[own]["families"],
         "overall": drivers[own]["overall"],
         "drivers": drivers,

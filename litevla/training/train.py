@@ -22,7 +22,14 @@ from tqdm import tqdm
 from litevla.actions import VERBS, ActionParseError, parse_plan
 from litevla.config import to_json
 from litevla.hardware import git_revision
-from litevla.model.prompt import END_OF_UTTERANCE, generation_prompt, strip_answer
+from litevla.model.loading import saved_image_side
+from litevla.model.prompt import (
+    END_OF_UTTERANCE,
+    action_question,
+    generation_prompt,
+    strip_answer,
+)
+from litevla.policy_spec import PolicySpec, recommended_execution, write_policy_spec
 from litevla.training.card import write_model_card
 from litevla.training.config import (
     SMOLLM2_SIM_BASE,
@@ -45,6 +52,20 @@ INVALID = "invalid"
 MAX_NEW_TOKENS = 64
 """Enough for the longest plan plus ``<end_of_utterance>`` in any tokenizer here (SmolLM2
 spends one token per digit)."""
+
+
+def policy_spec(manifest: dict[str, Any], merged: Path) -> PolicySpec:
+    """What a policy trained on the dataset of ``manifest`` knows about itself: its labels'
+    plan length, horizon and lookahead, its frame side and its prompt."""
+    labels = manifest["config"]
+    return PolicySpec(
+        plan_actions=labels["plan_actions"],
+        chunk_horizon_s=labels["chunk_horizon_s"],
+        lookahead_s=labels["lookahead_s"],
+        image_side_px=saved_image_side(merged),
+        prompt=action_question("{instruction}"),
+        execution=recommended_execution(labels["plan_actions"]),
+    )
 
 
 def _lr_at(step: int, total: int, optim: OptimConfig) -> float:
@@ -328,6 +349,7 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
     merged.save_pretrained(config.out / "merged")
     processor.save_pretrained(config.out / "merged")
     manifest = json.loads((config.dataset / "manifest.json").read_text())
+    write_policy_spec(config.out / "merged", policy_spec(manifest, config.out / "merged"))
     metadata = {
         "base": base,
         "config": to_json(config),

@@ -1,5 +1,6 @@
 """GGUF export and the llama-cpp-python policy: same tokens and answers as transformers."""
 
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -63,6 +64,18 @@ def test_f32_export_gives_the_transformers_logits(tiny_policy, exports):
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F32")))
     hf = load_policy(PolicyConfig(checkpoint=tiny_policy))
     assert_same_logits(policy, hf)
+
+
+def test_the_export_carries_the_checkpoints_policy_json(tiny_policy, tmp_path):
+    from litevla.policy_spec import PolicySpec, read_policy_spec, write_policy_spec
+
+    checkpoint = tmp_path / "policy"
+    shutil.copytree(tiny_policy, checkpoint)
+    spec = PolicySpec(1, 0.5, 0.0, 224, "{instruction}. What is the next action?", "stop_and_wait")
+    write_policy_spec(checkpoint, spec)
+    folder = export_gguf(checkpoint, tmp_path / "gguf", ExportConfig(quant="F16"))
+    assert read_policy_spec(folder) == spec
+    assert load_policy(PolicyConfig(backend="gguf", checkpoint=folder)).config.max_actions == 1
 
 
 def test_a_checkpoint_saved_at_a_smaller_image_size_exports_at_that_size(tiny_policy, tmp_path):

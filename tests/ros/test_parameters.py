@@ -36,11 +36,23 @@ def test_parameters_worker_and_make_policy_import_without_rclpy():
 def test_defaults_are_the_dataclass_defaults_and_validate():
     for kind in (InferParameters, CaptureParameters, SimBridgeParameters):
         assert kind(**defaults(kind)) == kind()
-    assert defaults(InferParameters)["execution"] in {
-        "stop_and_wait",
-        "replace_on_arrival",
-        "latency_aware",
-    }
+    assert defaults(InferParameters)["execution"] == ""  # the policy's, from its policy.json
+    assert defaults(InferParameters)["max_actions"] == 0
+
+
+def test_the_executor_and_plan_length_default_to_the_policys_own(tmp_path):
+    from litevla.policy_spec import PolicySpec, write_policy_spec
+
+    write_policy_spec(
+        tmp_path,
+        PolicySpec(2, 3.0, 0.0, 224, "{instruction}. What is the next action?", "latency_aware"),
+    )
+    taken = InferParameters(checkpoint=str(tmp_path))
+    assert taken.execution_policy() == "latency_aware"
+    assert taken.executor_config(0.1).execution == "latency_aware"
+    chosen = InferParameters(checkpoint=str(tmp_path), execution="stop_and_wait")
+    assert chosen.executor_config(0.1).execution == "stop_and_wait"
+    assert InferParameters(checkpoint=str(tmp_path / "none")).execution_policy() == "stop_and_wait"
 
 
 @pytest.mark.parametrize(
@@ -51,7 +63,7 @@ def test_defaults_are_the_dataclass_defaults_and_validate():
         ({"stale_timeout_s": -1.0}, "stale_timeout_s must be a finite number >= 0"),
         ({"max_linear_mps": float("nan")}, "max_linear_mps must be a finite number > 0"),
         ({"instruction": "  "}, "instruction must not be empty"),
-        ({"max_actions": 0}, "1 to 4 actions; got max_actions=0"),
+        ({"max_actions": 5}, "1 to 4 actions; got max_actions=5"),
     ],
 )
 def test_invalid_parameters_are_refused_at_start_naming_the_field(changes, problem):

@@ -6,6 +6,7 @@ import pytest
 import torch
 from transformers import AutoProcessor, Idefics3ForConditionalGeneration
 
+from litevla.policy_spec import read_policy_spec
 from litevla.training.config import LoraConfig, OptimConfig, TrainConfig
 from litevla.training.data import action_samples, collate
 from litevla.training.train import add_lora, answer_token_hits, fit, score, train
@@ -95,6 +96,10 @@ def test_train_writes_adapter_merged_model_and_metadata_then_resumes(
         == json.loads((sim_dataset / "manifest.json").read_text())["samples_sha256"]
     )
     assert saved["git_revision"]
+    spec = read_policy_spec(config.out / "merged")
+    manifest_labels = json.loads((sim_dataset / "manifest.json").read_text())["config"]
+    assert spec is not None and spec.plan_actions == manifest_labels["plan_actions"]
+    assert spec.image_side_px == 224 and spec.execution == "stop_and_wait"
     final = metadata["final"]
     assert final["samples"] == 16 and 0.0 <= final["accuracy"] <= 1.0
     assert sum(sum(row.values()) for row in final["confusion"].values()) == 16

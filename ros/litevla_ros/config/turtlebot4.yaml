@@ -9,7 +9,8 @@ litevla_infer:
     cmd_topic: /cmd_vel
     stamped: true
     control_rate_hz: 20.0
-    # execution: the executor's default unless set (see litevla/control.py, experiments/latency)
+    # execution and max_actions: the policy's own (its policy.json) unless set here; a
+    # max_actions that contradicts the policy is refused at start.
     # 0: derived at start from the warm-up query's latency (seconds on a Raspberry Pi 4);
     # a fixed value at or below that latency is refused at start. See docs/ros.md.
     stale_timeout_s: 0.0
@@ -20,7 +21,6 @@ litevla_infer:
     max_angular_radps: 1.0
     max_duration_s: 5.0
     threads: 4
-    max_actions: 1  # the tiny_sim policy was trained on one action per answer
 litevla_capture:
   ros__parameters:
     dataset: /home/ubuntu/litevla/runs/data/robot

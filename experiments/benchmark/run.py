@@ -1,0 +1,163 @@
+"""The benchmark's reported figures: every configured policy on the ``test`` split.
+
+``python -m experiments.benchmark.run`` runs the baselines once on the split's episodes, then
+each policy in ``config.yaml`` (those whose folder exists; the others are listed as missing),
+and keeps each result under ``results/`` (``<name>.json``, its table and its gzipped runs,
+baselines included), then writes ``RESULTS.md`` from them. Every run on ``test`` is appended to
+``test_log.jsonl``. ``--render-only`` rewrites ``RESULTS.md`` from the committed results, which
+changes nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from litevla.policy_spec import default_execution
+from litevla.sim.benchmark import (
+    BenchmarkConfig,
+    check_policy_spec,
+    read_rows,
+    run_cost,
+    run_suite,
+    write_results,
+)
+from litevla.sim.suite import EPISODES_PER_FAMILY, FAMILIES, split_episodes
+
+HERE = Path(__file__).resolve().parent
+RESULTS_DIR = HERE / "results"
+BASELINES = RESULTS_DIR / "baselines.json"
+
+
+def _label(split: str) -> str:
+    return f"{split} split, {EPISODES_PER_FAMILY} per family"
+
+
+def run(config_file: Path, names: list[str] | None = None) -> None:
+    spec = yaml.safe_load(config_file.read_text())
+    split, workers = spec["split"], spec["workers"]
+    config = BenchmarkConfig()
+    episodes = split_episodes(split)
+    common = {"episodes_label": _label(split), "split": split, "config": config}
+    if not BASELINES.exists():
+        started = time.perf_counter()
+        rows = run_suite("baseline:operator", episodes, config, workers=workers)
+        cost = run_cost(rows, time.perf_counter() - started, workers)
+        write_results(
+            rows,
+            BASELINES,
+            spec="baseline:operator",
+            backend="baseline",
+            latency_s=(0.0,),
+            cost=cost,
+            **common,
+        )
+    baseline_rows = read_rows(BASELINES)
+    for name, entry in spec["policies"].items():
+        if names and name not in names:
+            continue
+        try:
+            check_policy_spec(entry["policy"])
+        except ValueError as error:
+            print(f"{name}: skipped, {error}")
+            continue
+        execution = default_execution(Path(entry["policy"]))
+        if execution != config.executor.execution:
+            raise SystemExit(
+                f"{name}: its policy.json recommends {execution}, and the shared baselines ran "
+                f"under {config.executor.execution}; give it an entry of its own"
+            )
+        latency = tuple(entry.get("latency_s", [0.0]))
+        started = time.perf_counter()
+        rows = run_suite(
+            entry["policy"],
+            episodes,
+            config,
+            latency,
+            entry["backend"],
+            workers,
+            with_baselines=False,
+        )
+        cost = run_cost(rows, time.perf_counter() - started, workers)
+        write_results(
+            [*rows, *baseline_rows],
+            RESULTS_DIR / f"{name}.json",
+            spec=entry["policy"],
+            backend=entry["backend"],
+            latency_s=latency,
+            cost=cost,
+            **common,
+        )
+
+
+def _cell(m: dict[str, Any]) -> str:
+    low, high = m["success_ci95"]
+    return f"{m['success']:.0%} [{low:.0%}, {high:.0%}]"
+
+
+def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> Path:
+    """RESULTS.md from every committed ``results/*.json``: success per family with its 95%
+    interval, the baselines first, then collisions, SPL and the swap control."""
+    results = {p.stem: json.loads(p.read_text()) for p in sorted(results_dir.glob("*.json"))}
+    base = results.pop("baselines")
+    header = "| row | " + " | ".join(FAMILIES) + " | overall | collisions | SPL | choose swap |"
+    lines = [
+        "# Benchmark results (generated: `python -m experiments.benchmark.run --render-only`)",
+        "",
+        f"Suite v{base['suite_version']}, {base['episodes_label']}, host {base['host']}.",
+        "Success rate with its 95% Wilson interval; every row ran the same episodes. The",
+        "baselines answer at once; `choose swap` is the share of runs with each colour named",
+        "that reached the named cylinder, and in brackets the share that stopped at any.",
+        "",
+        header,
+        "| --- " * (len(FAMILIES) + 5) + "|",
+    ]
+    rows = [(f"baseline:{driver}", m) for driver, m in base["drivers"].items()]
+    rows += [(name, r["drivers"]["policy"]) for name, r in results.items()]
+    for label, metrics in rows:
+        families, overall = metrics["families"], metrics["overall"]
+        swap = families["choose"].get("swap")
+        swap_text = (
+            f"{swap['reached_named_rate']:.0%} ({swap['reached_any'] / swap['runs']:.0%})"
+            if swap
+            else ""
+        )
+        spl = "" if overall["spl"] is None else f"{overall['spl']:.2f}"
+        lines.append(
+            f"| {label} | "
+            + " | ".join(_cell(families[f]) for f in FAMILIES)
+            + f" | {_cell(overall)} | {overall['collision_rate']:.1%} | {spl} | {swap_text} |"
+        )
+    lines += [
+        "",
+        "| row | policy | sha256 | backend | latency | executor | commit |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for label, source in [("baselines", base), *results.items()]:
+        lines.append(
+            f"| {label} | `{source['policy']}` | {source['policy_sha256'][:12]} | "
+            f"{source['backend']} | {source['latency_label']} | {source['execution']} | "
+            f"{source['commit'][:12]} |"
+        )
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", type=Path, default=HERE / "config.yaml")
+    parser.add_argument("--render-only", action="store_true")
+    parser.add_argument("--policies", nargs="+", help="run only these entries of the config")
+    args = parser.parse_args()
+    if not args.render_only:
+        run(args.config, args.policies)
+    print(f"wrote {render()}")
+
+
+if __name__ == "__main__":
+    main()
