@@ -122,6 +122,7 @@ def data_card(key: str) -> Measured:
 def config(key: str) -> Measured:
     from litevla.config import load_config
     from litevla.data.prepare import PrepareConfig
+    from litevla.model.build import SIGLIP_MEAN, SIGLIP_STD
     from litevla.training.config import TrainConfig
 
     train, prepare = TrainConfig(), PrepareConfig()
@@ -143,9 +144,7 @@ def config(key: str) -> Measured:
         holds = holds and replace(train.lora, vision_tower="lora") == lora
         return text, _verdict(holds), PAPER_TRAIN_CONFIG.relative_to(ROOT).as_posix()
     size = prepare.image_size
-    text = (
-        f"{size[0]}x{size[1]}, mean {prepare.mean}, std {prepare.std}, hflip p={train.hflip_prob}"
-    )
+    text = f"{size[0]}x{size[1]}, mean {SIGLIP_MEAN}, std {SIGLIP_STD}, hflip p={train.hflip_prob}"
     return text, _verdict(tuple(size) == (224, 224) and train.hflip_prob > 0), "PrepareConfig"
 
 

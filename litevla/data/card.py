@@ -217,7 +217,7 @@ def _markdown(card: dict[str, Any]) -> str:
         "## Preprocessing",
         "",
         f"Images {preprocess['image_size'][0]}x{preprocess['image_size'][1]} (height x width), "
-        f"normalised with mean {preprocess['mean']} and std {preprocess['std']}; "
+        f"normalised by {preprocess['normalised_by']}; "
         f"{preprocess['online']}.",
         "",
         "## Known limits",

@@ -24,7 +24,7 @@ from litevla.actions import MAX_PLAN_ACTIONS
 from litevla.data.recorder import FORMAT_VERSION, PNG_COMPRESS_LEVEL, write_json_atomic
 from litevla.data.split import split_episodes
 from litevla.data.sync import SyncReport, label_commands, match_frames
-from litevla.data.transforms import IMAGE_SIZE, SIGLIP_MEAN, SIGLIP_STD, resize
+from litevla.data.transforms import IMAGE_SIZE, resize
 
 SKIP_HINT = "re-record the episode or run prepare without --strict to skip it"
 FRAME_FIELDS: dict[str, type] = {"index": int, "file": str, "stamp_ns": int}
@@ -79,9 +79,6 @@ class PrepareConfig:
     it). Frames with no command that long after them stay unlabelled."""
     image_size: tuple[int, int] = IMAGE_SIZE
     """(height, width) of training images; other sizes get a resized copy."""
-    mean: tuple[float, float, float] = SIGLIP_MEAN
-    std: tuple[float, float, float] = SIGLIP_STD
-    """Per-channel normalisation applied by the training loader."""
     val_fraction: float = 0.15
     """Share of episodes (not frames) held out for validation."""
     split_seed: int = 0
@@ -505,9 +502,9 @@ def write_manifest(
         },
         "preprocess": {
             "image_size": list(config.image_size),
-            "mean": list(config.mean),
-            "std": list(config.std),
-            "online": "normalize(mean, std) and random_hflip with action mirroring, per epoch",
+            "normalised_by": "the model's image processor (image_mean, image_std in its "
+            "processor_config.json), in training and at inference",
+            "online": "random_hflip with action mirroring, per epoch",
         },
         "counts": counts,
         "episodes": {

@@ -1,5 +1,8 @@
 """Algorithm 1 step 3: image preprocessing shared by prepare (deterministic) and training (online).
 
+The normalisation itself is the model's image processor's (``litevla.model.build``), the same in
+training and at inference; :func:`normalize` is its reference for tests.
+
 Images are HxWx3 uint8 RGB numpy arrays, as recorded. A horizontal flip must mirror the action
 too (left and right swap), otherwise the augmentation teaches the wrong turn.
 """
@@ -13,9 +16,6 @@ from litevla.actions import Plan, mirrored_plan
 
 IMAGE_SIZE = (224, 224)
 """(height, width) in pixels."""
-SIGLIP_MEAN = (0.5, 0.5, 0.5)
-SIGLIP_STD = (0.5, 0.5, 0.5)
-"""SmolVLM's SigLIP image processor normalises every channel with mean = std = 0.5."""
 
 
 def resize(image: np.ndarray, size: tuple[int, int] = IMAGE_SIZE) -> np.ndarray:
@@ -28,9 +28,7 @@ def resize(image: np.ndarray, size: tuple[int, int] = IMAGE_SIZE) -> np.ndarray:
 
 
 def normalize(
-    image: np.ndarray,
-    mean: tuple[float, float, float] = SIGLIP_MEAN,
-    std: tuple[float, float, float] = SIGLIP_STD,
+    image: np.ndarray, mean: tuple[float, float, float], std: tuple[float, float, float]
 ) -> np.ndarray:
     """Map uint8 [0, 255] to float32 ``(x / 255 - mean) / std`` per channel (HxWx3)."""
     scaled = image.astype(np.float32) / 255.0

@@ -95,6 +95,11 @@ SMOLVLM_256M = ArchSpec(
 """HuggingFaceTB/SmolVLM-256M-Instruct's shape: 512 px, 64 image tokens, vocab 49 280."""
 SMOLVLM_256M_VOCAB = 49_280
 
+SIGLIP_MEAN = (0.5, 0.5, 0.5)
+SIGLIP_STD = (0.5, 0.5, 0.5)
+"""SmolVLM's SigLIP image processor normalises every channel with mean = std = 0.5; the
+processors built here do the same, in training and at inference."""
+
 TINY = ArchSpec(
     image_size=224,
     patch_size=16,
@@ -157,8 +162,8 @@ def _processor(tokenizer: object, spec: ArchSpec) -> object:
         size={"longest_edge": spec.image_size},
         max_image_size={"longest_edge": spec.image_size},
         do_image_splitting=False,
-        image_mean=[0.5, 0.5, 0.5],
-        image_std=[0.5, 0.5, 0.5],
+        image_mean=list(SIGLIP_MEAN),
+        image_std=list(SIGLIP_STD),
     )
     return Idefics3Processor(
         image_processor=image_processor,

@@ -64,7 +64,8 @@ def test_clean_dataset_writes_samples_labels_and_manifest(record_episode) -> Non
         samples["episode"].unique()
     )
     assert manifest["preprocess"]["image_size"] == [48, 64]
-    assert manifest["preprocess"]["mean"] == [0.5, 0.5, 0.5]
+    assert "image processor" in manifest["preprocess"]["normalised_by"]
+    assert "mean" not in manifest["config"] and "std" not in manifest["config"]
     digest = hashlib.sha256((root / "samples.parquet").read_bytes()).hexdigest()
     assert manifest["samples_sha256"] == digest
 

@@ -52,9 +52,9 @@ def test_random_hflip_flips_image_and_label_together() -> None:
     assert {plan[0].verb for _, plan in outcomes} == {"turn_left", "turn_right"}
 
 
-def test_normalize_defaults_map_to_unit_range() -> None:
+def test_normalize_with_siglips_statistics_maps_to_unit_range() -> None:
     image = np.array([[[0, 255, 0]]], dtype=np.uint8)
-    out = normalize(image)
+    out = normalize(image, (0.5, 0.5, 0.5), (0.5, 0.5, 0.5))
     assert out.dtype == np.float32
     assert out.tolist() == [[[-1.0, 1.0, -1.0]]]
 

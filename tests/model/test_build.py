@@ -67,11 +67,12 @@ def test_prompt_and_answer_tokenise_as_the_chat_template_renders_them(tiny_dir):
 
 def test_normalisation_matches_the_data_pipeline(tiny_dir):
     from litevla.data.transforms import normalize
+    from litevla.model.build import SIGLIP_MEAN, SIGLIP_STD
 
     processor = AutoProcessor.from_pretrained(tiny_dir)
     frame = np.random.default_rng(0).integers(0, 256, (224, 224, 3), dtype=np.uint8)
     pixels = processor.image_processor([[frame]], return_tensors="pt")["pixel_values"][0, 0]
-    expected = torch.from_numpy(normalize(frame)).permute(2, 0, 1)
+    expected = torch.from_numpy(normalize(frame, SIGLIP_MEAN, SIGLIP_STD)).permute(2, 0, 1)
     assert torch.allclose(pixels, expected, atol=2e-2)
 
 
