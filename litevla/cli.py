@@ -17,6 +17,7 @@ from litevla.config import ConfigError, add_config_arguments, load_config
 from litevla.policy_spec import PolicyFileError
 from litevla.runs import DEMO_OUT, EVAL_OUT
 from litevla.runtime.config import BACKENDS
+from litevla.shipped import ShippedCheckpointError
 
 
 def _sim_record(args: argparse.Namespace) -> None:
@@ -136,9 +137,11 @@ def _eval_sim(args: argparse.Namespace) -> None:
     from litevla.control import ExecutorConfig
     from litevla.policy_spec import default_execution
     from litevla.runtime import PolicyConfig, load_policy
+    from litevla.shipped import checkpoint_path
     from litevla.sim.evaluate import EvalConfig, compare_with_operator, measured_latency_s
     from litevla.training.card import EVAL_DIR, write_model_card
 
+    args.policy = checkpoint_path(args.policy)  # a shipped checkpoint's short name works too
     run = args.policy.parent
     is_run = (run / "metadata.json").exists()
     out = args.out or (run / EVAL_DIR if is_run else EVAL_OUT)
@@ -167,7 +170,9 @@ def _eval_suite(args: argparse.Namespace) -> None:
     import time
 
     from litevla.control import EXECUTION_POLICIES
+    from litevla.hardware import git_revision
     from litevla.policy_spec import default_execution
+    from litevla.shipped import checkpoint_path, verify
     from litevla.sim.benchmark import (
         BenchmarkConfig,
         PolicySpecError,
@@ -191,9 +196,12 @@ def _eval_suite(args: argparse.Namespace) -> None:
         print(f"litevla eval suite: {message}", file=sys.stderr)
         raise SystemExit(2)
 
+    if not args.policy.startswith("baseline:"):
+        args.policy = str(checkpoint_path(args.policy))  # a shipped checkpoint's short name
     try:
         baseline = check_policy_spec(args.policy)
-    except PolicySpecError as error:
+        verify(Path(args.policy))
+    except (PolicySpecError, ShippedCheckpointError) as error:
         refuse(str(error))
     if args.family is not None and args.family not in FAMILIES:
         refuse(f"no family {args.family!r}; the families are {', '.join(FAMILIES)}")
@@ -227,9 +235,9 @@ def _eval_suite(args: argparse.Namespace) -> None:
     latency: tuple[float, ...] = (args.latency_s,)
     if args.latency_from:
         latency = measured_latency_s(args.latency_from, backend)
-    started = time.perf_counter()
+    started, commit = time.perf_counter(), git_revision()
     rows = run_suite(args.policy, episodes, config, latency, backend, args.workers)
-    cost = run_cost(rows, time.perf_counter() - started, args.workers)
+    cost = run_cost(rows, time.perf_counter() - started, args.workers, commit)
     out = args.json or EVAL_OUT / "suite" / "results.json"
     write_results(
         rows,
@@ -471,7 +479,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     args.bench_args = rest
     try:
         args.handler(args)
-    except (ConfigError, PolicyFileError) as error:
+    except (ConfigError, PolicyFileError, ShippedCheckpointError) as error:
         parser.error(str(error))
 
 

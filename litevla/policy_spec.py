@@ -15,6 +15,7 @@ from pathlib import Path
 from litevla.actions import check_max_actions
 from litevla.config import check_choices
 from litevla.control import ExecutionPolicy, ExecutorConfig
+from litevla.shipped import checkpoint_path
 
 POLICY_FILE = "policy.json"
 """What a trained policy knows about itself, beside its weights (merged folder, GGUF export)."""
@@ -69,6 +70,7 @@ def read_policy_spec(folder: Path) -> PolicySpec | None:
 
 
 def default_execution(folder: Path) -> ExecutionPolicy:
-    """The executor ``folder``'s policy recommends; the executor's default where it says none."""
-    spec = read_policy_spec(folder)
+    """The executor ``folder``'s policy recommends (a shipped checkpoint's short name works too);
+    the executor's default where it says none."""
+    spec = read_policy_spec(checkpoint_path(folder))
     return spec.execution if spec else ExecutorConfig.execution

@@ -18,8 +18,10 @@ from typing import Any
 
 import yaml
 
+from litevla.hardware import git_revision
 from litevla.policy_spec import default_execution
 from litevla.sim.benchmark import (
+    REPORTED_RESULTS,
     BenchmarkConfig,
     check_policy_spec,
     read_rows,
@@ -30,7 +32,7 @@ from litevla.sim.benchmark import (
 from litevla.sim.suite import EPISODES_PER_FAMILY, FAMILIES, split_episodes
 
 HERE = Path(__file__).resolve().parent
-RESULTS_DIR = HERE / "results"
+RESULTS_DIR = HERE.parent.parent / REPORTED_RESULTS
 BASELINES = RESULTS_DIR / "baselines.json"
 
 
@@ -45,9 +47,9 @@ def run(config_file: Path, names: list[str] | None = None) -> None:
     episodes = split_episodes(split)
     common = {"episodes_label": _label(split), "split": split, "config": config}
     if not BASELINES.exists():
-        started = time.perf_counter()
+        started, commit = time.perf_counter(), git_revision()
         rows = run_suite("baseline:operator", episodes, config, workers=workers)
-        cost = run_cost(rows, time.perf_counter() - started, workers)
+        cost = run_cost(rows, time.perf_counter() - started, workers, commit)
         write_results(
             rows,
             BASELINES,
@@ -73,7 +75,7 @@ def run(config_file: Path, names: list[str] | None = None) -> None:
                 f"under {config.executor.execution}; give it an entry of its own"
             )
         latency = tuple(entry.get("latency_s", [0.0]))
-        started = time.perf_counter()
+        started, commit = time.perf_counter(), git_revision()
         rows = run_suite(
             entry["policy"],
             episodes,
@@ -83,7 +85,7 @@ def run(config_file: Path, names: list[str] | None = None) -> None:
             workers,
             with_baselines=False,
         )
-        cost = run_cost(rows, time.perf_counter() - started, workers)
+        cost = run_cost(rows, time.perf_counter() - started, workers, commit)
         write_results(
             [*rows, *baseline_rows],
             RESULTS_DIR / f"{name}.json",
@@ -144,8 +146,62 @@ def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> 
             f"{source['backend']} | {source['latency_label']} | {source['execution']} | "
             f"{source['commit'][:12]} |"
         )
+    lines += [
+        "",
+        "What each run cost (wall time on the host named, `workers` processes):",
+        "",
+        "| row | runs | wall | runs per minute | workers | host |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for label, source in [("baselines", base), *results.items()]:
+        cost = source["cost"]
+        runs = sum(cost["runs"].values())
+        lines.append(
+            f"| {label} | {runs} | {cost['wall_s'] / 60:.1f} min | {cost['runs_per_minute']:.0f} "
+            f"| {cost['workers']} | {cost['host']} |"
+        )
     out.write_text("\n".join(lines) + "\n")
     return out
+
+
+README = HERE.parent.parent / "README.md"
+README_BEGIN = "<!-- results:begin (python -m experiments.benchmark.run --render-only) -->"
+README_END = "<!-- results:end -->"
+ROW_NAMES = {"default-torch": "default policy, torch fp32", "default-gguf": "its GGUF export"}
+
+
+def _short(m: dict[str, Any]) -> str:
+    low, high = m["success_ci95"]
+    return f"{m['success']:.0%} ({low:.0%}-{high:.0%})"
+
+
+def readme_block(results_dir: Path = RESULTS_DIR) -> str:
+    """The README's results table: success per family (95% interval) of every reported
+    policy and baseline, the machine named by its one id."""
+    results = {p.stem: json.loads(p.read_text()) for p in sorted(results_dir.glob("*.json"))}
+    base = results.pop("baselines")
+    rows = [(ROW_NAMES.get(name, name), r["drivers"]["policy"]) for name, r in results.items()]
+    rows += [(f"`baseline:{d}`", m) for d, m in base["drivers"].items()]
+    lines = [
+        "| `test`, 100 each | " + " | ".join(FAMILIES) + " | collisions |",
+        "| --- " * (len(FAMILIES) + 2) + "|",
+    ]
+    for label, m in rows:
+        cells = " | ".join(_short(m["families"][f]) for f in FAMILIES)
+        lines.append(f"| {label} | {cells} | {m['overall']['collision_rate']:.0%} |")
+    sources = sorted({r["latency_label"] + ", " + r["execution"] for r in results.values()})
+    lines.append(
+        f"\nSuite v{base['suite_version']}; policies answer at {'; '.join(sources)}; "
+        f"host {base['host']}."
+    )
+    return "\n".join(lines)
+
+
+def update_readme(readme: Path = README) -> None:
+    text = readme.read_text()
+    head, _, rest = text.partition(README_BEGIN)
+    _, _, tail = rest.partition(README_END)
+    readme.write_text(f"{head}{README_BEGIN}\n{readme_block()}\n{README_END}{tail}")
 
 
 def main() -> None:
@@ -157,6 +213,8 @@ def main() -> None:
     if not args.render_only:
         run(args.config, args.policies)
     print(f"wrote {render()}")
+    update_readme()
+    print(f"updated {README}")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ from litevla.config import check_choices
 from litevla.model.prompt import action_question
 from litevla.policy_spec import POLICY_FILE, PolicyFileError, read_policy_spec
 from litevla.runs import DEFAULT_CHECKPOINT
+from litevla.shipped import checkpoint_path, verify
 
 Backend = Literal[
     "torch", "torch-bf16", "torch-int8", "torch-int8-openvino", "bnb-hybrid", "bnb-nf4", "gguf"
@@ -57,10 +58,15 @@ class PolicyConfig:
 def resolve(config: PolicyConfig) -> PolicyConfig:
     """``config`` with what it leaves open taken from its checkpoint's ``policy.json``.
 
+    A shipped checkpoint may be named by its short name and is checked against its manifest
+    (:mod:`litevla.shipped`).
+
     ``max_actions`` 0 becomes the policy's plan length (the grammar's longest plan for a model
     without ``policy.json``); a plan length or image size given by hand that differs from the
     policy's, or a prompt that is not the one it was trained with, is refused.
     """
+    config = replace(config, checkpoint=checkpoint_path(config.checkpoint))
+    verify(config.checkpoint)
     spec = read_policy_spec(config.checkpoint)
     if spec is None:
         return replace(config, max_actions=config.max_actions or MAX_PLAN_ACTIONS)

@@ -37,6 +37,7 @@ from tqdm import tqdm
 from litevla.config import to_json
 from litevla.control import ExecutorConfig
 from litevla.hardware import git_revision, host_id
+from litevla.shipped import folder_sha256
 from litevla.sim.evaluate import (
     ConstantPolicy,
     EpisodeEval,
@@ -60,6 +61,8 @@ BASELINES = ("stop", "nearest", "operator")
 BASELINE_PREFIX = "baseline:"
 TEST_LOG = Path("experiments/benchmark/test_log.jsonl")
 """One line per evaluation on the ``test`` split: how often ``test`` was looked at."""
+REPORTED_RESULTS = Path("experiments/benchmark/results")
+"""The committed results the README and the model cards report (``experiments/benchmark``)."""
 
 
 @dataclass(frozen=True)
@@ -117,18 +120,11 @@ def default_backend(spec: str) -> str:
 
 
 def policy_sha256(spec: str) -> str:
-    """Content hash of a policy folder (every file, by relative path), or of a baseline's name."""
-    digest = hashlib.sha256()
+    """Content hash of a policy folder (:func:`~litevla.shipped.folder_sha256`), or of a
+    baseline's name."""
     if check_policy_spec(spec) is not None:
-        digest.update(spec.encode())
-        return digest.hexdigest()
-    folder = Path(spec)
-    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
-        digest.update(str(path.relative_to(folder)).encode() + b"\0")
-        with path.open("rb") as file:
-            for block in iter(lambda: file.read(1 << 20), b""):
-                digest.update(block)
-    return digest.hexdigest()
+        return hashlib.sha256(spec.encode()).hexdigest()
+    return folder_sha256(Path(spec))
 
 
 def nearest_in_view(sim: TurtleBotSim) -> int:
@@ -395,8 +391,11 @@ def run_suite(
     return rows
 
 
-def run_cost(rows: list[dict[str, Any]], wall_s: float, workers: int) -> dict[str, Any]:
-    """Wall time of a run of ``rows`` and its throughput, per driver."""
+def run_cost(
+    rows: list[dict[str, Any]], wall_s: float, workers: int, commit: str
+) -> dict[str, Any]:
+    """Wall time of a run of ``rows``, its throughput per driver, and the commit of the code
+    that ran it (taken when the run started: the checkout may change while it runs)."""
     runs = {
         driver: sum(r["driver"] == driver for r in rows)
         for driver in dict.fromkeys(r["driver"] for r in rows)
@@ -407,6 +406,7 @@ def run_cost(rows: list[dict[str, Any]], wall_s: float, workers: int) -> dict[st
         "host": host_id(),
         "runs": runs,
         "runs_per_minute": round(len(rows) / wall_s * 60, 1) if wall_s > 0 else None,
+        "commit": commit,
     }
 
 
@@ -447,7 +447,7 @@ def write_results(
         "latency_s": list(latency_s),
         "latency_label": latency_label(latency_s, latency_source),
         "execution": config.executor.execution,
-        "commit": git_revision(),
+        "commit": cost["commit"] if cost else git_revision(),
         "host": host_id(),
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "config": to_json(config),

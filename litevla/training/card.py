@@ -28,6 +28,35 @@ def _confusion(confusion: dict[str, dict[str, int]]) -> list[str]:
     return lines
 
 
+def _benchmark_section(merged: Path) -> list[str]:
+    """The benchmark's reported results measured on exactly these weights (by sha256)."""
+    from litevla.sim.benchmark import REPORTED_RESULTS, policy_sha256
+    from litevla.sim.suite import FAMILIES
+
+    reported = [json.loads(p.read_text()) for p in sorted(REPORTED_RESULTS.glob("*.json"))]
+    mine = [r for r in reported if r["policy"] == str(merged)]
+    if not mine:
+        return []
+    sha = policy_sha256(str(merged))
+    lines = [f"## Closed loop on the benchmark ({REPORTED_RESULTS.parent}/RESULTS.md)", ""]
+    for result in mine:
+        same = result["policy_sha256"] == sha
+        lines.append(
+            f"- {result['episodes_label']}, suite v{result['suite_version']}, "
+            f"{result['backend']}, latency {result['latency_label']}, {result['execution']}, "
+            f"host {result['host']}"
+            + ("" if same else " (**measured on other weights**: retrained since)")
+        )
+        rows = [*((f, result["families"][f]) for f in FAMILIES if f in result["families"])]
+        for family, m in [*rows, ("overall", result["overall"])]:
+            low, high = m["success_ci95"]
+            lines.append(
+                f"  - {family}: success {m['successes']}/{m['episodes']} ({m['success']:.0%}, "
+                f"95% CI {low:.0%}-{high:.0%}), collisions {m['collision_rate']:.0%}"
+            )
+    return [*lines, ""]
+
+
 def write_model_card(run: Path) -> Path:
     """Render ``run/MODEL_CARD.md`` from ``metadata.json`` and, if present, the sim evaluation."""
     metadata: dict[str, Any] = json.loads((run / "metadata.json").read_text())
@@ -92,11 +121,13 @@ def write_model_card(run: Path) -> Path:
         *_confusion(final["confusion"]),
         "",
     ]
+    benchmark = _benchmark_section(run / "merged")
+    lines += benchmark
     folders = [run / EVAL_DIR, *(run / EVAL_DIR / colour for colour in TARGET_COLOURS)]
     evaluated = [
         f for f in folders if (f / "eval.json").exists() and (f / "operator" / "eval.json").exists()
     ]
-    for folder in evaluated:
+    for folder in evaluated if not benchmark else []:  # the benchmark replaces the old arenas
         policy, operator = (
             json.loads(path.read_text())
             for path in (folder / "eval.json", folder / "operator" / "eval.json")

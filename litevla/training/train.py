@@ -329,6 +329,7 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
         config.out.mkdir(parents=True, exist_ok=True)
         if not config.resume and accelerator.is_main_process:
             state_path.unlink(missing_ok=True)
+    revision = git_revision()  # the code that trains, not what is checked out at the end
     started = time.perf_counter()
     history = fit(
         model,
@@ -355,7 +356,7 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
         "config": to_json(config),
         "dataset": str(config.dataset),
         "dataset_samples_sha256": manifest.get("samples_sha256"),
-        "git_revision": git_revision(),
+        "git_revision": revision,
         "train_samples": len(train_samples),
         "val_samples": len(val_samples),
         "trainable_parameters": trainable,

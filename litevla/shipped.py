@@ -1,0 +1,128 @@
+"""Checkpoints shipped in the repository: the policies the committed results were measured on.
+
+Each lives in ``experiments/checkpoints/<name>/`` and ``MANIFEST.json`` there records its files'
+sha256, its size, what it was trained from (config, dataset hash, commit, threads, minutes) and
+the command that rebuilds it. Every consumer loads it through
+:func:`litevla.runtime.load_policy`, which takes the short name for the folder and refuses a
+shipped file whose bytes differ from the manifest, so a figure is never reported on weights other
+than the ones it names.
+
+``python -m litevla.shipped NAME SOURCE --rebuild "COMMAND"`` adds or replaces one entry.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+from litevla.cache import sha256
+
+SHIPPED = Path("experiments/checkpoints")
+"""Relative to the checkout, like ``runs/``."""
+MANIFEST = SHIPPED / "MANIFEST.json"
+
+
+class ShippedCheckpointError(ValueError):
+    """A shipped checkpoint whose files are not the ones its manifest records."""
+
+
+def folder_sha256(folder: Path) -> str:
+    """One hash of a folder's files, by relative path and content (what results record)."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for path in sorted(p for p in Path(folder).rglob("*") if p.is_file()):
+        digest.update(str(path.relative_to(folder)).encode() + b"\0")
+        with path.open("rb") as file:
+            for block in iter(lambda: file.read(1 << 20), b""):
+                digest.update(block)
+    return digest.hexdigest()
+
+
+def read_manifest(manifest: Path = MANIFEST) -> dict[str, Any]:
+    return json.loads(manifest.read_text()) if manifest.is_file() else {}
+
+
+def checkpoint_path(name_or_path: str | Path, shipped: Path = SHIPPED) -> Path:
+    """The folder of the shipped checkpoint ``name_or_path`` names, or the path itself."""
+    path = Path(name_or_path)
+    if not path.exists() and str(name_or_path) in read_manifest(shipped / MANIFEST.name):
+        return shipped / str(name_or_path)
+    return path
+
+
+def verify(folder: Path, shipped: Path = SHIPPED) -> None:
+    """Refuse a folder under ``shipped`` whose files differ from the manifest, naming the file;
+    other folders pass unchecked."""
+    folder, root = Path(folder).resolve(), shipped.resolve()
+    if root not in folder.parents:
+        return
+    name = folder.relative_to(root).parts[0]
+    manifest = shipped / MANIFEST.name
+    entry = read_manifest(manifest).get(name)
+    if entry is None:
+        raise ShippedCheckpointError(f"{shipped / name} is not in {manifest}")
+    for relative, expected in entry["files"].items():
+        path = shipped / name / relative
+        actual = sha256(path) if path.is_file() else "missing"
+        if actual != expected:
+            raise ShippedCheckpointError(
+                f"{path} has sha256 {actual[:16]}, not {expected[:16]} as {manifest} records: "
+                f"the shipped checkpoint {name!r} was changed; restore it (git checkout -- "
+                f"{shipped / name}) or rebuild it ({entry['rebuild']})"
+            )
+
+
+def _training_facts(source: Path) -> dict[str, Any]:
+    """What the training run behind ``source`` (a merged folder or a GGUF export) recorded."""
+    export = source / "export.json"
+    merged = Path(json.loads(export.read_text())["checkpoint"]) if export.is_file() else source
+    metadata = json.loads((merged.parent / "metadata.json").read_text())
+    return {
+        "trained_from": str(merged),
+        "config": metadata["config"],
+        "dataset_samples_sha256": metadata["dataset_samples_sha256"],
+        "commit": metadata["git_revision"],
+        "torch_threads": metadata["torch_threads"],
+        "train_minutes": round(metadata["train_seconds"] / 60, 1),
+        **({"export": json.loads(export.read_text())} if export.is_file() else {}),
+    }
+
+
+def ship(name: str, source: Path, rebuild: str, shipped: Path = SHIPPED) -> dict[str, Any]:
+    """Copy ``source`` into ``shipped/name`` and record it in the manifest."""
+    source, target = Path(source), shipped / name
+    shutil.rmtree(target, ignore_errors=True)
+    shutil.copytree(source, target)
+    files = {
+        str(p.relative_to(target)): sha256(p) for p in sorted(target.rglob("*")) if p.is_file()
+    }
+    entry = {
+        "sha256": folder_sha256(target),
+        "size_bytes": sum((target / f).stat().st_size for f in files),
+        "files": files,
+        "rebuild": rebuild,
+        **_training_facts(source),
+    }
+    manifest = read_manifest(shipped / MANIFEST.name) | {name: entry}
+    (shipped / MANIFEST.name).write_text(
+        json.dumps(dict(sorted(manifest.items())), indent=2) + "\n"
+    )
+    return entry
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description="add a checkpoint to experiments/checkpoints")
+    parser.add_argument("name")
+    parser.add_argument("source", type=Path, help="merged checkpoint folder or GGUF export")
+    parser.add_argument("--rebuild", required=True, help="the command that rebuilds it")
+    args = parser.parse_args()
+    entry = ship(args.name, args.source, args.rebuild)
+    print(f"shipped {args.name}: {entry['size_bytes'] / 1e6:.1f} MB, sha256 {entry['sha256']}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,74 @@
+"""Shipped checkpoints: taken by short name, and refused by name when one byte changed."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from litevla.runtime.config import PolicyConfig, resolve
+from litevla.shipped import (
+    MANIFEST,
+    SHIPPED,
+    ShippedCheckpointError,
+    checkpoint_path,
+    folder_sha256,
+    read_manifest,
+    ship,
+    verify,
+)
+
+
+@pytest.fixture
+def shipped(tmp_path: Path, monkeypatch) -> Path:
+    """A checkout with one shipped checkpoint, ``tiny``, made from a fake training run."""
+    monkeypatch.chdir(tmp_path)
+    merged = tmp_path / "runs/train/tiny/merged"
+    merged.mkdir(parents=True)
+    (merged / "config.json").write_text("{}")
+    (merged / "model.safetensors").write_bytes(bytes(range(256)))
+    metadata = {
+        "config": {"out": "runs/train/tiny"},
+        "dataset_samples_sha256": "ab" * 32,
+        "git_revision": "c0ffee",
+        "torch_threads": 2,
+        "train_seconds": 90.0,
+    }
+    (merged.parent / "metadata.json").write_text(json.dumps(metadata))
+    ship("tiny", merged, "make train")
+    return SHIPPED / "tiny"
+
+
+def test_the_manifest_records_hashes_size_provenance_and_the_rebuild_command(shipped):
+    entry = read_manifest()["tiny"]
+    assert entry["sha256"] == folder_sha256(shipped)
+    assert entry["size_bytes"] == 258 and set(entry["files"]) == {"config.json", "model.safetensors"}
+    assert (entry["commit"], entry["torch_threads"], entry["train_minutes"]) == ("c0ffee", 2, 1.5)
+    assert entry["rebuild"] == "make train" and entry["dataset_samples_sha256"] == "ab" * 32
+
+
+def test_a_short_name_is_the_shipped_folder_and_a_path_stays_a_path(shipped, tmp_path):
+    assert checkpoint_path("tiny") == shipped
+    assert checkpoint_path(tmp_path / "elsewhere") == tmp_path / "elsewhere"
+    assert resolve(PolicyConfig(checkpoint=Path("tiny"))).checkpoint == shipped
+
+
+def test_one_changed_byte_is_refused_naming_the_file(shipped):
+    verify(shipped)
+    weights = shipped / "model.safetensors"
+    weights.write_bytes(bytes(range(255)) + b"\0")
+    with pytest.raises(ShippedCheckpointError, match=f"{weights} has sha256 .* as {MANIFEST}"):
+        verify(shipped)
+    with pytest.raises(ShippedCheckpointError, match="was changed"):
+        resolve(PolicyConfig(checkpoint=shipped))
+
+
+def test_a_missing_file_is_refused_too(shipped):
+    (shipped / "config.json").unlink()
+    with pytest.raises(ShippedCheckpointError, match="has sha256 missing"):
+        verify(shipped)
+
+
+def test_folders_outside_the_shipped_ones_are_not_checked(tmp_path, shipped):
+    other = tmp_path / "mine"
+    other.mkdir()
+    verify(other)
