@@ -135,3 +135,35 @@ def test_unknown_families_and_splits_are_refused_by_name():
         make_episode("dance", 1)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="no split 'train'"):
         family_seeds("train", "reach")  # type: ignore[arg-type]
+
+
+def colour_pixels(image: np.ndarray) -> dict[str, int]:
+    """Pixels of each target colour in a rendered frame, by hue (lighting varies brightness)."""
+    x = image.astype(float) / 255 + 1e-3
+    r, g, b = x[..., 0], x[..., 1], x[..., 2]
+    masks = {
+        "red": (r > 2 * g) & (r > 2 * b),
+        "green": (g > 1.8 * r) & (g > 1.8 * b),
+        "blue": (b > 1.8 * r) & (b > 1.3 * g),
+        "yellow": (r > 2.5 * b) & (g > 2.5 * b) & (abs(r - g) < 0.35 * r),
+    }
+    return {colour: int(mask.sum()) for colour, mask in masks.items()}
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_the_camera_sees_what_the_geometry_says(family):
+    """The start frame, rendered: the named cylinder shows in reach and choose (and a second
+    colour beside it in choose), and not at all in search."""
+    from litevla.sim.robot import TurtleBotSim
+
+    for seed in family_seeds("test", family, 8):
+        episode = make_episode(family, seed)
+        with TurtleBotSim(episode.arena, CONFIG.sim) as sim:
+            pixels = colour_pixels(sim.render())
+        named = pixels[episode.colour]
+        if family == "search":
+            assert named <= 5, (episode.id, pixels)
+        elif family in ("reach", "choose"):
+            assert named >= 50, (episode.id, pixels)
+        if family == "choose":
+            assert sum(count >= 50 for count in pixels.values()) >= 2, (episode.id, pixels)
