@@ -41,7 +41,10 @@ def shipped(tmp_path: Path, monkeypatch) -> Path:
 def test_the_manifest_records_hashes_size_provenance_and_the_rebuild_command(shipped):
     entry = read_manifest()["tiny"]
     assert entry["sha256"] == folder_sha256(shipped)
-    assert entry["size_bytes"] == 258 and set(entry["files"]) == {"config.json", "model.safetensors"}
+    assert entry["size_bytes"] == 258 and set(entry["files"]) == {
+        "config.json",
+        "model.safetensors",
+    }
     assert (entry["commit"], entry["torch_threads"], entry["train_minutes"]) == ("c0ffee", 2, 1.5)
     assert entry["rebuild"] == "make train" and entry["dataset_samples_sha256"] == "ab" * 32
 
