@@ -24,7 +24,7 @@ LLAMA_CPP := $(shell grep -o 'llama-cpp-python==[0-9.]*' pyproject.toml)
 LLAMA_WHEELS := .wheels/$(subst ==,-,$(LLAMA_CPP))-$(shell printf '%s' '$(CMAKE_ARGS)' | sha256sum | cut -c1-12)
 export MUJOCO_GL ?= egl
 
-.PHONY: setup setup-jazzy debian-packages demo test lint data-cards train train-plan train-smollm2 reproduce-table1 reproduce clean
+.PHONY: setup setup-jazzy debian-packages demo test lint data-cards train train-plan train-smollm2 reproduce-table1 reproduce verify clean
 
 setup: debian-packages $(VENV)/.installed
 
@@ -124,6 +124,11 @@ reproduce: reproduce-table1
 	$(PY) -m experiments.figure3.run
 	$(PY) -m experiments.latency.run
 	$(PY) -m paper.ledger
+
+# The shipped checkpoints again on the first 10 episodes per family of the benchmark's test
+# split, against the committed results (experiments/benchmark/verify.py): one line per result.
+verify: setup
+	$(PY) -m experiments.benchmark.verify
 
 clean:
 	rm -rf runs build dist *.egg-info .pytest_cache .ruff_cache

@@ -28,6 +28,11 @@ def _confusion(confusion: dict[str, dict[str, int]]) -> list[str]:
     return lines
 
 
+def _family(driver: dict[str, Any], family: str) -> dict[str, Any]:
+    """One driver's metrics for ``family``, or over every family for ``overall``."""
+    return driver["overall"] if family == "overall" else driver["families"][family]
+
+
 def _benchmark_section(merged: Path) -> list[str]:
     """The benchmark's reported results measured on exactly these weights (by sha256)."""
     from litevla.sim.benchmark import REPORTED_RESULTS, policy_sha256
@@ -47,13 +52,25 @@ def _benchmark_section(merged: Path) -> list[str]:
             f"host {result['host']}"
             + ("" if same else " (**measured on other weights**: retrained since)")
         )
-        rows = [*((f, result["families"][f]) for f in FAMILIES if f in result["families"])]
-        for family, m in [*rows, ("overall", result["overall"])]:
+        drivers = result["drivers"]
+        for family in [*(f for f in FAMILIES if f in result["families"]), "overall"]:
+            m = _family(drivers["policy"], family)
             low, high = m["success_ci95"]
+            baselines = ", ".join(
+                f"{name} {_family(drivers[name], family)['success']:.0%}"
+                for name in ("stop", "nearest", "operator")
+                if name in drivers
+            )
             lines.append(
                 f"  - {family}: success {m['successes']}/{m['episodes']} ({m['success']:.0%}, "
-                f"95% CI {low:.0%}-{high:.0%}), collisions {m['collision_rate']:.0%}"
+                f"95% CI {low:.0%}-{high:.0%}), collisions {m['collision_rate']:.0%}; "
+                f"baselines on the same episodes: {baselines}"
             )
+        colours = drivers["policy"].get("by_colour", {})
+        lines.append(
+            "  - by the colour named: "
+            + ", ".join(f"{c} {m['successes']}/{m['episodes']}" for c, m in colours.items())
+        )
     return [*lines, ""]
 
 

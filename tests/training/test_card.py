@@ -11,7 +11,7 @@ def _eval(summary: str, seeds: range) -> str:
     return json.dumps({"summary": summary, "episodes": [{"seed": seed} for seed in seeds]})
 
 
-def test_card_names_the_base_weights_and_every_evaluated_colour(tmp_path):
+def make_run(tmp_path):
     base = tmp_path / "base"
     base.mkdir()
     weights = {"label": SIM_LABEL, "language_model": "SmolLM2 as released", "vision_tower": "tiny"}
@@ -47,6 +47,11 @@ def test_card_names_the_base_weights_and_every_evaluated_colour(tmp_path):
     }
     run.mkdir()
     (run / "metadata.json").write_text(json.dumps(metadata))
+    return run
+
+
+def test_card_names_the_base_weights_and_every_evaluated_colour(tmp_path):
+    run = make_run(tmp_path)
     for colour in ("red", "blue"):
         folder = run / EVAL_DIR / colour
         (folder / "operator").mkdir(parents=True)
@@ -59,3 +64,42 @@ def test_card_names_the_base_weights_and_every_evaluated_colour(tmp_path):
     assert card.index("target red") < card.index("target blue")
     assert "and the embedding and head rows of SmolVLM's added tokens;" in card
     assert "appear here after" not in card
+
+
+def test_the_benchmark_replaces_the_old_arenas_and_only_for_the_same_weights(tmp_path, monkeypatch):
+    from litevla.sim.benchmark import REPORTED_RESULTS, policy_sha256
+
+    monkeypatch.chdir(tmp_path)
+    run = make_run(tmp_path)
+    merged = run / "merged"
+    merged.mkdir()
+    (merged / "config.json").write_text("{}")
+    (merged / "model.safetensors").write_bytes(b"weights")
+    folder = run / EVAL_DIR
+    (folder / "operator").mkdir(parents=True)
+    (folder / "eval.json").write_text(_eval("policy", range(1000, 1020)))
+    (folder / "operator" / "eval.json").write_text(_eval("operator", range(1000, 1020)))
+    metrics = {"successes": 3, "episodes": 10, "success": 0.3, "success_ci95": [0.1, 0.6]}
+    metrics |= {"collision_rate": 0.0}
+    driver = {"families": {"reach": metrics}, "overall": metrics, "by_colour": {"red": metrics}}
+    result = {
+        "policy": str(merged),
+        "policy_sha256": policy_sha256(str(merged)),
+        "episodes_label": "test split, 10 per family",
+        "suite_version": "1",
+        "backend": "torch",
+        "latency_label": "0 s",
+        "execution": "stop_and_wait",
+        "host": "a host",
+        "families": {"reach": metrics},
+        "overall": metrics,
+        "drivers": {"policy": driver, "operator": driver},
+    }
+    REPORTED_RESULTS.mkdir(parents=True)
+    (REPORTED_RESULTS / "mine.json").write_text(json.dumps(result))
+    card = write_model_card(run).read_text()
+    assert "  - reach: success 3/10 (30%, 95% CI 10%-60%)" in card
+    assert "baselines on the same episodes: operator 30%" in card
+    assert "held-out arenas 1000-1019" not in card and "other weights" not in card
+    (merged / "model.safetensors").write_bytes(b"retrained")
+    assert "**measured on other weights**" in write_model_card(run).read_text()
