@@ -180,7 +180,8 @@ def readme_block(results_dir: Path = RESULTS_DIR) -> str:
     policy and baseline, the machine named by its one id."""
     results = {p.stem: json.loads(p.read_text()) for p in sorted(results_dir.glob("*.json"))}
     base = results.pop("baselines")
-    rows = [(ROW_NAMES.get(name, name), r["drivers"]["policy"]) for name, r in results.items()]
+    order = [*(n for n in ROW_NAMES if n in results), *(n for n in results if n not in ROW_NAMES)]
+    rows = [(ROW_NAMES.get(name, name), results[name]["drivers"]["policy"]) for name in order]
     rows += [(f"`baseline:{d}`", m) for d, m in base["drivers"].items()]
     lines = [
         "| `test`, 100 each | " + " | ".join(FAMILIES) + " | collisions |",
