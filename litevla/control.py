@@ -83,11 +83,9 @@ class ExecutorConfig:
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     execution: ExecutionPolicy = "stop_and_wait"
     """How a chunk computed on an old frame is executed (module docstring). The default serves
-    the default policy (one 0.5 s action per answer): with it alone that policy still reached
-    the target in 80% of the arenas at 1 s per query, without a collision
-    (``experiments/latency``), and it never drives while a query runs. A slow model is served
-    best by a plan policy under ``latency_aware``, the only combination there that kept the
-    robot moving at 1 s per query."""
+    a single-action policy, and never drives while a query runs; a policy's ``policy.json``
+    names the one it should run with (``latency_aware`` for a plan policy, which keeps a slow
+    model moving: ``experiments/latency``)."""
     max_frame_age_s: float = 1.5
     """A prediction whose frame is older than this on arrival is discarded; must exceed the
     policy's worst query latency."""
