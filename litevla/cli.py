@@ -208,16 +208,15 @@ def _eval_suite(args: argparse.Namespace) -> None:
     if (args.split is None) == (args.first_seed is None):
         refuse("give --split dev|test, or --family F --first-seed S --episodes N")
     families = tuple(FAMILIES) if args.family is None else (args.family,)
+    count = args.episodes or EPISODES_PER_FAMILY
     if args.split is not None:
         if args.split not in ("dev", "test"):
             refuse(f"no split {args.split!r}; the splits are dev, test")
-        count = args.episodes or EPISODES_PER_FAMILY
         episodes = split_episodes(args.split, families, count)
         split, label = args.split, f"{args.split} split, {count} per family"
     else:
         if args.family is None:
             refuse("--first-seed needs --family")
-        count = args.episodes or EPISODES_PER_FAMILY
         seeds = range(args.first_seed, args.first_seed + count)
         episodes = [make_episode(args.family, seed) for seed in seeds]
         split = "test" if "test" in {split_of(seed) for seed in seeds} else None

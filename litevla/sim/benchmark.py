@@ -54,8 +54,8 @@ from litevla.sim.suite import (
     Episode,
     SuiteConfig,
     visible,
-    zone_gaps,
 )
+from litevla.sim.world import zone_gaps
 
 BASELINES = ("stop", "nearest", "operator")
 BASELINE_PREFIX = "baseline:"

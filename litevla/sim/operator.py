@@ -103,6 +103,11 @@ def clearance_grid(
     return centres, obstacle_distance(arena, xs, ys, include_target=False) - radius
 
 
+def grid_index(coordinate: np.ndarray, size_m: float, cell_m: float, cells: int) -> np.ndarray:
+    """Grid index of x or y coordinates (m) in a room ``size_m`` wide, clipped into it."""
+    return np.clip((coordinate + size_m / 2) // cell_m, 0, cells - 1).astype(int)
+
+
 def reachable(arena: Arena, x: float, y: float, robot_radius_m: float) -> bool:
     """Whether the operator's planner finds a way from (x, y) to the target: the start's cell
     is free and connected to the target's through free cells (8-neighbour flood fill)."""
@@ -110,7 +115,7 @@ def reachable(arena: Arena, x: float, y: float, robot_radius_m: float) -> bool:
     free = clearance_grid(arena, robot_radius_m, config)[1] > 0
 
     def cell(value: float) -> int:
-        return int(np.clip((value + arena.size_m / 2) // config.planner_cell_m, 0, len(free) - 1))
+        return int(grid_index(np.asarray(value), arena.size_m, config.planner_cell_m, len(free)))
 
     start = cell(x), cell(y)
     if not free[start]:
@@ -148,8 +153,7 @@ class PathPlanner:
         self.cost_to_go = self._dijkstra(self._cell_of(arena.target.x, arena.target.y), penalty)
 
     def _index(self, coordinate: np.ndarray) -> np.ndarray:
-        """Grid index of x or y coordinates (m), clipped into the room."""
-        return np.clip((coordinate + self.half) // self.cell, 0, len(self.free) - 1).astype(int)
+        return grid_index(coordinate, 2 * self.half, self.cell, len(self.free))
 
     def _cell_of(self, x: float, y: float) -> tuple[int, int]:
         return int(self._index(np.asarray(x))), int(self._index(np.asarray(y)))

@@ -21,6 +21,7 @@ from litevla.sim.world import (
     SimConfig,
     arena_xml,
     make_arena,
+    zone_gaps,
 )
 
 
@@ -113,11 +114,8 @@ class TurtleBotSim:
         if self.reached_target():
             return self.arena.target.colour
         pose = self.pose()
-        for cylinder in self.arena.cylinders:
-            gap = np.hypot(cylinder.x - pose.x, cylinder.y - pose.y) - cylinder.radius
-            if gap <= self.config.success_radius_m:
-                return cylinder.colour
-        return None
+        inside = np.flatnonzero(zone_gaps(self.arena, pose.x, pose.y, self.config) <= 0)
+        return self.arena.cylinders[inside[0]].colour if inside.size else None
 
     def in_collision(self) -> bool:
         """Whether the robot touches a wall, box or cylinder (MuJoCo contacts of the last step)."""

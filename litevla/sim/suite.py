@@ -31,6 +31,7 @@ from litevla.sim.world import (
     make_room,
     obstacle_distance,
     wrap_angle,
+    zone_gaps,
 )
 
 SUITE_VERSION = "1"
@@ -150,13 +151,6 @@ def visible(arena: Arena, pose: tuple[float, float, float], sim: SimConfig) -> l
     x, y, _ = pose
     seen = [k for k in range(len(arena.cylinders)) if in_view(arena, pose, k, sim)]
     return sorted(seen, key=lambda k: np.hypot(arena.cylinders[k].x - x, arena.cylinders[k].y - y))
-
-
-def zone_gaps(arena: Arena, x: float, y: float, sim: SimConfig) -> np.ndarray:
-    """Distance (m) from (x, y) to the edge of each cylinder's success zone (< 0: inside)."""
-    return np.array(
-        [np.hypot(c.x - x, c.y - y) - c.radius - sim.success_radius_m for c in arena.cylinders]
-    )
 
 
 def _straight_way_clear(arena: Arena, x: float, y: float, clearance_m: float) -> bool:

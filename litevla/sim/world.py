@@ -180,6 +180,13 @@ def obstacle_distance(
     return nearest
 
 
+def zone_gaps(arena: Arena, x: float, y: float, sim: SimConfig) -> np.ndarray:
+    """Distance (m) from (x, y) to the edge of each cylinder's success zone (< 0: inside)."""
+    return np.array(
+        [np.hypot(c.x - x, c.y - y) - c.radius - sim.success_radius_m for c in arena.cylinders]
+    )
+
+
 def _jitter(rgb: RGB, amount: float, rng: np.random.Generator) -> RGB:
     jittered = np.clip(np.asarray(rgb) + rng.uniform(-amount, amount, 3), 0.0, 1.0)
     return (float(jittered[0]), float(jittered[1]), float(jittered[2]))

@@ -21,9 +21,8 @@ from litevla.sim.suite import (
     sight,
     split_of,
     visible,
-    zone_gaps,
 )
-from litevla.sim.world import obstacle_distance
+from litevla.sim.world import obstacle_distance, zone_gaps
 
 CONFIG = SuiteConfig()
 PER_FAMILY = 500
