@@ -13,6 +13,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 
 def cache_dir() -> Path:
@@ -58,7 +59,12 @@ def pip_download(
 
 def sha256(path: Path) -> str:
     digest = hashlib.sha256()
+    hash_into(digest, path)
+    return digest.hexdigest()
+
+
+def hash_into(digest: Any, path: Path) -> None:
+    """Feed the bytes of ``path`` to ``digest``, a megabyte at a time."""
     with open(path, "rb") as file:
         while block := file.read(1 << 20):
             digest.update(block)
-    return digest.hexdigest()

@@ -13,12 +13,13 @@ than the ones it names.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import shutil
 from pathlib import Path
 from typing import Any
 
-from litevla.cache import sha256
+from litevla.cache import hash_into, sha256
 
 SHIPPED = Path("experiments/checkpoints")
 """Relative to the checkout, like ``runs/``."""
@@ -31,14 +32,10 @@ class ShippedCheckpointError(ValueError):
 
 def folder_sha256(folder: Path) -> str:
     """One hash of a folder's files, by relative path and content (what results record)."""
-    import hashlib
-
     digest = hashlib.sha256()
     for path in sorted(p for p in Path(folder).rglob("*") if p.is_file()):
         digest.update(str(path.relative_to(folder)).encode() + b"\0")
-        with path.open("rb") as file:
-            for block in iter(lambda: file.read(1 << 20), b""):
-                digest.update(block)
+        hash_into(digest, path)
     return digest.hexdigest()
 
 
