@@ -14,7 +14,6 @@ import argparse
 import json
 import time
 from pathlib import Path
-from typing import Any
 
 import yaml
 
@@ -27,6 +26,7 @@ from litevla.sim.benchmark import (
     read_rows,
     run_cost,
     run_suite,
+    success_text,
     write_results,
 )
 from litevla.sim.suite import EPISODES_PER_FAMILY, FAMILIES, split_episodes
@@ -97,11 +97,6 @@ def run(config_file: Path, names: list[str] | None = None) -> None:
         )
 
 
-def _cell(m: dict[str, Any]) -> str:
-    low, high = m["success_ci95"]
-    return f"{m['success']:.0%} [{low:.0%}, {high:.0%}]"
-
-
 def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> Path:
     """RESULTS.md from every committed ``results/*.json``: success per family with its 95%
     interval, the baselines first, then collisions, SPL and the swap control."""
@@ -132,8 +127,9 @@ def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> 
         spl = "" if overall["spl"] is None else f"{overall['spl']:.2f}"
         lines.append(
             f"| {label} | "
-            + " | ".join(_cell(families[f]) for f in FAMILIES)
-            + f" | {_cell(overall)} | {overall['collision_rate']:.1%} | {spl} | {swap_text} |"
+            + " | ".join(success_text(families[f], counts=False) for f in FAMILIES)
+            + f" | {success_text(overall, counts=False)} | {overall['collision_rate']:.1%} "
+            + f"| {spl} | {swap_text} |"
         )
     lines += [
         "",
@@ -170,11 +166,6 @@ README_END = "<!-- results:end -->"
 ROW_NAMES = {"default-torch": "default policy, torch fp32", "default-gguf": "its GGUF export"}
 
 
-def _short(m: dict[str, Any]) -> str:
-    low, high = m["success_ci95"]
-    return f"{m['success']:.0%} ({low:.0%}-{high:.0%})"
-
-
 def readme_block(results_dir: Path = RESULTS_DIR) -> str:
     """The README's results table: success per family (95% interval) of every reported
     policy and baseline, the machine named by its one id."""
@@ -188,7 +179,7 @@ def readme_block(results_dir: Path = RESULTS_DIR) -> str:
         "| --- " * (len(FAMILIES) + 2) + "|",
     ]
     for label, m in rows:
-        cells = " | ".join(_short(m["families"][f]) for f in FAMILIES)
+        cells = " | ".join(success_text(m["families"][f], counts=False) for f in FAMILIES)
         lines.append(f"| {label} | {cells} | {m['overall']['collision_rate']:.0%} |")
     sources = sorted({r["latency_label"] + ", " + r["execution"] for r in results.values()})
     lines.append(

@@ -298,9 +298,12 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return drivers
 
 
-def _fmt_rate(m: dict[str, Any]) -> str:
+def success_text(m: dict[str, Any], counts: bool = True) -> str:
+    """A family's success as tables print it: ``14% (14/100; 9%-22%)``, or ``14% (9%-22%)``
+    without the counts."""
     low, high = m["success_ci95"]
-    return f"{m['success']:.0%} ({m['successes']}/{m['episodes']}; {low:.0%}-{high:.0%})"
+    count = f"{m['successes']}/{m['episodes']}; " if counts else ""
+    return f"{m['success']:.0%} ({count}{low:.0%}-{high:.0%})"
 
 
 def markdown_table(results: dict[str, Any]) -> str:
@@ -325,7 +328,7 @@ def markdown_table(results: dict[str, Any]) -> str:
                 else ""
             )
             lines.append(
-                f"| {driver} | {family} | {_fmt_rate(m)} | "
+                f"| {driver} | {family} | {success_text(m)} | "
                 f"{'' if m['spl'] is None else format(m['spl'], '.2f')} | "
                 f"{m['collisions']}/{m['episodes']} | {m['timeouts']} | "
                 f"{'' if ratio is None else format(ratio, '.2f') + 'x'} "
