@@ -79,6 +79,11 @@ def training_arenas(dataset: Path) -> list[int]:
                 f"{meta_path} names no simulated arena (source {meta.get('source')!r}): "
                 "recovery episodes are recorded in the simulator's arenas only"
             )
+        if "family" in meta:
+            raise ValueError(
+                f"{meta_path} is a benchmark-family episode ({meta['family']}), whose room its "
+                "seed alone does not draw: recovery rounds run on arena-seed datasets only"
+            )
         seeds.add(meta["seed"])
     return sorted(seeds)
 

@@ -8,7 +8,7 @@ from generators seeded by the episode seed: a seed records the same episode ever
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -19,7 +19,7 @@ from tqdm import tqdm
 from litevla.data.recorder import EpisodeRecorder
 from litevla.sim.operator import Operator, OperatorConfig
 from litevla.sim.robot import TurtleBotSim
-from litevla.sim.world import SimConfig
+from litevla.sim.world import Arena, SimConfig
 
 OPERATOR_STREAM, STAMP_STREAM = 1, 2
 """Second entries of the seed sequences, so the operator's and the stamps' noise differ."""
@@ -188,22 +188,33 @@ def record_dataset(
     out: Path, episodes: int, seed: int, config: RecordConfig = RecordConfig()
 ) -> RecordSummary:
     """Record `episodes` episodes into `out/episodes/episode_XXXXXX`; episode i uses seed+i."""
+    return record_arenas(out, [(seed + i, seed + i) for i in range(episodes)], config)
+
+
+def record_arenas(
+    out: Path,
+    arenas: Sequence[tuple[int, Arena | int]],
+    config: RecordConfig = RecordConfig(),
+    family: Callable[[int], str | None] = lambda seed: None,
+) -> RecordSummary:
+    """Record one episode per (seed, arena) of `arenas` into `out/episodes/episode_XXXXXX`, in
+    order: an arena given by its seed is drawn from it, a given room (a benchmark episode's)
+    is driven as it is, and the seed draws the operator's and the stamps' noise. `family`
+    names the benchmark family of an episode's seed in its meta.json, so that its room can be
+    drawn again (:func:`litevla.sim.suite.make_episode`)."""
     start = time.perf_counter()
     results: list[EpisodeResult] = []
     with tqdm(
         total=None, unit="frame", desc="recording", disable=not config.show_progress
     ) as progress:
-        for i in range(episodes):
-            episode_seed = seed + i
-            with (
-                TurtleBotSim(episode_seed, config.sim) as sim,
-                EpisodeRecorder(
-                    Path(out) / "episodes" / f"episode_{i:06d}",
-                    episode_meta(sim, episode_seed, config),
-                ) as recorder,
-            ):
-                results.append(drive_episode(sim, recorder, episode_seed, config, progress.update))
-                recorder.close(**results[-1].final_meta())
+        for i, (episode_seed, arena) in enumerate(arenas):
+            with TurtleBotSim(arena, config.sim) as sim:
+                meta = episode_meta(sim, episode_seed, config)
+                if (name := family(episode_seed)) is not None:
+                    meta["family"] = name
+                with EpisodeRecorder(Path(out) / "episodes" / f"episode_{i:06d}", meta) as rec:
+                    results.append(drive_episode(sim, rec, episode_seed, config, progress.update))
+                    rec.close(**results[-1].final_meta())
             successes = sum(result.success for result in results)
-            progress.set_postfix(episodes=f"{i + 1}/{episodes}", successes=successes)
+            progress.set_postfix(episodes=f"{i + 1}/{len(arenas)}", successes=successes)
     return RecordSummary.of(results, time.perf_counter() - start)

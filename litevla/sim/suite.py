@@ -47,6 +47,9 @@ SPLIT_FIRST_SEED: dict[Split, int] = {"dev": 1_000_000, "test": 2_000_000}
 """First episode seed of each split; family k of a split starts ``k * FAMILY_SEED_STRIDE``
 later, so no two families or splits share a seed (nor a room: see :func:`room_seed`)."""
 FAMILY_SEED_STRIDE = 10_000
+TRAIN_FIRST_SEED = 3_000_000
+"""First seed of the episodes recipes record for training (:func:`training_episodes`): drawn
+by the same rules as the splits' and from seeds that neither split uses."""
 EPISODES_PER_FAMILY = 100
 """Episodes per family in each split."""
 ROOM_ATTEMPTS = 50
@@ -268,6 +271,31 @@ def split_episodes(
         for family in families
         for seed in family_seeds(split, family, episodes)
     ]
+
+
+def training_episodes(
+    per_family: int, families: tuple[Family, ...] = FAMILIES, config: SuiteConfig = SuiteConfig()
+) -> list[Episode]:
+    """``per_family`` episodes of each family for a training dataset, family k's seeds
+    starting ``k * FAMILY_SEED_STRIDE`` after :data:`TRAIN_FIRST_SEED`; every colour is named
+    equally often in each family when ``per_family`` is a multiple of four."""
+    if not 0 < per_family <= FAMILY_SEED_STRIDE:
+        raise ValueError(f"per_family must be 1..{FAMILY_SEED_STRIDE}, not {per_family}")
+    firsts = {f: TRAIN_FIRST_SEED + FAMILIES.index(f) * FAMILY_SEED_STRIDE for f in families}
+    return [
+        make_episode(family, firsts[family] + i, config)
+        for family in families
+        for i in range(per_family)
+    ]
+
+
+def family_of(seed: int) -> Family | None:
+    """The family whose seeds (in a split or :func:`training_episodes`) hold ``seed``."""
+    for first in (*SPLIT_FIRST_SEED.values(), TRAIN_FIRST_SEED):
+        offset = seed - first
+        if 0 <= offset < len(FAMILIES) * FAMILY_SEED_STRIDE:
+            return FAMILIES[offset // FAMILY_SEED_STRIDE]
+    return None
 
 
 def split_of(seed: int) -> Split | None:

@@ -12,14 +12,17 @@ from litevla.sim.suite import (
     FAMILIES,
     FAMILY_SEED_STRIDE,
     SPLIT_FIRST_SEED,
+    TRAIN_FIRST_SEED,
     SuiteConfig,
     box_distance,
+    family_of,
     family_seeds,
     half_view_rad,
     make_episode,
     room_seed,
     sight,
     split_of,
+    training_episodes,
     visible,
 )
 from litevla.sim.world import obstacle_distance, zone_gaps
@@ -127,6 +130,20 @@ def test_splits_and_families_use_disjoint_seeds_and_rooms():
     }
     assert not rooms["dev"] & rooms["test"]
     assert FAMILY_SEED_STRIDE >= 100
+
+
+def test_training_episodes_follow_the_rules_on_seeds_no_split_uses():
+    episodes = training_episodes(8)
+    assert [e.family for e in episodes] == [f for f in FAMILIES for _ in range(8)]
+    assert all(split_of(e.seed) is None and family_of(e.seed) == e.family for e in episodes)
+    assert all(e.seed >= TRAIN_FIRST_SEED for e in episodes)
+    for family in FAMILIES:
+        named = Counter(e.colour for e in episodes if e.family == family)
+        assert named == {c: 2 for c in COLOURS}, "every colour equally often per family"
+    assert family_of(family_seeds("test", "choose").start + 3) == "choose"
+    assert family_of(7) is None
+    with pytest.raises(ValueError, match="per_family"):
+        training_episodes(0)
 
 
 def test_unknown_families_and_splits_are_refused_by_name():
