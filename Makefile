@@ -77,52 +77,49 @@ lint: setup
 	$(VENV)/bin/ruff format --check .
 
 # The committed cards come from the demo's runs (the default dataset and the default policy)
-# and, once `make train-smollm2` has run, from the SmolLM2 policy's.
+# and, once `make train-smollm2` has run, from the instruction policies'.
 data-cards: demo
 	cp runs/data/sim_default/card.md data_cards/sim_default.md
 	cp runs/data/sim_default/card.json data_cards/sim_default.json
 	cp runs/train/tiny_sim/MODEL_CARD.md data_cards/model_tiny_sim.md
-	test ! -f runs/train/smollm2_sim/MODEL_CARD.md || \
-	  cp runs/train/smollm2_sim/MODEL_CARD.md data_cards/model_smollm2_sim.md
+	test ! -f runs/train/tiny_suite/MODEL_CARD.md || \
+	  cp runs/train/tiny_suite/MODEL_CARD.md data_cards/model_tiny_suite.md
+	test ! -f runs/train/smollm2_suite/MODEL_CARD.md || \
+	  cp runs/train/smollm2_suite/MODEL_CARD.md data_cards/model_smollm2_suite.md
 
-# The embedded default: tiny base pre-trained on sim captions, LoRA on the default dataset,
-# then closed-loop evaluation on 20 held-out arenas (results land in the model card).
+# The named recipes (litevla.recipe.RECIPES), each step built unless current.
+# The embedded default: tiny base pre-trained on sim captions, LoRA on the default dataset.
 train: setup
-	$(VENV)/bin/litevla train --config configs/train/tiny_sim.yaml
-	$(VENV)/bin/litevla eval sim --policy runs/train/tiny_sim/merged
+	$(VENV)/bin/litevla train --recipe default
 
-# The slow-model recipe (README, ROS 2): plans of two actions within 3 s, with two DAgger rounds
-# of 150 of the operator's recovery episodes in simulation, each round trained when missing,
-# then driven in the latency sweep's 20 held-out arenas at every latency and execution policy.
-# About two and a half hours on 2 cores; the policy lands in
-# runs/train/tiny_sim_horizon_3s_plan2_dagger150x2.
+# The slow-model recipe (README, ROS 2): plans of two actions within 3 s, with two DAgger
+# rounds of 150 of the operator's recovery episodes under the latencies it meets.
 train-plan: setup
-	$(PY) -m experiments.latency.run --policies h3_plan2_dagger150x2
+	$(VENV)/bin/litevla train --recipe plan
 
 # The paper's language model: SmolLM2-135M-Instruct's released weights behind the tiny base's
-# tower, LoRA-fine-tuned on the four-colour instruction task (recorded first), the tiny default
-# trained beside it on the same task, then both driven to each colour in 20 held-out arenas.
-# About an hour and a half on 2 cores; writes experiments/instruction/RESULTS.md.
+# tower, on the benchmark's four families and four colours, and the tiny policy beside it.
 train-smollm2: setup
-	$(PY) -m experiments.instruction.run
+	$(VENV)/bin/litevla train --recipe instruction
+	$(VENV)/bin/litevla train --recipe instruction-smollm2
 
 # Table 1: latency/memory on the SmolVLM-256M architecture (random weights), stability on the
 # trained tiny policy (trained first when missing), then stability on the released SmolLM2
 # weights inside SmolVLM-256M and on the SmolLM2 policy (trained first when missing). Writes
 # experiments/table1/RESULTS.md and RESULTS_real_weights.md.
 reproduce-table1: setup
-	test -f runs/train/tiny_sim/merged/config.json || $(MAKE) train
-	test -f runs/train/smollm2_sim/merged/config.json || $(MAKE) train-smollm2
+	$(VENV)/bin/litevla train --recipe default
+	$(VENV)/bin/litevla train --recipe instruction-smollm2
 	$(PY) -m experiments.table1.run
 	$(PY) -m experiments.table1.real_weights
 
-# Every experiment, then the claims ledger paper/CLAIMS.md from their results.
+# Every experiment, then the claims ledger paper/CLAIMS.md from their committed results.
 reproduce: reproduce-table1
 	$(PY) -m experiments.figure2.run
 	$(PY) -m experiments.pi4_estimate.run
 	$(PY) -m experiments.dataset.run
 	$(PY) -m experiments.figure3.run
-	$(PY) -m experiments.latency.run
+	$(PY) -m experiments.benchmark.run
 	$(PY) -m paper.ledger
 
 # The shipped checkpoints again on the first 10 episodes per family of the benchmark's test

@@ -9,6 +9,7 @@ for its fields (:mod:`litevla.config`); its own flags are only what is not a con
 from __future__ import annotations
 
 import argparse
+import json
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -121,15 +122,25 @@ def _model_init_arch(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from litevla.recipe import train_policy
+    from litevla.recipe import RECIPES, build, train_policy
     from litevla.training.config import TrainConfig
 
-    config = load_config(TrainConfig(), args.config, args.set)
-    final = train_policy(config)["final"]
+    if args.recipe is not None:
+        if args.config is not None or args.set:
+            raise SystemExit("litevla train: --recipe takes no --config or --set")
+        if args.recipe not in RECIPES:
+            raise SystemExit(
+                f"litevla train: no recipe {args.recipe!r}; the recipes are {', '.join(RECIPES)}"
+            )
+        out = build(RECIPES[args.recipe])
+        final = json.loads((out / "metadata.json").read_text())["final"]
+    else:
+        config = load_config(TrainConfig(), args.config, args.set)
+        final, out = train_policy(config)["final"], config.out
     print(
         f"exact-match accuracy {final['accuracy']:.1%}, verb accuracy "
         f"{final['verb_accuracy']:.1%}, parse failures {final['parse_failure_rate']:.1%} "
-        f"on {final['samples']} validation frames -> {config.out}"
+        f"on {final['samples']} validation frames -> {out}"
     )
 
 
@@ -390,6 +401,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = add(commands, "train", _train, "pre-train (tiny base) and LoRA-fine-tune a policy")
     add_config_arguments(train, "TrainConfig")
+    train.add_argument(
+        "--recipe",
+        default=None,
+        metavar="NAME",
+        help="build a named recipe instead, each step unless current: default, plan, "
+        "instruction or instruction-smollm2 (litevla.recipe.RECIPES)",
+    )
 
     from litevla.runtime.quantize import QUANT_MODES
 

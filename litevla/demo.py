@@ -91,7 +91,7 @@ def run_demo(out: Path) -> Path:
     from litevla.data.card import write_card
     from litevla.data.prepare import prepare_dataset
     from litevla.edge.export import ExportConfig, export_gguf, gguf_bytes
-    from litevla.recipe import default_policy, ensure_default_dataset
+    from litevla.recipe import RECIPES, default_policy, ensure_dataset
     from litevla.ros.loop import run_loop, summarize
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import compare_with_operator, evaluate
@@ -101,7 +101,7 @@ def run_demo(out: Path) -> Path:
     started = time.perf_counter()
 
     _stage(f"1/6 record + prepare the simulated teleop dataset ({DEFAULT_DATASET})")
-    ensure_default_dataset(DEFAULT_DATASET)
+    ensure_dataset(RECIPES["default"].dataset)
     prepared = prepare_dataset(DEFAULT_DATASET)  # cheap and idempotent: same samples hash
     print(prepared.summary())
     manifest = json.loads((DEFAULT_DATASET / "manifest.json").read_text())

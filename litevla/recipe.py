@@ -1,12 +1,16 @@
-"""The default recipe: record the default dataset, build the tiny base, fine-tune the policy.
+"""Recipes: a named policy and everything it is trained from, each step built once.
 
-``litevla train`` (and so ``make train``) runs :func:`train_policy`, ``make demo`` runs
-:func:`default_policy`. Each step makes what is missing and reuses what an earlier run made
-with the same settings: the dataset is recorded again when its recipe changed, the tiny base
-pre-trained again when its stage config changed, the policy trained again when its config or
-dataset changed. The library functions they call do one job on what they are given:
-:func:`~litevla.sim.record.record_dataset`, :func:`~litevla.data.prepare.prepare_dataset`,
-:func:`~litevla.training.tiny_base.pretrain_tiny_base`,
+A :class:`Recipe` names a dataset (the arenas or benchmark families the scripted operator
+drives, and the labels), the training config, and the DAgger rounds that grow the dataset
+from the policy's own states. ``litevla train --recipe NAME`` (``make train``, ``make
+train-plan``, ``make train-smollm2``) runs :func:`build`, ``make demo`` the default one.
+
+Every step follows one rule, :func:`built`: a folder is reused when its ``made_from.json``
+holds the same inputs (configs, and the content hashes of the folders it is made from), and
+made again otherwise, so a changed config or dataset never goes stale silently. The library
+functions the steps call do one job on what they are given:
+:func:`~litevla.sim.record.record_arenas`, :func:`~litevla.data.prepare.prepare_dataset`,
+:func:`~litevla.sim.dagger.record_round`, :func:`~litevla.training.tiny_base.pretrain_tiny_base`,
 :func:`~litevla.model.smolvlm.init_smollm2_sim` and :func:`~litevla.training.train.train`.
 """
 
@@ -14,145 +18,311 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
-from litevla.config import to_json
-from litevla.runs import DEFAULT_DATASET, SMOLLM2_SIM_BASE_DIR
-from litevla.training.config import SMOLLM2_SIM_BASE, TINY_BASE, TrainConfig
+from litevla.config import check_choices, to_json
+from litevla.data.prepare import PrepareConfig
+from litevla.runs import DEFAULT_DATASET, RUNS, SMOLLM2_SIM_BASE_DIR
+from litevla.sim.dagger import RecoveryConfig
+from litevla.sim.record import RecordConfig
+from litevla.sim.suite import SuiteConfig
+from litevla.training.config import (
+    SMOLLM2_SIM_BASE,
+    TINY_BASE,
+    LoraConfig,
+    OptimConfig,
+    TrainConfig,
+)
 
-DEFAULT_EPISODES = 80
-DEFAULT_SEED = 0
-"""The embedded default dataset: 80 scripted-teleop episodes in arenas 0-79."""
+MADE_FROM = "made_from.json"
+"""The inputs a built folder was made from, written when it is complete."""
 
-
-def default_dataset_recipe() -> dict[str, Any]:
-    """Everything the default dataset's frames and labels follow from, as JSON values."""
-    from litevla.data.prepare import PrepareConfig
-    from litevla.sim.record import RecordConfig
-
-    recipe = {
-        "episodes": DEFAULT_EPISODES,
-        "seed": DEFAULT_SEED,
-        "record": RecordConfig(),
-        "prepare": PrepareConfig(),
-    }
-    return to_json(recipe)
+EpisodeSource = Literal["arenas", "suite"]
 
 
-def ensure_default_dataset(root: Path) -> None:
-    """Record and prepare the default simulated dataset at ``root`` unless it is prepared.
-
-    Only the default location is built on demand, and rebuilt when it was made with other
-    settings than today's defaults (its ``recipe.json``); any other dataset must be prepared
-    by the user, so a typo in a path is an error rather than a silent recording.
-    """
-    from litevla.data.prepare import prepare_dataset
-    from litevla.sim.record import record_dataset
-
-    root = Path(root)
-    recipe_file = root / "recipe.json"
-    if (root / "samples.parquet").exists():
-        if root != DEFAULT_DATASET:
-            return
-        if recipe_file.exists() and json.loads(recipe_file.read_text()) == default_dataset_recipe():
-            return
-        print(f"{root} was recorded with other settings than the defaults; recording it again")
-        shutil.rmtree(root)
-    if root != DEFAULT_DATASET:
-        raise FileNotFoundError(
-            f"{root} is not a prepared dataset (no samples.parquet); record one with "
-            f"`litevla sim record --out {root}` and run `litevla data prepare {root}`"
-        )
-    partial = root.with_name(root.name + ".partial")
-    shutil.rmtree(partial, ignore_errors=True)
-    summary = record_dataset(partial, DEFAULT_EPISODES, DEFAULT_SEED)
-    print(
-        f"recorded {summary.frames} frames in {summary.episodes} episodes "
-        f"({summary.frames_per_second:.0f} frames/s)"
-    )
-    (partial / "recipe.json").write_text(json.dumps(default_dataset_recipe(), indent=2) + "\n")
-    partial.rename(root)
-    print(prepare_dataset(root).summary())
-
-
-def _built_once(
-    folder: Path, stamp: Path, made_from: Any, build: Any, accelerator: Any, what: str
-) -> Path:
-    """``folder``, made by ``build()`` unless ``stamp`` says it was made from ``made_from``.
-    Building runs in one process: a multi-process run needs ``folder`` to exist."""
-    if stamp.exists() and json.loads(stamp.read_text()) == made_from:
-        print(f"reusing {what} in {folder}")
+def built(folder: Path, inputs: Any, build: Callable[[], None], what: str) -> Path:
+    """``folder``, reused when its :data:`MADE_FROM` holds ``inputs`` (JSON values), else
+    emptied and made by ``build()``. The record is written last, so a build cut short is
+    never reused."""
+    record = folder / MADE_FROM
+    if record.exists() and json.loads(record.read_text()) == inputs:
+        print(f"reusing {what} in {folder}", flush=True)
         return folder
-    if accelerator.num_processes > 1:
-        raise RuntimeError(
-            f"{what} in {folder} is not made for this config; run `litevla train` once in a "
-            "single process (it makes it first)"
-        )
+    if folder.exists():
+        print(f"{what} in {folder} was made from other inputs; making it again", flush=True)
+        shutil.rmtree(folder)
     build()
-    stamp.write_text(json.dumps(made_from, indent=2) + "\n")
+    folder.mkdir(parents=True, exist_ok=True)
+    record.write_text(json.dumps(inputs, indent=2) + "\n")
     return folder
 
 
+def made_from(folder: Path) -> Any:
+    """What a built folder was made from: the input that identifies it to what is built on it."""
+    return json.loads((folder / MADE_FROM).read_text())
+
+
+@dataclass(frozen=True)
+class DatasetRecipe:
+    """A dataset the scripted operator records and :func:`prepare_dataset` labels."""
+
+    out: Path = DEFAULT_DATASET
+    source: EpisodeSource = "arenas"
+    """``arenas``: ``episodes`` arenas drawn from seeds ``first_seed`` on (one red target);
+    ``suite``: ``episodes`` of each benchmark family, from the training seeds that neither
+    benchmark split uses (:func:`litevla.sim.suite.training_episodes`), every colour named."""
+    episodes: int = 80
+    first_seed: int = 0
+    record: RecordConfig = field(default_factory=lambda: RecordConfig(show_progress=False))
+    prepare: PrepareConfig = field(default_factory=PrepareConfig)
+
+    def __post_init__(self) -> None:
+        check_choices(self)
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """A policy: its dataset, its training, and ``dagger_rounds`` rounds of recovery episodes.
+
+    Round k records ``recovery.count`` of the operator's episodes from the states that the
+    policy of round k-1 visited in the dataset's training arenas, beside round k-1's episodes
+    (the aggregate), and trains again. Each round's dataset and policy live beside the
+    recipe's, named after the round (:meth:`round_dataset`, :meth:`round_run`); the last
+    round's policy is ``train.out``.
+    """
+
+    dataset: DatasetRecipe = field(default_factory=DatasetRecipe)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    """Its ``dataset`` is ``dataset.out`` (the last round's folder, with rounds)."""
+    dagger_rounds: int = 0
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    rounds_seed: int | None = None
+    """Seed of the rounds' fine-tunings, when the last one uses another (``train.seed``): a
+    retraining on the same aggregated data."""
+
+    def __post_init__(self) -> None:
+        if self.train.dataset != self.dataset.out:
+            raise ValueError(
+                f"train.dataset {self.train.dataset} must be the recipe's dataset "
+                f"{self.dataset.out}"
+            )
+
+    def round_dataset(self, k: int) -> Path:
+        """The dataset of round ``k`` (0: the recorded one)."""
+        out = self.dataset.out
+        return out if k == 0 else out.with_name(f"{out.name}_dagger{k}")
+
+    def round_run(self, k: int) -> Path:
+        """The training run of round ``k``: ``train.out`` for the last round, else named after
+        its dataset (``runs/train/sim_plan_dagger1``), so a recipe that stops at an earlier
+        round (:meth:`up_to`) or retrains the last with another seed shares the rounds."""
+        if k == self.dagger_rounds:
+            return self.train.out
+        return self.train.out.with_name(self.round_dataset(k).name)
+
+    def up_to(self, k: int) -> Recipe:
+        """The recipe that stops after round ``k``: its policy is this one's round ``k``."""
+        if k == self.dagger_rounds:
+            return self
+        seed = self.train.seed if self.rounds_seed is None else self.rounds_seed
+        train = replace(self.train, out=self.round_run(k), seed=seed)
+        return replace(self, dagger_rounds=k, train=train, rounds_seed=None)
+
+
+def record_dataset_recipe(recipe: DatasetRecipe) -> None:
+    """Record and prepare ``recipe.out`` (which must not exist)."""
+    from litevla.data.prepare import prepare_dataset
+    from litevla.sim.record import record_arenas
+    from litevla.sim.suite import family_of, training_episodes
+
+    if recipe.source == "suite":
+        episodes = training_episodes(recipe.episodes)
+        arenas = [(episode.seed, episode.arena) for episode in episodes]
+    else:
+        seeds = range(recipe.first_seed, recipe.first_seed + recipe.episodes)
+        arenas = [(seed, seed) for seed in seeds]
+    summary = record_arenas(recipe.out, arenas, recipe.record, family_of)
+    print(
+        f"recorded {summary.frames} frames in {summary.episodes} episodes "
+        f"({summary.successes} reached; {summary.frames_per_second:.0f} frames/s)",
+        flush=True,
+    )
+    print(prepare_dataset(recipe.out, recipe.prepare).summary(), flush=True)
+
+
+def ensure_dataset(recipe: DatasetRecipe) -> Path:
+    """The recorded and prepared dataset of ``recipe``, made unless current."""
+    return built(recipe.out, to_json(recipe), lambda: record_dataset_recipe(recipe), "the dataset")
+
+
+def dataset_sha256(dataset: Path) -> str:
+    return json.loads((dataset / "manifest.json").read_text())["samples_sha256"]
+
+
 def ensure_tiny_base(config: TrainConfig, accelerator: Any) -> Path:
-    """The pre-trained tiny base in ``config.pretrain.out``, built first unless it was built
-    with today's ``config.pretrain``."""
+    """The pre-trained tiny base in ``config.pretrain.out``, made unless current."""
     from litevla.training.tiny_base import pretrain_tiny_base
 
-    stage = config.pretrain
-    return _built_once(
-        stage.out,
-        stage.out / "pretrain_config.json",
-        to_json(stage),
-        lambda: pretrain_tiny_base(config, accelerator),
-        accelerator,
-        "the pre-trained tiny base",
-    )
+    _single_process(accelerator, config.pretrain.out)
+    build = lambda: pretrain_tiny_base(config, accelerator)  # noqa: E731
+    return built(config.pretrain.out, to_json(config.pretrain), build, "the pre-trained tiny base")
 
 
 def ensure_smollm2_sim_base(config: TrainConfig, accelerator: Any) -> Path:
     """The SmolLM2 policy's base in :data:`SMOLLM2_SIM_BASE_DIR`, built from the tiny base
-    (pre-trained first unless current) unless it was built from today's tiny base."""
+    (made first unless current), unless it was built from today's tiny base."""
     from litevla.model.smolvlm import init_smollm2_sim
 
     tiny_base = ensure_tiny_base(config, accelerator)
-    return _built_once(
-        SMOLLM2_SIM_BASE_DIR,
-        SMOLLM2_SIM_BASE_DIR / "made_from.json",
-        {"tiny_base": to_json(config.pretrain), "seed": config.seed},
-        lambda: init_smollm2_sim(SMOLLM2_SIM_BASE_DIR, tiny_base, config.seed),
-        accelerator,
-        "the SmolLM2 base",
-    )
+    _single_process(accelerator, SMOLLM2_SIM_BASE_DIR)
+    inputs = {"tiny_base": made_from(tiny_base), "seed": config.seed}
+    build = lambda: init_smollm2_sim(SMOLLM2_SIM_BASE_DIR, tiny_base, config.seed)  # noqa: E731
+    return built(SMOLLM2_SIM_BASE_DIR, inputs, build, "the SmolLM2 base")
+
+
+def _single_process(accelerator: Any, folder: Path) -> None:
+    if accelerator.num_processes > 1 and not (folder / MADE_FROM).exists():
+        raise RuntimeError(
+            f"{folder} is not built; run `litevla train` once in a single process (it builds "
+            "it first)"
+        )
+
+
+def base_for(config: TrainConfig, accelerator: Any) -> str:
+    """The base ``config`` names: the tiny or SmolLM2 base, built here unless current, or a
+    hub id or folder as given."""
+    made = {TINY_BASE: ensure_tiny_base, SMOLLM2_SIM_BASE: ensure_smollm2_sim_base}
+    return str(made[config.base](config, accelerator)) if config.base in made else config.base
 
 
 def train_policy(config: TrainConfig) -> dict[str, Any]:
-    """``litevla train``: the dataset and base ``config`` names, made when they are the
-    defaults and missing, then :func:`~litevla.training.train.train`. Returns its metadata."""
+    """``litevla train --config``: the base ``config`` names (built unless current), then
+    :func:`~litevla.training.train.train` on the prepared ``config.dataset``, always.
+    Returns the training's metadata."""
     from accelerate import Accelerator
 
     from litevla.training.train import train
 
+    if config.dataset == DEFAULT_DATASET:
+        ensure_dataset(DatasetRecipe())
+    elif not (config.dataset / "samples.parquet").exists():
+        raise FileNotFoundError(
+            f"{config.dataset} is not a prepared dataset (no samples.parquet); record one with "
+            f"`litevla sim record --out {config.dataset}` and run `litevla data prepare "
+            f"{config.dataset}`, or train a recipe (`litevla train --recipe NAME`)"
+        )
     accelerator = Accelerator(cpu=config.cpu)
-    with accelerator.main_process_first():
-        ensure_default_dataset(config.dataset)
-    made = {TINY_BASE: ensure_tiny_base, SMOLLM2_SIM_BASE: ensure_smollm2_sim_base}
-    base = str(made[config.base](config, accelerator)) if config.base in made else None
-    return train(config, base, accelerator)
+    return train(config, base_for(config, accelerator), accelerator)
+
+
+def ensure_policy(config: TrainConfig) -> Path:
+    """The training run of ``config`` on its prepared dataset, made unless current."""
+    inputs = {"config": to_json(config), "dataset_samples_sha256": dataset_sha256(config.dataset)}
+    return built(config.out, inputs, lambda: train_policy(config), "the fine-tuned policy")
+
+
+def ensure_round(recipe: Recipe, k: int, previous: Path) -> Path:
+    """Round ``k``'s dataset: round k-1's episodes and the operator's recoveries from the
+    states that ``previous`` (round k-1's run) visited, prepared."""
+    from litevla.data.prepare import prepare_dataset
+    from litevla.runtime import PolicyConfig, load_policy
+    from litevla.sim.dagger import record_round
+
+    earlier, out = recipe.round_dataset(k - 1), recipe.round_dataset(k)
+    prepare = recipe.dataset.prepare
+    recovery = replace(
+        recipe.recovery, label_window_s=prepare.chunk_horizon_s + prepare.lookahead_s
+    )
+
+    def build() -> None:
+        shutil.copytree(earlier / "episodes", out / "episodes")
+        policy = load_policy(PolicyConfig(checkpoint=previous / "merged", threads=1))
+        drives, made = record_round(out, policy, recovery)
+        print(f"{previous} driven for recovery starts: {drives.summary()}", flush=True)
+        print(f"recorded {made.episodes} recovery episodes, {made.frames} frames", flush=True)
+        print(prepare_dataset(out, prepare).summary(), flush=True)
+
+    inputs = {
+        "episodes": made_from(earlier),
+        "policy": made_from(previous),
+        "recovery": to_json(recovery),
+    }
+    return built(out, inputs, build, f"DAgger round {k}'s dataset")
+
+
+def build(recipe: Recipe) -> Path:
+    """Every step of ``recipe`` that is not current, in order; returns the policy's run."""
+    ensure_dataset(recipe.dataset)
+    run = None
+    for k in range(recipe.dagger_rounds + 1):
+        if k:
+            ensure_round(recipe, k, run)
+        seed = recipe.train.seed if k == recipe.dagger_rounds else recipe.rounds_seed
+        config = replace(
+            recipe.train,
+            dataset=recipe.round_dataset(k),
+            out=recipe.round_run(k),
+            seed=recipe.train.seed if seed is None else seed,
+        )
+        run = ensure_policy(config)
+    return run
 
 
 def default_policy() -> Path:
-    """The embedded default run (``make train``): its folder, trained first unless a run with
-    today's default config on today's default dataset exists there."""
-    config = TrainConfig()
-    ensure_default_dataset(config.dataset)
-    dataset_sha = json.loads((config.dataset / "manifest.json").read_text())["samples_sha256"]
-    wanted = to_json(config)
-    metadata_file = config.out / "metadata.json"
-    if metadata_file.exists():
-        metadata = json.loads(metadata_file.read_text())
-        if metadata["dataset_samples_sha256"] == dataset_sha and metadata["config"] == wanted:
-            print(f"reusing the fine-tuned policy in {config.out}")
-            return config.out
-    train_policy(config)
-    return config.out
+    """The embedded default run (``make train``, ``make demo``), built unless current."""
+    return build(RECIPES["default"])
+
+
+def _recipe(
+    dataset: DatasetRecipe, out: str, train: TrainConfig | None = None, **fields: Any
+) -> Recipe:
+    """A recipe training ``train`` (the default config) on 2 threads: the thread count is
+    part of the recipe, so a retraining on 2 cores reproduces the shipped weights."""
+    train = TrainConfig() if train is None else train
+    config = replace(train, dataset=dataset.out, out=RUNS / "train" / out, threads=2)
+    return Recipe(dataset=dataset, train=config, **fields)
+
+
+PLAN_LABELS = PrepareConfig(chunk_horizon_s=3.0, plan_actions=2)
+"""Plans of up to two actions within 3 s: a plan that outlasts two 1 s queries."""
+SWEEP_LATENCIES_S = (0.0, 0.1, 0.25, 0.5, 1.0, 2.0, 2.5, 5.0, 11.0)
+"""The latencies a slow policy meets, up to the paper's Raspberry Pi 4 (11 s)."""
+SUITE_DATASET = DatasetRecipe(
+    out=RUNS / "data" / "sim_suite",
+    source="suite",
+    episodes=64,
+    record=RecordConfig(sim=SuiteConfig().sim, camera_hz=5.0, show_progress=False),
+)
+"""64 episodes of each benchmark family (16 per colour), frames at 5 Hz: the operator's
+episodes there run about three times as long as the default arenas', and frames 0.1 s apart
+add little but training time."""
+SMOLLM2_TRAIN = TrainConfig(
+    base=SMOLLM2_SIM_BASE,
+    lora=LoraConfig(train_added_tokens=True),
+    optim=OptimConfig(epochs=2.0, batch_size=8, lr=5e-4, warmup_steps=50),
+    eval_batch_size=16,
+)
+"""SmolLM2-135M-Instruct's released weights behind the tiny base's tower: the paper's adapters
+on the language model, the tower, connector and SmolVLM's added token rows in full."""
+
+RECIPES: dict[str, Recipe] = {
+    "default": _recipe(DatasetRecipe(), "tiny_sim"),
+    "plan": _recipe(
+        DatasetRecipe(out=RUNS / "data" / "sim_plan", prepare=PLAN_LABELS),
+        "tiny_sim_plan",
+        dagger_rounds=2,
+        recovery=RecoveryConfig(count=150, latencies_s=SWEEP_LATENCIES_S),
+    ),
+    "instruction": _recipe(
+        SUITE_DATASET, "tiny_suite", replace(TrainConfig(), optim=OptimConfig(epochs=3.0))
+    ),
+    "instruction-smollm2": _recipe(SUITE_DATASET, "smollm2_suite", SMOLLM2_TRAIN),
+}
+"""The named recipes: ``default`` (the embedded policy, one action per answer), ``plan`` (the
+slow-model policy: two-action plans within 3 s and two DAgger rounds of 150 recovery
+episodes under the latencies it meets), ``instruction`` (the tiny policy on the benchmark's
+four families and four colours) and ``instruction-smollm2`` (SmolLM2's real weights on the
+same data)."""

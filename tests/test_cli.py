@@ -62,3 +62,13 @@ print(len(build_parser().format_help()) > 0)
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip() == "True"
+
+
+def test_train_takes_a_recipe_by_name_and_refuses_an_unknown_one(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "--recipe", "plan", "--help"])
+    assert exit_info.value.code == 0 and "--recipe NAME" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="no recipe 'fast'; the recipes are default, plan"):
+        main(["train", "--recipe", "fast"])
+    with pytest.raises(SystemExit, match="--recipe takes no --config or --set"):
+        main(["train", "--recipe", "plan", "--set", "seed=1"])

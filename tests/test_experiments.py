@@ -152,17 +152,30 @@ def test_latency_policy_names_and_descriptions_tell_chunks_from_plans():
     second = {**recovering, "rounds": 2}
     assert latency.policy_name(second) == "h3_plan2_dagger150x2"
     assert latency.describe(second).endswith(", 2 rounds of 150 recovery episodes")
-    assert latency.previous_round(second) == recovering
-    assert latency.previous_round({**recovering, "rounds": 3}) == second
-    assert latency.previous_round(recovering) == {"chunk_horizon_s": 3.0, "plan_actions": 2}
-    assert latency.label_dirs(second)[0].name == "sim_default_horizon_3s_plan2_dagger150x2"
     again = {**second, "train_seed": 1}
     assert latency.policy_name(again) == "h3_plan2_dagger150x2_seed1"
     assert latency.describe(again).endswith("recovery episodes, fine-tuned again with seed 1")
     assert latency.first_training(again) == second
-    assert latency.previous_round(again) == recovering, "the first training's rounds"
-    assert latency.label_dirs(again)[0] == latency.label_dirs(second)[0], "the same dataset"
-    assert latency.label_dirs(again)[1].name == "tiny_sim_horizon_3s_plan2_dagger150x2_seed1"
+
+
+def test_latency_label_settings_are_the_librarys_recipes_or_their_rounds():
+    from litevla.recipe import RECIPES
+
+    latency = load("latency")
+    plan = RECIPES["plan"]
+    assert latency.recipe_for({"chunk_horizon_s": 0.5}) == RECIPES["default"]
+    plain = {"chunk_horizon_s": 3.0, "plan_actions": 2}
+    assert latency.recipe_for({**plain, "recoveries": 150, "rounds": 2}) == plan
+    assert latency.recipe_for(plain).train.out == plan.round_run(0)
+    assert latency.recipe_for({**plain, "recoveries": 150}).train.out == plan.round_run(1)
+    again = latency.recipe_for({**plain, "recoveries": 150, "rounds": 2, "train_seed": 1})
+    assert again.round_dataset(2) == plan.round_dataset(2), "the same data"
+    assert again.train.seed == 1 and again.train.out.name == "tiny_sim_plan_seed1"
+    assert again.up_to(1).train == plan.up_to(1).train, "the same rounds"
+    other = latency.recipe_for({"chunk_horizon_s": 1.0})
+    assert other.dataset.out.name == "sim_h1" and other.train.out.name == "tiny_sim_h1"
+    with pytest.raises(ValueError, match="plan recipe's only"):
+        latency.recipe_for({"chunk_horizon_s": 1.0, "recoveries": 10})
 
 
 def test_latency_bars_compare_with_the_operator_without_latency():

@@ -1,48 +1,135 @@
-"""The recipe reuses what an earlier run made with the same settings."""
+"""Recipes build each step once and again only when its inputs change."""
 
 import json
+from dataclasses import replace
 
 import pytest
 
 import litevla.recipe as recipe
+from litevla.recipe import MADE_FROM, RECIPES, DatasetRecipe, Recipe, built
 
 
-@pytest.mark.slow  # records and prepares the default episodes three times
-def test_the_default_dataset_is_rebuilt_only_when_its_recipe_changes(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(recipe, "DEFAULT_EPISODES", 1)
-    recipe.ensure_default_dataset(recipe.DEFAULT_DATASET)
-    samples = recipe.DEFAULT_DATASET / "samples.parquet"
+def test_a_folder_is_reused_for_the_same_inputs_and_made_again_for_others(tmp_path):
+    folder, builds = tmp_path / "thing", []
+
+    def build():
+        builds.append(1)
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "stale.txt").write_text("from an earlier build")
+
+    built(folder, {"a": 1}, build, "thing")
+    built(folder, {"a": 1}, build, "thing")
+    assert len(builds) == 1
+    (folder / "stale.txt").unlink()
+    built(folder, {"a": 2}, build, "thing")
+    assert len(builds) == 2 and json.loads((folder / MADE_FROM).read_text()) == {"a": 2}
+
+
+def test_a_build_cut_short_is_never_reused(tmp_path):
+    folder = tmp_path / "thing"
+
+    def fail():
+        folder.mkdir()
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        built(folder, {"a": 1}, fail, "thing")
+    made = []
+    built(folder, {"a": 1}, lambda: made.append(folder.mkdir()), "thing")
+    assert made, "no record: made again"
+
+
+def test_rounds_share_their_folders_with_a_recipe_that_stops_earlier_or_reseeds():
+    plan = RECIPES["plan"]
+    assert plan.round_dataset(0) == plan.dataset.out
+    assert plan.round_dataset(2).name == "sim_plan_dagger2"
+    assert plan.round_run(2) == plan.train.out
+    assert plan.round_run(1).name == "sim_plan_dagger1"
+    one = plan.up_to(1)
+    assert one.train.out == plan.round_run(1) and one.round_run(0) == plan.round_run(0)
+    assert one.round_dataset(1) == plan.round_dataset(1)
+    reseeded = replace(plan, train=replace(plan.train, seed=1), rounds_seed=0)
+    assert reseeded.up_to(1).train.seed == 0, "the rounds keep their own seed"
+
+
+def test_build_trains_each_round_on_the_last_rounds_data(monkeypatch):
+    calls = []
+    monkeypatch.setattr(recipe, "ensure_dataset", lambda d: calls.append(("data", d.out)))
+    monkeypatch.setattr(
+        recipe, "ensure_round", lambda r, k, previous: calls.append(("round", k, previous))
+    )
+
+    def policy(config):
+        calls.append(("train", config.dataset.name, config.out.name, config.seed))
+        return config.out
+
+    monkeypatch.setattr(recipe, "ensure_policy", policy)
+    plan = RECIPES["plan"]
+    reseeded = replace(plan, train=replace(plan.train, seed=3), rounds_seed=0)
+    assert recipe.build(reseeded) == plan.train.out
+    assert calls == [
+        ("data", plan.dataset.out),
+        ("train", "sim_plan", "sim_plan", 0),
+        ("round", 1, plan.round_run(0)),
+        ("train", "sim_plan_dagger1", "sim_plan_dagger1", 0),
+        ("round", 2, plan.round_run(1)),
+        ("train", "sim_plan_dagger2", "tiny_sim_plan", 3),
+    ]
+
+
+def test_a_recipe_trains_on_its_own_dataset():
+    with pytest.raises(ValueError, match="must be the recipe's dataset"):
+        Recipe(dataset=DatasetRecipe(out=RECIPES["plan"].dataset.out))
+
+
+def test_every_recipe_names_its_thread_count_and_its_own_run():
+    runs = [r.train.out for r in RECIPES.values()]
+    assert len(set(runs)) == len(runs)
+    assert all(r.train.threads == 2 for r in RECIPES.values())
+    shared = RECIPES["instruction"].dataset
+    assert RECIPES["instruction-smollm2"].dataset == shared, "the same data for both"
+    assert shared.source == "suite"
+
+
+@pytest.mark.slow  # records and prepares one episode three times
+def test_a_dataset_is_recorded_again_only_when_its_recipe_changes(tmp_path):
+    dataset = DatasetRecipe(out=tmp_path / "data", episodes=1)
+    recipe.ensure_dataset(dataset)
+    samples = dataset.out / "samples.parquet"
     first = samples.stat().st_mtime_ns
-    recipe.ensure_default_dataset(recipe.DEFAULT_DATASET)
+    recipe.ensure_dataset(dataset)
     assert samples.stat().st_mtime_ns == first, "same recipe: reused"
-    monkeypatch.setattr(recipe, "DEFAULT_SEED", 7)
-    recipe.ensure_default_dataset(recipe.DEFAULT_DATASET)
-    written = json.loads((recipe.DEFAULT_DATASET / "recipe.json").read_text())
-    assert written["seed"] == 7 and samples.stat().st_mtime_ns != first
+    recipe.ensure_dataset(replace(dataset, first_seed=7))
+    assert samples.stat().st_mtime_ns != first
+    assert json.loads((dataset.out / MADE_FROM).read_text())["first_seed"] == 7
 
 
 def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_changes(tmp_path, monkeypatch):
-    from dataclasses import replace
-
     from litevla.training.config import PretrainStageConfig, TrainConfig
 
     monkeypatch.chdir(tmp_path)
-    built = []
+    built_bases = []
 
     def build(out, tiny_base, seed):
-        built.append((out, tiny_base, seed))
+        built_bases.append((out, tiny_base, seed))
         out.mkdir(parents=True, exist_ok=True)
 
+    def tiny(config, accelerator):
+        folder = tmp_path / "tiny"
+        folder.mkdir(exist_ok=True)
+        (folder / MADE_FROM).write_text(json.dumps(config.pretrain.vision_steps))
+        return folder
+
     monkeypatch.setattr("litevla.model.smolvlm.init_smollm2_sim", build)
-    monkeypatch.setattr(recipe, "ensure_tiny_base", lambda config, accelerator: tmp_path / "tiny")
+    monkeypatch.setattr(recipe, "ensure_tiny_base", tiny)
     accelerator = type("Single", (), {"num_processes": 1})()
     config = TrainConfig(base="smollm2-sim")
     assert recipe.ensure_smollm2_sim_base(config, accelerator) == recipe.SMOLLM2_SIM_BASE_DIR
     recipe.ensure_smollm2_sim_base(config, accelerator)
-    assert built == [(recipe.SMOLLM2_SIM_BASE_DIR, tmp_path / "tiny", 0)], "same tiny base: reused"
+    assert built_bases == [(recipe.SMOLLM2_SIM_BASE_DIR, tmp_path / "tiny", 0)], "reused"
     other = replace(config, pretrain=replace(PretrainStageConfig(), vision_steps=10))
     recipe.ensure_smollm2_sim_base(other, accelerator)
-    assert len(built) == 2
+    assert len(built_bases) == 2
+    (recipe.SMOLLM2_SIM_BASE_DIR / MADE_FROM).unlink()
     with pytest.raises(RuntimeError, match="single process"):
         recipe.ensure_smollm2_sim_base(config, type("Two", (), {"num_processes": 2})())

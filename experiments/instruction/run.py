@@ -1,13 +1,13 @@
 """Instruction following: does the policy drive to the colour its instruction names?
 
-``python -m experiments.instruction.run`` (``make train-smollm2``) records the four-colour
-dataset in ``config.yaml`` unless it exists, trains every policy config listed there that
-``runs/`` lacks (the SmolLM2-135M-Instruct policy and the tiny default beside it), drives each
-policy and the scripted operator in the same held-out arenas once per target colour, saves
-``runs/experiments/instruction/results.json`` and writes ``RESULTS.md`` here. Every policy
-answers at once (physics paused while it thinks): this measures what it understands, not how
-fast; the wall seconds per query are reported beside it. ``--render-only`` rewrites
-``RESULTS.md`` from the saved results.
+``python -m experiments.instruction.run`` builds every recipe listed in ``config.yaml``
+unless current (the SmolLM2-135M-Instruct policy and the tiny policy beside it, on the same
+benchmark-family dataset: :data:`litevla.recipe.RECIPES`), drives each policy and the
+scripted operator in the same held-out arenas once per target colour (dev arenas: the
+benchmark's ``test`` split reports), saves ``runs/experiments/instruction/results.json``
+and writes ``RESULTS.md`` here. Every policy answers at once (physics paused while it
+thinks): this measures what it understands, not how fast; the wall seconds per query are
+reported beside it. ``--render-only`` rewrites ``RESULTS.md`` from the saved results.
 """
 
 from __future__ import annotations
@@ -32,57 +32,31 @@ CELLS = RESULTS.parent / "cells"
 """Each measurement, kept with the settings that made it."""
 
 
-def ensure_dataset(spec: dict[str, Any]) -> Path:
-    """The experiment's dataset, recorded and prepared with default labels when missing."""
-    from litevla.config import from_mapping
-    from litevla.data.prepare import prepare_dataset
-    from litevla.sim.record import RecordConfig, record_dataset
-
-    out = Path(spec["out"])
-    if not (out / "samples.parquet").exists():
-        record = from_mapping(RecordConfig(), spec["record"])
-        print(record_dataset(out, spec["episodes"], spec["seed"], record))
-        print(prepare_dataset(out).summary())
-    return out
-
-
-def ensure_policy(config_file: str) -> Any:
-    """The training config in ``config_file``, trained first unless its run is complete."""
-    from litevla.config import load_config
-    from litevla.recipe import train_policy
-    from litevla.training.config import TrainConfig
-
-    config = load_config(TrainConfig(), Path(config_file))
-    if not (config.out / "metadata.json").exists():
-        train_policy(config)
-    return config
-
-
 def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
-    """Every policy in ``config.yaml`` (or those ``names``, config file stems); measurements
+    """Every recipe in ``config.yaml`` (or those ``names``); measurements
     already in ``runs/`` for the same policy and settings are reused, so processes given
     different ``names`` share the work. Only a run of every policy writes the results."""
     from litevla.config import from_mapping, to_json
     from litevla.hardware import cpu_name
+    from litevla.recipe import RECIPES, build
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import EvalConfig
     from litevla.training.card import EVAL_DIR, write_model_card
 
     settings = yaml.safe_load(config_path.read_text())
-    ensure_dataset(settings["dataset"])
     shared = from_mapping(EvalConfig(), settings["eval"])
     seeds = range(settings["first_seed"], settings["first_seed"] + settings["episodes"])
     results: dict[str, Any] = {"operator": {}, "policies": {}}
-    for config_file in settings["policies"]:
-        name = Path(config_file).stem
+    for name in settings["recipes"]:
         if names and name not in names:
             continue
-        train = ensure_policy(config_file)
+        train = RECIPES[name].train
+        build(RECIPES[name])
         metadata = json.loads((train.out / "metadata.json").read_text())
         final = metadata["final"]
         policy = load_policy(PolicyConfig(backend="torch", checkpoint=train.out / "merged"))
         entry: dict[str, Any] = {
-            "config": config_file,
+            "recipe": name,
             "run": str(train.out),
             "base": metadata["base"],
             "exact_match": final["accuracy"],
@@ -227,7 +201,7 @@ def main() -> None:
         RESULTS,
         run,
         render,
-        "measure these policies only (config stems such as smollm2_sim, to share the work "
+        "measure these recipes only (such as instruction-smollm2, to share the work "
         "between processes); a run without it measures them all and writes the results",
     )
 

@@ -5,10 +5,10 @@ episodes: 20
 confirm_first_seeds: [3000, 4000]  # the claim's best policy again, in arenas not chosen on
 latencies_s: [0, 0.1, 0.25, 0.5, 1, 2, 2.5, 5, 11]  # 11 s: the paper's Pi 4
 executions: [stop_and_wait, replace_on_arrival, latency_aware]
-# One tiny policy per label setting (PrepareConfig fields; `recoveries` and `rounds`: see
-# `recovery`): the default recipe with its own labels, the others on the default dataset's
-# episodes relabelled. plan_actions > 1 answers a plan: the operator's next runs within the
-# horizon, one action each.
+# One tiny policy per label setting (PrepareConfig fields; `recoveries` per DAgger round and
+# `rounds`): the default recipe, the plan recipe up to each of its rounds (litevla.recipe), and
+# others on the default arenas with their own labels. plan_actions > 1 answers a plan: the
+# operator's next runs within the horizon, one action each.
 policies:
   - {chunk_horizon_s: 0.5}
   - {chunk_horizon_s: 1.0}
@@ -17,14 +17,6 @@ policies:
   - {chunk_horizon_s: 3.0, plan_actions: 2, recoveries: 150, rounds: 2}  # from the last's states
   # the same data, its last fine-tuning with another seed (train_seed, 0 unless given)
   - {chunk_horizon_s: 3.0, plan_actions: 2, recoveries: 150, rounds: 2, train_seed: 1}
-recovery:                 # each of a policy's `rounds` (one unless given) of DAgger: `recoveries`
-  execution: latency_aware  # of the operator's episodes from states that the previous round's
-  every_s: 1.0            # policy (before the first, the same labels') visited in the default
-  duration_s: 3.0         # dataset's training arenas, each answer arriving after one of
-  seed: 0                 # latencies_s (drawn per query); a state every second away from the
-                          # start, drawn at random, the operator's frames for this long from
-                          # each, its commands for the labels' horizon longer
-                          # (litevla.sim.dagger.RecoveryConfig)
 # Measured before and left out of this run (README.md): 2 s chunks (like 1 s ones, but less
 # accurate), two actions within 1.5 s and 1 s chunks labelled 1 s after the frame
 # (lookahead_s: 1.0), both below one action per answer; two actions within 2.5 s and four

@@ -1,7 +1,8 @@
 """Moving while reasoning: closed-loop success against query latency, per execution policy.
 
-``python -m experiments.latency.run`` trains the tiny policy of every label setting in
-``config.yaml`` (chunk horizon, actions per answer) that ``runs/`` lacks, drives each in the
+``python -m experiments.latency.run`` builds the recipe of every label setting in
+``config.yaml`` (chunk horizon, actions per answer, DAgger rounds; :func:`recipe_for`) unless
+current, drives each in the
 held-out arenas at every latency under every execution policy (answers arrive ``latency_s`` sim
 seconds after their frame, while the physics runs on), drives the scripted operator in the same
 arenas as the baseline, saves ``runs/experiments/latency/results.json`` and writes
@@ -13,7 +14,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import textwrap
 import time
 from dataclasses import replace
@@ -70,45 +70,6 @@ def first_training(labels: dict[str, Any]) -> dict[str, Any]:
     return {key: value for key, value in labels.items() if key != "train_seed"}
 
 
-def previous_round(labels: dict[str, Any]) -> dict[str, Any]:
-    """The label setting whose policy a DAgger round's recovery starts come from: the same
-    labels one round fewer, the operator's episodes alone before the first. A retraining's
-    rounds are the first training's: only its last fine-tuning has another seed."""
-    labels = first_training(labels)
-    rounds = labels.get("rounds", 1)
-    if rounds > 1:
-        fewer = {key: value for key, value in labels.items() if key != "rounds"}
-        return fewer | ({"rounds": rounds - 1} if rounds > 2 else {})
-    return _prepare_fields(labels)
-
-
-def default_policy_name() -> str:
-    """The name of the default recipe's labels (one action per answer)."""
-    from litevla.data.prepare import PrepareConfig
-
-    return policy_name({"chunk_horizon_s": PrepareConfig().chunk_horizon_s})
-
-
-def label_dirs(labels: dict[str, Any]) -> tuple[Path, Path]:
-    """The relabelled dataset and the training run of a label setting other than the default's
-    (beside the default ones, named by their settings; a retraining with another seed shares
-    its first training's dataset)."""
-    from litevla.config import from_mapping
-    from litevla.data.prepare import PrepareConfig
-    from litevla.training.config import TrainConfig
-
-    prepare = from_mapping(PrepareConfig(), _prepare_fields(labels))
-    default = TrainConfig()
-    suffix = f"_horizon_{prepare.chunk_horizon_s:g}s"
-    suffix += f"_plan{prepare.plan_actions}" if prepare.plan_actions > 1 else ""
-    suffix += f"_lookahead_{prepare.lookahead_s:g}s" if prepare.lookahead_s else ""
-    suffix += _dagger_suffix(labels)
-    return (
-        default.dataset.with_name(default.dataset.name + suffix),
-        default.out.with_name(default.out.name + suffix + _seed_suffix(labels)),
-    )
-
-
 def _prepare_fields(labels: dict[str, Any]) -> dict[str, Any]:
     return {
         key: value
@@ -117,72 +78,50 @@ def _prepare_fields(labels: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def label_policy(labels: dict[str, Any], recovery: dict[str, Any]) -> Path:
-    """The default recipe's merged policy with dataset labels ``labels`` (``PrepareConfig``
-    fields, ``recoveries``: a count of recovery episodes per DAgger round, and ``rounds``: how
-    many, one unless given; ``train_seed``: the seed of the last fine-tuning, 0 unless
-    given), trained when missing.
+def recipe_for(labels: dict[str, Any]) -> Any:
+    """The recipe of a label setting (``PrepareConfig`` fields; ``recoveries``: recovery
+    episodes per DAgger round and ``rounds``, one unless given; ``train_seed``: the last
+    fine-tuning's seed, 0 unless given).
 
-    The default labels give the default policy itself; others relabel the default dataset's
-    episodes (a copy beside it, :func:`label_dirs`) and fine-tune the same pre-trained base.
-    Each DAgger round (:mod:`litevla.sim.dagger`, with the settings ``recovery``) adds
-    ``recoveries`` of the operator's episodes, from states that the previous round's policy
-    (:func:`previous_round`) visited in the default dataset's training arenas, to the
-    episodes of that round's dataset: the data aggregate. The copy's ``recipe.json`` names
-    what it was made from: other settings make it and its policy again. A ``train_seed``
-    fine-tunes on the first training's dataset (made first if missing) with that seed, and
-    again when that dataset changed.
+    The default labels are the ``default`` recipe and the ``plan`` labels the ``plan`` recipe
+    up to its ``rounds``-th round (:meth:`~litevla.recipe.Recipe.up_to`), so the sweep measures
+    the policies the library ships. Other labels get a recipe of their own, named by their
+    settings, on the default arenas. A ``train_seed`` fine-tunes the same data again.
     """
     from litevla.config import from_mapping
-    from litevla.data.prepare import PrepareConfig, prepare_dataset
-    from litevla.recipe import default_policy, ensure_default_dataset, train_policy
-    from litevla.runtime import PolicyConfig, load_policy
-    from litevla.sim.dagger import RecoveryConfig, record_round, training_arenas
-    from litevla.training.config import TrainConfig
+    from litevla.data.prepare import PrepareConfig
+    from litevla.recipe import RECIPES, Recipe
 
-    count, rounds = labels.get("recoveries", 0), labels.get("rounds", 1)
     prepare = from_mapping(PrepareConfig(), _prepare_fields(labels))
-    default = TrainConfig()
-    dataset, out = label_dirs(labels)
+    count = labels.get("recoveries", 0)
+    rounds = labels.get("rounds", 1) if count else 0
+    plan, default = RECIPES["plan"], RECIPES["default"]
+    if prepare == default.dataset.prepare and not count:
+        recipe = default
+    elif prepare == plan.dataset.prepare:
+        if count and count != plan.recovery.count:
+            raise ValueError(f"{labels}: the plan recipe records {plan.recovery.count} per round")
+        recipe = replace(plan, dagger_rounds=max(rounds, plan.dagger_rounds)).up_to(rounds)
+    else:
+        if count:
+            raise ValueError(f"{labels}: recovery rounds are the plan recipe's only")
+        name = policy_name(labels).split("_seed")[0]
+        dataset = replace(default.dataset, out=default.dataset.out.with_name(f"sim_{name}"))
+        out = default.train.out.with_name(f"tiny_sim_{name}")
+        train = replace(default.train, dataset=dataset.out, out=out)
+        recipe = Recipe(dataset=dataset, train=train)
     if seed := labels.get("train_seed", 0):
-        first = label_policy(first_training(labels), recovery)
-        made_on = json.loads((first.parent / "metadata.json").read_text())
-        mine = out / "metadata.json"
-        sha = "dataset_samples_sha256"
-        if not mine.exists() or json.loads(mine.read_text())[sha] != made_on[sha]:
-            train_dataset = Path(made_on["config"]["dataset"])
-            train_policy(replace(default, dataset=train_dataset, out=out, seed=seed))
-        return out / "merged"
-    if prepare == PrepareConfig() and not count:
-        return default_policy() / "merged"
-    recipe = {"labels": labels, "recovery": recovery if count else None}
-    made_from = dataset / "recipe.json"
-    if made_from.exists() and json.loads(made_from.read_text()) != recipe:
-        print(f"{dataset} was made with other settings; making it and {out} again", flush=True)
-        shutil.rmtree(dataset)
-        shutil.rmtree(out, ignore_errors=True)
-    if not (out / "merged" / "config.json").exists():
-        if not (dataset / "samples.parquet").exists():
-            ensure_default_dataset(default.dataset)
-            previous = previous_round(labels)
-            earlier = label_dirs(previous)[0] if rounds > 1 else default.dataset
-            shutil.rmtree(dataset, ignore_errors=True)
-            shutil.copytree(earlier / "episodes", dataset / "episodes")
-            if count:
-                window_s = prepare.chunk_horizon_s + prepare.lookahead_s
-                settings = {**recovery, "count": count, "label_window_s": window_s}
-                checkpoint = label_policy(previous, recovery)
-                policy = load_policy(PolicyConfig(checkpoint=checkpoint, threads=1))
-                arenas = training_arenas(default.dataset)  # none of the validation frames'
-                drives, made = record_round(
-                    dataset, policy, from_mapping(RecoveryConfig(), settings), arenas
-                )
-                print(f"{checkpoint} driven for recovery starts: {drives.summary()}")
-                print(f"recorded {made.episodes} recovery episodes, {made.frames} frames")
-            print(prepare_dataset(dataset, prepare).summary())
-            made_from.write_text(json.dumps(recipe, indent=2) + "\n")
-        train_policy(replace(default, dataset=dataset, out=out))
-    return out / "merged"
+        out = recipe.train.out.with_name(f"{recipe.train.out.name}_seed{seed}")
+        train = replace(recipe.train, seed=seed, out=out)
+        recipe = replace(recipe, train=train, rounds_seed=recipe.train.seed)
+    return recipe
+
+
+def label_policy(labels: dict[str, Any]) -> Path:
+    """The merged policy of a label setting (:func:`recipe_for`), built unless current."""
+    from litevla.recipe import build
+
+    return build(recipe_for(labels)) / "merged"
 
 
 def _cell(report: Any) -> dict[str, Any]:
@@ -212,13 +151,12 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
     shared = from_mapping(EvalConfig(), config["eval"])
     seeds = range(config["first_seed"], config["first_seed"] + config["episodes"])
     results: dict[str, Any] = {"operator": _operator(shared, seeds), "policies": {}, "cells": []}
-    recovery = {**config.get("recovery", {}), "latencies_s": config["latencies_s"]}
     policies = {}
     for labels in config["policies"]:
         policy_id = policy_name(labels)
         if names and policy_id not in names:
             continue
-        checkpoint = label_policy(labels, recovery)
+        checkpoint = label_policy(labels)
         final = json.loads((checkpoint.parent / "metadata.json").read_text())["final"]
         results["policies"][policy_id] = {
             "labels": labels,
