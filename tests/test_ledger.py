@@ -1,129 +1,82 @@
-"""The claims ledger reads measured values from runs and says when a run is missing."""
+"""The claims ledger joins every claim by id to a row computed from committed results."""
 
+import pytest
+
+from experiments.benchmark import run as benchmark
+from experiments.claims import Claim
 from paper import ledger
 
 
-def _rows(tmp_path):
-    text = ledger.build(tmp_path / "CLAIMS.md").read_text()
-    return {line.split(" | ")[0].strip("| "): line for line in text.splitlines()[6:]}
+def test_the_committed_ledger_is_what_the_committed_results_give(capsys):
+    assert ledger.main(["--check"]) == 0, capsys.readouterr().out[-3000:]
 
 
-def test_every_claim_gets_a_row_and_missing_runs_are_named(tmp_path, monkeypatch):
-    monkeypatch.setattr(ledger, "TABLE1_RESULTS", tmp_path / "absent.json")
-    monkeypatch.setattr(ledger, "PI4_RESULTS", tmp_path / "absent_pi4.json")
-    rows = _rows(tmp_path)
-    assert "not run yet" in rows["hybrid-speedup"]
-    assert "not run yet" in rows["baseline-rate"]
-    assert "| reproduced |" in rows["lora"] and "| reproduced |" in rows["split"]
-    claims = ledger.yaml.safe_load((ledger.HERE / "claims.yaml").read_text())
-    assert set(rows) == {claim["id"] for claim in claims}
+def test_check_fails_and_shows_the_difference_when_the_ledger_was_edited(
+    tmp_path, monkeypatch, capsys
+):
+    edited = tmp_path / "CLAIMS.md"
+    edited.write_text(ledger.build().replace("| split |", "| split (edited) |"))
+    monkeypatch.setattr(ledger, "CLAIMS_MD", edited)
+    assert ledger.main(["--check"]) == 1
+    out = capsys.readouterr().out
+    assert "-| split (edited) |" in out and "+| split |" in out
 
 
-def test_a_pi_estimate_is_labelled_an_estimate_and_not_a_reproduction(tmp_path, monkeypatch):
-    estimate = tmp_path / "pi4.json"
-    estimate.write_text('{"rows": [{"backend": "torch", "estimate_s": 18.4}]}')
-    monkeypatch.setattr(ledger, "PI4_RESULTS", estimate)
-    row = _rows(tmp_path)["baseline-rate"]
-    assert "ESTIMATE 18.4 s" in row
-    assert "not testable here" in row and "| reproduced |" not in row
+def test_every_claim_gets_exactly_one_row_by_id():
+    paper = [{"id": "a"}, {"id": "b"}]
+    row = lambda i: Claim(i, "x", True, "here")  # noqa: E731
+    assert [c.id for _, c in ledger.join(paper, [row("b"), row("a")])] == ["a", "b"]
+    with pytest.raises(ValueError, match="no experiment measures the claims b"):
+        ledger.join(paper, [row("a")])
+    with pytest.raises(ValueError, match="two rows for claim 'a'"):
+        ledger.join(paper, [row("a"), row("a"), row("b")])
+    with pytest.raises(ValueError, match=r"claims\.yaml lacks: c"):
+        ledger.join(paper, [row("a"), row("b"), row("c")])
 
 
-def test_the_legend_names_every_verdict(tmp_path):
-    legend = next(
-        line
-        for line in ledger.build(tmp_path / "CLAIMS.md").read_text().splitlines()
-        if "Verdicts:" in line
-    )
-    verdicts = legend.split("Verdicts: ")[1].rstrip(".").split(", ")
-    assert verdicts == [
-        "reproduced",
-        "not reproduced",
-        "not testable here",
-        "not run yet",
-        "inconsistent in the paper",
-    ]
+def test_config_verdicts_are_labelled_apart_from_measured_ones():
+    rows = {c.id: c for c in ledger.config_claims()}
+    assert {c.verdict for c in rows.values()} == {"config as the paper's"}
+    assert Claim("x", "1.1x", False, "here").verdict == "not reproduced"
+    with pytest.raises(ValueError, match="cannot have holds=None"):
+        Claim("x", "1.1x", None, "here")
 
 
-def test_real_weight_figures_are_read_from_their_run_and_judged_on_their_own(tmp_path, monkeypatch):
-    claims = ledger.yaml.safe_load((ledger.ROOT / "experiments/table1/expected.yaml").read_text())
-    monkeypatch.setattr(ledger, "TABLE1_REAL_RESULTS", tmp_path / "absent.json")
-    assert ledger.real_weights("nf4_unstable", claims["claims"]["nf4_unstable"])[1] == "not run yet"
-    rows = [
-        ("torch", 1.0, 3.0, 1.0),
-        ("bnb-hybrid", 0.97, 3.1, 0.36),
-        ("bnb-nf4", 0.90, 3.6, 0.24),
-        ("gguf-q4_0-hybrid", 0.95, 3.2, 0.37),
-        ("gguf-q4_0-full", 0.94, 3.3, 0.20),
-    ]
-    fields = ("backend", "agreement", "perplexity", "size_ratio")
-    results = tmp_path / "real.json"
-    results.write_text(
-        ledger.json.dumps({"rows": [dict(zip(fields, r, strict=True)) for r in rows]})
-    )
-    monkeypatch.setattr(ledger, "TABLE1_REAL_RESULTS", results)
-    text, verdict = ledger.real_weights("nf4_unstable", claims["claims"]["nf4_unstable"])
-    assert "bnb-hybrid 97.0% / bnb-nf4 90.0%" in text and "(fp32 3.00)" in text
-    assert verdict == "reproduced", "a 7-point bnb gap clears the 5-point bar"
-    text, verdict = ledger.real_weights(
-        "hybrid_memory_saving", claims["claims"]["hybrid_memory_saving"]
-    )
-    assert text == "hybrid 64% (full NF4 76%)" and verdict == "not reproduced"
-
-
-def test_the_smollm2_policys_actions_join_the_real_weight_stability_row(tmp_path, monkeypatch):
-    claims = ledger.yaml.safe_load((ledger.ROOT / "experiments/table1/expected.yaml").read_text())
-    text_rows = [
-        {"backend": name, "agreement": 0.9, "perplexity": 3.0, "size_ratio": 0.3}
-        for name in ("torch", "bnb-hybrid", "bnb-nf4", "gguf-q4_0-hybrid", "gguf-q4_0-full")
-    ]
-    actions = {"bnb-hybrid": 0.99, "bnb-nf4": 0.80, "gguf-q4_0-hybrid": 0.98}
-    policy_rows = [{"backend": n, "agreement": a} for n, a in actions.items()]
-    policy_rows.append({"backend": "gguf-q4_0-full", "agreement": 0.97})
-    results = tmp_path / "real.json"
-    results.write_text(ledger.json.dumps({"rows": text_rows, "policy": {"rows": policy_rows}}))
-    monkeypatch.setattr(ledger, "TABLE1_REAL_RESULTS", results)
-    text, verdict = ledger.real_weights("nf4_unstable", claims["claims"]["nf4_unstable"])
-    assert "the SmolLM2 policy's actions: bnb-hybrid 99.0% / bnb-nf4 80.0%" in text
-    assert verdict == "reproduced", "no gap in the text, a 19-point gap in the actions"
-
-
-def test_the_latency_verdict_names_the_checks_missed_in_the_other_arenas(tmp_path, monkeypatch):
-    def cell(policy, execution, latency_s, collision_rate, time_s):
-        times = {"1": time_s, "2": time_s}
-        return {
-            "policy": policy,
-            "execution": execution,
-            "latency_s": latency_s,
-            "success_rate": 1.0,
-            "collision_rate": collision_rate,
-            "mean_time_to_target_s": time_s,
-            "times_s": times,
-        }
-
-    operator = cell("operator", "replace_on_arrival", 0, 0.0, 4.0)
-    plans = [cell("h3_plan2", "latency_aware", x, 0.0, 5.0) for x in (0, 1.0, 2.5, 11)]
-    again = [cell("h3_plan2_seed1", "latency_aware", x, 0.0, 7.0) for x in (0, 1.0, 2.5)]
-    chunks = [cell("h0.5", "stop_and_wait", x, 0.0, 12.0) for x in (0, 1.0, 2.5, 11)]
-    elsewhere = [cell("h3_plan2", "latency_aware", x, 0.05 * (x > 2), 5.0) for x in (0, 1.0, 2.5)]
-    results = {
-        "operator": operator,
-        "policies": {
-            "h0.5": {"labels": {"chunk_horizon_s": 0.5}},
-            "h3_plan2": {"labels": {"chunk_horizon_s": 3.0, "plan_actions": 2}},
-            "h3_plan2_seed1": {
-                "labels": {"chunk_horizon_s": 3.0, "plan_actions": 2, "train_seed": 1}
-            },
-        },
-        "cells": plans + chunks + again,
-        "environment": {"default_execution": "stop_and_wait", "arenas": "2000-2019"},
-        "confirmations": [{"arenas": "3000-3019", "operator": operator, "cells": elsewhere}],
+def _result(success, collisions, ratio, latency=0.0):
+    overall = {
+        "success": success,
+        "successes": round(100 * success),
+        "episodes": 100,
+        "success_ci95": [max(0.0, success - 0.1), min(1.0, success + 0.1)],
+        "collision_rate": collisions,
+        "time_ratio_to_operator": ratio,
     }
-    path = tmp_path / "latency.json"
-    path.write_text(ledger.json.dumps(results))
-    monkeypatch.setattr(ledger, "LATENCY_RESULTS", path)
-    text, verdict, origin = ledger.latency("default")
-    assert text.startswith("default policy: 0 s: 100% success in 12.0 s")
-    assert verdict.startswith("reproduced at 1-2.5 s; reproduced at 11 s")
-    assert "arenas 3000-3019: missed episodes with a collision at 2.5 s <= at 0 s" in verdict
-    assert "; fine-tuned again with seed 1: missed time to target at 1 s <= 1.5x" in verdict
-    assert "plans of up to 2 actions" in origin and "`latency_aware`" in origin
+    return {
+        "policy": "runs/train/tiny_sim_plan/merged",
+        "execution": "latency_aware",
+        "latency_s": [latency],
+        "suite_version": "1",
+        "host": "a CPU",
+        "drivers": {"policy": {"overall": overall}},
+    }
+
+
+def test_moving_while_reasoning_applies_every_check_at_every_latency_it_names():
+    operator = {"overall": {"collision_rate": 0.01}}
+    results = {"baselines": {"drivers": {"operator": operator}}}
+    results["plan-0s"] = _result(0.9, 0.01, 1.1)
+    results["plan-1s"] = _result(0.85, 0.01, 1.3, 1.0)
+    results["plan-2.5s"] = _result(0.82, 0.01, 1.4, 2.5)
+    (row,) = benchmark.claims(results)
+    assert row.verdict == "not run yet" and "not run at 11 s" in row.measured
+    results["plan-11s"] = _result(0.81, 0.01, 1.6, 11.0)
+    (row,) = benchmark.claims(results)
+    assert row.verdict == "not reproduced", "time 1.6x the operator's at 11 s"
+    assert "11 s: success" in row.measured and "1.60x the operator's <= 1.5x NO" in row.measured
+    results["plan-11s"] = _result(0.81, 0.01, 1.45, 11.0)
+    assert benchmark.claims(results)[0].verdict == "reproduced"
+    results["plan-2.5s"] = _result(0.82, 0.02, 1.4, 2.5)
+    assert benchmark.claims(results)[0].verdict == "not reproduced", "collides more at 2.5 s"
+    del results["plan-11s"]
+    assert benchmark.claims(results)[0].verdict == "not reproduced", "a check failed where run"
+    assert benchmark.claims({"baselines": {}})[0].verdict == "not run yet"

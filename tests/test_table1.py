@@ -18,20 +18,57 @@ def results(hybrid_s, nf4_s, hybrid_size, agreements):
             "size_ratio": size,
             "agreement": agreement,
             "raw_parse_failures": 0.0,
+            "peak_rss_mb": 900.0,
         }
 
     latency = [row("torch", 10.0, 1.0, 1.0), row("bnb-hybrid", hybrid_s, hybrid_size, 1.0)]
     latency.append(row("bnb-nf4", nf4_s, 0.24, 1.0))
     stability = [row("bnb-hybrid", 1, 1, agreements[0]), row("bnb-nf4", 1, 1, agreements[1])]
-    return {"latency": {"rows": latency}, "stability": {"rows": stability}}
+    meta = {"threads": 2}
+    return {
+        "latency": {"rows": latency, "meta": meta},
+        "stability": {"rows": stability},
+        "environment": {"cpu": "a CPU", "date": "today"},
+    }
+
+
+PAPER_SHAPED = ("hybrid-speedup", "nf4-fastest", "memory-saving", "nf4-unstable")
+
+
+def verdicts(measured, real=None):
+    rows = table1.claims({"results": measured} | ({"real_weights": real} if real else {}))
+    return {c.id: c.verdict for c in rows if c.id in PAPER_SHAPED}
 
 
 def test_the_paper_shape_is_reproduced_and_its_opposite_is_not():
-    expected = yaml.safe_load((TABLE1 / "expected.yaml").read_text())
-    as_paper = table1.verdicts(results(1.1, 0.9, 0.25, (0.99, 0.80)), expected)
-    assert [v[-1] for v in as_paper] == ["reproduced"] * 4
-    opposite = table1.verdicts(results(12.0, 15.0, 0.40, (0.80, 0.79)), expected)
-    assert [v[-1] for v in opposite] == ["not reproduced"] * 4
+    as_paper = verdicts(results(1.1, 0.9, 0.25, (0.99, 0.80)))
+    assert list(as_paper.values()) == ["reproduced"] * 4
+    opposite = verdicts(results(12.0, 15.0, 0.40, (0.80, 0.79)))
+    assert list(opposite.values()) == ["not reproduced"] * 4
+
+
+def test_a_claim_on_both_models_holds_only_where_both_show_it():
+    real = {
+        "rows": [
+            {"backend": b, "agreement": a, "perplexity": 3.0, "size_ratio": r}
+            for b, a, r in (
+                ("torch", 1.0, 1.0),
+                ("bnb-hybrid", 0.97, 0.36),
+                ("bnb-nf4", 0.90, 0.24),
+                ("gguf-q4_0-hybrid", 0.95, 0.37),
+                ("gguf-q4_0-full", 0.94, 0.20),
+            )
+        ]
+    }
+    both = verdicts(results(1.1, 0.9, 0.25, (0.99, 0.80)), real)
+    assert both["memory-saving"] == "not reproduced", "64% on the real weights"
+    assert both["nf4-unstable"] == "not reproduced", "a 1-point GGUF gap"
+
+
+def test_table1_names_every_claim_it_bears_on_even_before_it_ran():
+    missing = table1.claims({})
+    assert [c.id for c in missing] == list(table1.CLAIM_IDS)
+    assert {c.verdict for c in missing} == {"not run yet"}
 
 
 def test_the_deployment_bars_need_speed_size_agreement_and_a_fast_small_image():

@@ -14,9 +14,11 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import yaml
 
+from experiments.claims import Claim, not_run
 from litevla.hardware import git_revision
 from litevla.policy_spec import default_execution
 from litevla.sim.benchmark import (
@@ -34,6 +36,74 @@ from litevla.sim.suite import EPISODES_PER_FAMILY, FAMILIES, split_episodes
 HERE = Path(__file__).resolve().parent
 RESULTS_DIR = HERE.parent.parent / REPORTED_RESULTS
 BASELINES = RESULTS_DIR / "baselines.json"
+PLAN_ENTRY = "plan"
+"""The moving-while-reasoning claim's policy: config entries ``plan-<latency>s``."""
+CLAIM_LATENCIES_S = (1.0, 2.5, 11.0)
+"""The latencies the claim names (about 11 s: the paper's Pi 4), each judged on every check."""
+MIN_SUCCESS = 0.8
+MAX_TIME_RATIO = 1.5
+
+
+def latency_checks(
+    result: dict[str, Any], at_zero: dict[str, Any], operator: dict[str, Any]
+) -> list[tuple[str, bool]]:
+    """The moving-while-reasoning checks on one latency's result: it reaches the target, it
+    collides no more than the operator nor than itself at 0 s, and it keeps moving, taking at
+    most 1.5x the operator's time over the episodes both reached."""
+    m, zero = result["drivers"]["policy"]["overall"], at_zero["drivers"]["policy"]["overall"]
+    ratio = m["time_ratio_to_operator"]
+    return [
+        (
+            f"success {success_text(m, counts=False)} >= {MIN_SUCCESS:.0%}",
+            m["success"] >= MIN_SUCCESS,
+        ),
+        (
+            f"collisions {m['collision_rate']:.1%} <= the operator's "
+            f"{operator['collision_rate']:.1%}",
+            m["collision_rate"] <= operator["collision_rate"],
+        ),
+        (
+            f"collisions <= at 0 s ({zero['collision_rate']:.1%})",
+            m["collision_rate"] <= zero["collision_rate"],
+        ),
+        (
+            f"time {'-' if ratio is None else f'{ratio:.2f}'}x the operator's "
+            f"<= {MAX_TIME_RATIO:g}x",
+            ratio is not None and ratio <= MAX_TIME_RATIO,
+        ),
+    ]
+
+
+def claims(results: dict[str, Any]) -> list[Claim]:
+    """The moving-while-reasoning claim on ``test``: the plan policy's results at 0 s and at
+    every latency the claim names, each judged on every check of :func:`latency_checks`."""
+    name = "moving-while-reasoning"
+    entries = {f"{PLAN_ENTRY}-{x:g}s": x for x in (0.0, *CLAIM_LATENCIES_S)}
+    present = {key: results[key] for key in entries if key in results}
+    missing = [f"{x:g} s" for key, x in entries.items() if key not in present]
+    if f"{PLAN_ENTRY}-0s" not in present or "baselines" not in results:
+        return not_run((name,), "python -m experiments.benchmark.run --policies plan-0s ...")
+    at_zero = present.pop(f"{PLAN_ENTRY}-0s")
+    operator = results["baselines"]["drivers"]["operator"]["overall"]
+    parts, holds = [], True
+    for key, result in present.items():
+        checks = latency_checks(result, at_zero, operator)
+        holds = holds and all(ok for _, ok in checks)
+        parts.append(
+            f"{entries[key]:g} s: "
+            + ", ".join(f"{text} {'yes' if ok else 'NO'}" for text, ok in checks)
+        )
+    zero = at_zero["drivers"]["policy"]["overall"]
+    text = (
+        f"`{at_zero['policy']}`, `{at_zero['execution']}`, test split: 0 s "
+        f"{success_text(zero, counts=False)}; " + "; ".join(parts)
+    )
+    evidence = f"simulated, suite v{at_zero['suite_version']}, host {at_zero['host']}"
+    if missing:
+        text += f"; not run at {', '.join(missing)}"
+        if holds:  # what ran holds, and what did not run may not
+            return [Claim(name, text, None, evidence, "not run")]
+    return [Claim(name, text, holds, evidence)]
 
 
 def _label(split: str) -> str:

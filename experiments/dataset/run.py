@@ -14,8 +14,20 @@ from typing import Any
 
 import yaml
 
+from experiments.claims import Claim
+
 HERE = Path(__file__).resolve().parent
 DEFAULT_CARD = Path("data_cards/sim_default.json")
+
+
+def claims(results: dict[str, Any]) -> list[Claim]:
+    """The paper's dataset size beside the simulated default's card (``results["card"]``):
+    nothing here can test it, since the TurtleBot dataset is not public."""
+    card = results["card"]
+    classes = ", ".join(f"{name} {count}" for name, count in card["per_class"].items())
+    text = f"simulated default: {card['samples']} pairs ({classes})"
+    qualifier = "(the TurtleBot dataset is not public)"
+    return [Claim("dataset-size", text, None, str(DEFAULT_CARD), "not testable", qualifier)]
 
 
 def paper_shares(expected: dict[str, Any], classes: list[str]) -> dict[str, float]:

@@ -7,7 +7,7 @@ models a query as compute-bound image encoding and prefill plus memory-bound dec
     seconds = GFLOP per query / sustained GFLOP/s + new tokens * bytes read per token / GB/s
 
 with the Pi's figures taken from ``config.yaml`` (assumptions, not measurements). It writes
-``runs/experiments/pi4_estimate/results.json`` and ``RESULTS.md`` here. No Pi was used.
+``results/results.json`` (committed) and ``RESULTS.md`` here. No Pi was used.
 """
 
 from __future__ import annotations
@@ -20,10 +20,32 @@ from typing import Any
 
 import yaml
 
-from litevla.runs import EXPERIMENTS
+from experiments.claims import Claim, not_run, results_dir
 
 HERE = Path(__file__).resolve().parent
-RESULTS = EXPERIMENTS / "pi4_estimate" / "results.json"
+RESULTS = results_dir("pi4_estimate") / "results.json"
+"""The committed results."""
+
+
+def claims(results: dict[str, Any]) -> list[Claim]:
+    """The paper's Pi 4 query time: an estimate here, never a reproduction."""
+    if "results" not in results:
+        return not_run(("baseline-rate",), "python -m experiments.pi4_estimate.run")
+    rows = {row["backend"]: row for row in results["results"]["rows"]}
+    text = (
+        f"ESTIMATE {rows['torch']['estimate_s']:.1f} s per query from measured FLOPs and bytes "
+        "and assumed Pi 4 rates (`experiments/pi4_estimate/RESULTS.md`)"
+    )
+    return [
+        Claim(
+            "baseline-rate",
+            text,
+            None,
+            "experiments/pi4_estimate/config.yaml",
+            "not testable",
+            "(no Raspberry Pi 4)",
+        )
+    ]
 
 
 def parameter_counts(folder: Path) -> Counter:

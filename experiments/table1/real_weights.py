@@ -6,7 +6,7 @@ random vision tower; ``litevla model init-arch smolvlm-256m --text smollm2-135m-
 then feeds every variant the same fixed text the project did not write (the Apache-2.0 licence
 shipped beside the weights) and scores each position's next-token argmax against fp32, the
 perplexity of the text, and the serialized weight bytes. Text only: the vision tower is random,
-so image tokens would measure noise. Writes ``runs/experiments/table1/real_weights.json`` and
+so image tokens would measure noise. Writes ``results/real_weights.json`` (committed) and
 ``RESULTS_real_weights.md`` here; ``--render-only`` rewrites the latter from the former, and
 ``--variants`` rescores only the named precisions (each is scored in a child process and its
 scores kept under ``runs/experiments/table1/real_weights/scores``).
@@ -30,13 +30,16 @@ from typing import Any
 
 import numpy as np
 
+from experiments.claims import results_dir
 from litevla.hardware import cpu_name
+from litevla.recipe import RECIPES
 from litevla.runs import EXPERIMENTS, RUNS
 
 HERE = Path(__file__).resolve().parent
 CHECKPOINT = RUNS / "models" / "smolvlm-256m-smollm2"
 WORK = EXPERIMENTS / "table1" / "real_weights"
-RESULTS = EXPERIMENTS / "table1" / "real_weights.json"
+RESULTS = results_dir("table1") / "real_weights.json"
+"""The committed results."""
 PASSAGES = 6
 """Licence paragraphs scored (about 700 tokens)."""
 THREADS = 2
@@ -49,9 +52,9 @@ VARIANTS = (
     "gguf-q4_0-hybrid",
     "gguf-q4_0-full",
 )
-POLICY = RUNS / "train" / "smollm2_sim" / "merged"
+POLICY = RECIPES["instruction-smollm2"].train.out / "merged"
 """The instruction-conditioned policy on SmolLM2 (``make train-smollm2``)."""
-POLICY_DATASET = RUNS / "data" / "sim_colours"
+POLICY_DATASET = RECIPES["instruction-smollm2"].dataset.out
 POLICY_BACKENDS = ("torch", "torch-bf16", "torch-int8", "bnb-hybrid", "bnb-nf4", "gguf")
 Scorer = Callable[[list[int]], np.ndarray]
 """Token ids -> next-token logits at every position (float32, positions x vocabulary)."""

@@ -3,7 +3,7 @@
 ``python -m experiments.table1.run`` (``make reproduce-table1``) runs the latency benchmark on
 the SmolVLM-256M architecture (random weights) at its own 512 px and at the small image size of
 the project's bar, and the stability pass on the trained tiny policy, saves
-``runs/experiments/table1/results.json`` and writes ``RESULTS.md`` and ``table1.png`` here.
+``results/results.json`` here (committed) and writes ``RESULTS.md`` and ``table1.png`` here.
 ``--render-only`` rewrites those two from the saved results.
 """
 
@@ -19,12 +19,14 @@ from typing import Any
 
 import yaml
 
+from experiments.claims import Claim, not_run, results_dir
 from litevla.figures import saved_figure
 from litevla.hardware import cpu_name
-from litevla.runs import EXPERIMENTS
 
 HERE = Path(__file__).resolve().parent
-RESULTS = EXPERIMENTS / "table1" / "results.json"
+RESULTS = results_dir("table1") / "results.json"
+"""The committed results, beside ``real_weights.json`` (:mod:`experiments.table1.real_weights`)."""
+EXPECTED = HERE / "expected.yaml"
 PACKAGES = ("torch", "transformers", "bitsandbytes", "llama-cpp-python", "openvino")
 
 
@@ -37,8 +39,119 @@ def by_backend(results: dict[str, Any], section: str) -> dict[str, dict[str, Any
     return {row["backend"]: row for row in results[section]["rows"]}
 
 
-def verdict(holds: bool) -> str:
-    return "reproduced" if holds else "not reproduced"
+CLAIM_IDS = (
+    "hybrid-speedup",
+    "nf4-fastest",
+    "memory-saving",
+    "nf4-unstable",
+    "smolvlm-under-1gb",
+    "fp32-vs-baseline",
+)
+
+
+def with_real_weights(results: dict[str, Any]) -> dict[str, Any]:
+    """``results`` as :func:`claims` takes them, with the committed real-weight rows if any."""
+    real = RESULTS.with_name("real_weights.json")
+    return {"results": results} | (
+        {"real_weights": json.loads(real.read_text())} if real.exists() else {}
+    )
+
+
+def hardware(results: dict[str, Any]) -> str:
+    """The machine, threads and kernels of a latency run, for a ledger row's evidence."""
+    env, meta = results["environment"], results["latency"]["meta"]
+    builds = [f"torch {meta['torch_kernels']}"] if meta.get("torch_kernels") else []
+    if meta.get("openvino_kernels"):
+        builds.append(meta["openvino_kernels"])
+    if meta.get("llama_cpp_kernels"):
+        builds.append(f"llama.cpp kernels: {meta['llama_cpp_kernels']}")
+    build = f" ({'; '.join(builds)})" if builds else ""
+    return f"{env['cpu']}, {meta['threads']} threads, {env['date']}{build}"
+
+
+def claims(results: dict[str, Any]) -> list[Claim]:
+    """The claims Table 1 bears on, from ``results/results.json`` and, where committed,
+    ``results/real_weights.json`` (the released SmolLM2 weights inside SmolVLM-256M)."""
+    if "results" not in results:
+        return not_run(CLAIM_IDS, "make reproduce-table1")
+    measured, real = results["results"], results.get("real_weights")
+    expected = yaml.safe_load(EXPECTED.read_text())["claims"]
+    evidence = hardware(measured)
+    latency, stability = by_backend(measured, "latency"), by_backend(measured, "stability")
+    out = []
+    claim = expected["hybrid_speedup"]
+    speedup = latency["bnb-hybrid"]["speedup"]
+    holds = speedup >= claim["expected"] / claim["tolerance_factor"]
+    out.append(Claim("hybrid-speedup", f"{speedup:.2f}x", holds, evidence))
+    fastest = min(("torch", "bnb-hybrid", "bnb-nf4"), key=lambda b: latency[b]["median_s"])
+    text = f"{fastest} ({latency[fastest]['median_s']:.2f} s)"
+    out.append(Claim("nf4-fastest", text, fastest == "bnb-nf4", evidence))
+    out.append(_memory_saving(latency, real, expected["hybrid_memory_saving"], evidence))
+    out.append(_nf4_unstable(stability, real, expected["nf4_unstable"], evidence))
+    peaks = {b: latency[b]["peak_rss_mb"] for b in ("gguf", "bnb-hybrid", "torch") if b in latency}
+    text = "peak RSS " + ", ".join(f"{b} {mb:.0f} MB" for b, mb in peaks.items())
+    under = [b for b, mb in peaks.items() if mb < 1024]
+    qualifier = f"({', '.join(under)} only)" if under and len(under) < len(peaks) else ""
+    out.append(Claim("smolvlm-under-1gb", text, bool(under), evidence, qualifier=qualifier))
+    text = (
+        f"one architecture, one measurement: {latency['torch']['median_s']:.2f} s here (random "
+        "weights); the paper's 1080 s / 11 s = 98x cannot both hold for the same network"
+    )
+    out.append(Claim("fp32-vs-baseline", text, None, evidence, "inconsistent"))
+    return out
+
+
+def _memory_saving(
+    latency: dict[str, Any], real: dict[str, Any] | None, claim: dict[str, Any], evidence: str
+) -> Claim:
+    """Weight memory saved by the hybrid on the tiny policy's row and, where run, on SmolLM2's
+    real weights: the claim holds only where both are within the tolerance."""
+    saving, full = (1 - latency[b]["size_ratio"] for b in ("bnb-hybrid", "bnb-nf4"))
+    text = f"tiny policy: hybrid {saving:.0%} (full NF4 {full:.0%})"
+    savings = [saving]
+    if real is not None:
+        rows = {row["backend"]: row for row in real["rows"]}
+        real_saving, real_full = (1 - rows[b]["size_ratio"] for b in ("bnb-hybrid", "bnb-nf4"))
+        text += f"; real SmolLM2 weights: hybrid {real_saving:.0%} (full NF4 {real_full:.0%})"
+        savings.append(real_saving)
+    holds = all(abs(s - claim["expected"]) <= claim["tolerance"] for s in savings)
+    text += " (the embeddings at the backend's own precision: docs/backends.md)"
+    return Claim("memory-saving", text, holds, evidence)
+
+
+def _nf4_unstable(
+    stability: dict[str, Any], real: dict[str, Any] | None, claim: dict[str, Any], evidence: str
+) -> Claim:
+    """Full NF4 less stable than the hybrid: on the tiny policy's actions and, where run, on
+    the real weights' next tokens and the SmolLM2 policy's actions; every pair must show it."""
+    hybrid, full = stability["bnb-hybrid"], stability["bnb-nf4"]
+    failures = [hybrid.get("raw_parse_failures", 0), full.get("raw_parse_failures", 0)]
+    text = (
+        f"tiny policy: hybrid {hybrid['agreement']:.1%}, full {full['agreement']:.1%}; raw parse "
+        f"failures {failures[0]:.1%} / {failures[1]:.1%}"
+    )
+    gaps = [hybrid["agreement"] - full["agreement"]]
+    tiny_holds = gaps[0] >= claim["min_gap"] or failures[1] > failures[0]
+    real_gaps = []
+    if real is not None:
+        rows = {row["backend"]: row for row in real["rows"]}
+        pairs = [("bnb-hybrid", "bnb-nf4"), ("gguf-q4_0-hybrid", "gguf-q4_0-full")]
+        text += "; real SmolLM2 weights: " + "; ".join(
+            f"{h} {rows[h]['agreement']:.1%} / {f} {rows[f]['agreement']:.1%} next-token "
+            f"agreement, perplexity {rows[h]['perplexity']:.2f} / {rows[f]['perplexity']:.2f} "
+            f"(fp32 {rows['torch']['perplexity']:.2f})"
+            for h, f in pairs
+        )
+        real_gaps = [rows[h]["agreement"] - rows[f]["agreement"] for h, f in pairs]
+        if real.get("policy"):
+            actions = {row["backend"]: row for row in real["policy"]["rows"]}
+            text += "; the SmolLM2 policy's actions: " + ", ".join(
+                f"{h} {actions[h]['agreement']:.1%} / {f} {actions[f]['agreement']:.1%}"
+                for h, f in pairs
+            )
+            real_gaps += [actions[h]["agreement"] - actions[f]["agreement"] for h, f in pairs]
+    holds = tiny_holds and all(gap >= claim["min_gap"] for gap in real_gaps)
+    return Claim("nf4-unstable", text, holds, evidence)
 
 
 def bench_config(section: dict[str, Any]) -> Any:
@@ -63,59 +176,6 @@ def run(config_path: Path) -> dict[str, Any]:
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     return results
-
-
-def verdicts(results: dict[str, Any], expected: dict[str, Any]) -> list[tuple[str, ...]]:
-    """(claim, expected, measured, verdict) for each claim of ``expected.yaml``."""
-    latency = by_backend(results, "latency")
-    stability = by_backend(results, "stability")
-    claims = expected["claims"]
-    out = []
-    speedup = latency["bnb-hybrid"]["speedup"]
-    claim = claims["hybrid_speedup"]
-    out.append(
-        (
-            claim["text"],
-            f"{claim['expected']:.0f}x",
-            f"{speedup:.2f}x",
-            verdict(speedup >= claim["expected"] / claim["tolerance_factor"]),
-        )
-    )
-    paper_rows = ("torch", "bnb-hybrid", "bnb-nf4")
-    fastest = min(paper_rows, key=lambda b: latency[b]["median_s"])
-    out.append(
-        (
-            claims["nf4_fastest"]["text"],
-            "bnb-nf4",
-            f"{fastest} ({latency[fastest]['median_s']:.2f} s)",
-            verdict(fastest == "bnb-nf4"),
-        )
-    )
-    claim = claims["hybrid_memory_saving"]
-    saving = 1 - latency["bnb-hybrid"]["size_ratio"]
-    full_saving = 1 - latency["bnb-nf4"]["size_ratio"]
-    out.append(
-        (
-            claim["text"],
-            f"{claim['expected']:.0%} +- {claim['tolerance']:.0%}",
-            f"hybrid {saving:.0%} (full NF4 {full_saving:.0%})",
-            verdict(abs(saving - claim["expected"]) <= claim["tolerance"]),
-        )
-    )
-    claim = claims["nf4_unstable"]
-    hybrid, full = stability["bnb-hybrid"], stability["bnb-nf4"]
-    gap = hybrid["agreement"] - full["agreement"]
-    more_failures = full.get("raw_parse_failures", 0) > hybrid.get("raw_parse_failures", 0)
-    out.append(
-        (
-            claim["text"],
-            f"gap >= {claim['min_gap']:.0%}",
-            f"hybrid {hybrid['agreement']:.1%}, full {full['agreement']:.1%}; raw parse failures "
-            f"{hybrid.get('raw_parse_failures', 0):.1%} / {full.get('raw_parse_failures', 0):.1%}",
-            verdict(gap >= claim["min_gap"] or more_failures),
-        )
-    )
-    return out
 
 
 def deployment_verdicts(results: dict[str, Any], bars: dict[str, Any]) -> list[tuple[str, ...]]:
@@ -242,9 +302,14 @@ def render(results: dict[str, Any]) -> Path:
         "shape unchanged, so `torch` fp32 measures both. The paper gives them 11 s and 18 min "
         "(a 98x gap) for one forward pass of the same network.",
         "",
-        "| claim | expected | measured here | verdict |",
+        "The paper's claims (`paper/CLAIMS.md` gives each in full), then the project's bars:",
+        "",
+        "| claim | measured here | verdict |",
+        "| --- | --- | --- |",
+        *(f"| {c.id} | {c.measured} | {c.verdict} |" for c in claims(with_real_weights(results))),
+        "",
+        "| bar | expected | measured here | verdict |",
         "| --- | --- | --- | --- |",
-        *(f"| {c} | {e} | {m} | {v} |" for c, e, m, v in verdicts(results, expected)),
         *(
             f"| {c} | {e} | {m} | {v} |"
             for c, e, m, v in deployment_verdicts(results, expected["deployment"])
