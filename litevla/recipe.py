@@ -229,7 +229,7 @@ def ensure_round(recipe: Recipe, k: int, previous: Path) -> Path:
     states that ``previous`` (round k-1's run) visited, prepared."""
     from litevla.data.prepare import prepare_dataset
     from litevla.runtime import PolicyConfig, load_policy
-    from litevla.sim.dagger import record_round
+    from litevla.sim.dagger import record_round, training_arenas
 
     earlier, out = recipe.round_dataset(k - 1), recipe.round_dataset(k)
     prepare = recipe.dataset.prepare
@@ -240,7 +240,8 @@ def ensure_round(recipe: Recipe, k: int, previous: Path) -> Path:
     def build() -> None:
         shutil.copytree(earlier / "episodes", out / "episodes")
         policy = load_policy(PolicyConfig(checkpoint=previous / "merged", threads=1))
-        drives, made = record_round(out, policy, recovery)
+        # the previous round's training arenas: none of the validation frames' rooms
+        drives, made = record_round(out, policy, recovery, training_arenas(earlier))
         print(f"{previous} driven for recovery starts: {drives.summary()}", flush=True)
         print(f"recorded {made.episodes} recovery episodes, {made.frames} frames", flush=True)
         print(prepare_dataset(out, prepare).summary(), flush=True)

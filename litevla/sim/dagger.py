@@ -16,6 +16,7 @@ import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,6 +33,7 @@ from litevla.sim.record import (
     episode_meta,
 )
 from litevla.sim.robot import Pose, TurtleBotSim
+from litevla.sim.world import Arena
 
 RECOVERY_INDEX = 1000
 """The first recovery episode's number, clear of a recorded dataset's own episodes."""
@@ -62,15 +64,31 @@ class RecoveryConfig:
         check_choices(self)
 
 
-def training_arenas(dataset: Path) -> list[int]:
-    """The arena seeds of a prepared dataset's training episodes (its ``manifest.json``), each
+class Origin(NamedTuple):
+    """Where an episode was recorded: its seed and, for a benchmark-family episode, its family
+    (whose rule drew the room from the seed: :func:`litevla.sim.suite.make_episode`)."""
+
+    seed: int
+    family: str | None = None
+
+    def arena(self) -> Arena | int:
+        """The room to drive: drawn again by the family's rule, or the arena of the seed."""
+        if self.family is None:
+            return self.seed
+        from litevla.sim.suite import make_episode
+
+        return make_episode(self.family, self.seed).arena  # type: ignore[arg-type]
+
+
+def training_arenas(dataset: Path) -> list[Origin]:
+    """Where a prepared dataset's training episodes (its ``manifest.json``) were recorded, each
     once: recovery episodes are recorded in arenas that are there already."""
     manifest = dataset / "manifest.json"
     if not manifest.exists():
         raise FileNotFoundError(
             f"{manifest} is missing: prepare the dataset first (litevla data prepare {dataset})"
         )
-    seeds = set()
+    origins = set()
     for name in json.loads(manifest.read_text())["split"]["train"]:
         meta_path = dataset / "episodes" / name / "meta.json"
         meta = json.loads(meta_path.read_text())
@@ -79,13 +97,8 @@ def training_arenas(dataset: Path) -> list[int]:
                 f"{meta_path} names no simulated arena (source {meta.get('source')!r}): "
                 "recovery episodes are recorded in the simulator's arenas only"
             )
-        if "family" in meta:
-            raise ValueError(
-                f"{meta_path} is a benchmark-family episode ({meta['family']}), whose room its "
-                "seed alone does not draw: recovery rounds run on arena-seed datasets only"
-            )
-        seeds.add(meta["seed"])
-    return sorted(seeds)
+        origins.add(Origin(meta["seed"], meta.get("family")))
+    return sorted(origins, key=lambda o: (o.family or "", o.seed))
 
 
 def drive_config(config: RecoveryConfig) -> EvalConfig:
@@ -94,30 +107,32 @@ def drive_config(config: RecoveryConfig) -> EvalConfig:
     return EvalConfig(sim=config.record.sim, executor=executor, latency_s=config.latencies_s)
 
 
-def visited_states(report: EvalReport, config: RecoveryConfig) -> list[tuple[int, Pose]]:
-    """``config.count`` (arena seed, pose) pairs from the drives of ``report``
+def visited_states(
+    report: EvalReport, origins: Sequence[Origin], config: RecoveryConfig
+) -> list[tuple[Origin, Pose]]:
+    """``config.count`` (origin, pose) pairs from the drives of ``report`` in ``origins``
     (:func:`draw_states`, a candidate every ``config.every_s``)."""
-    drives = [(episode.seed, episode.trajectory) for episode in report.episodes]
+    drives = [(o, e.trajectory) for o, e in zip(origins, report.episodes, strict=True)]
     every = drive_config(config).ticks(config.every_s)
     return draw_states(drives, every, config.count, config.seed)
 
 
 def draw_states(
-    drives: list[tuple[int, Sequence[tuple[float, float, float]]]],
+    drives: list[tuple[Origin, Sequence[tuple[float, float, float]]]],
     every: int,
     count: int,
     seed: int,
-) -> list[tuple[int, Pose]]:
-    """``count`` (arena seed, pose) pairs at random, in drive order, from the poses every
-    ``every`` ticks of each (arena seed, trajectory) drive, leaving out those still at the
+) -> list[tuple[Origin, Pose]]:
+    """``count`` (origin, pose) pairs at random, in drive order, from the poses every
+    ``every`` ticks of each (origin, trajectory) drive, leaving out those still at the
     drive's start (where a slow policy waits for its first answer): the operator's own
     episodes start there already."""
     visited = []
-    for seed, trajectory in drives:
+    for origin, trajectory in drives:
         start = np.asarray(trajectory[0])
         for pose in trajectory[every::every]:
             if not np.allclose(pose, start, atol=1e-3):
-                visited.append((seed, Pose(*pose)))
+                visited.append((origin, Pose(*pose)))
     if len(visited) < count:
         raise ValueError(
             f"the drives passed {len(visited)} states away from their start (one every {every} "
@@ -130,12 +145,12 @@ def draw_states(
 
 def record_recoveries(
     out: Path,
-    starts: Iterable[tuple[int, Pose]],
+    starts: Iterable[tuple[Origin, Pose]],
     duration_s: float,
     label_window_s: float,
     config: RecordConfig,
 ) -> RecordSummary:
-    """Record the operator driving from each (arena seed, pose) of ``starts`` into
+    """Record the operator driving from each (origin, pose) of ``starts`` into
     ``out/episodes``: frames for ``duration_s``, commands for ``label_window_s`` longer, so
     that the last frame's label is as whole as any frame's of an operator episode. They are
     training episodes (``split: train`` in their meta.json), so no validation frame is one of
@@ -147,12 +162,14 @@ def record_recoveries(
     first_index = max([RECOVERY_INDEX - 1, *numbers]) + 1
     drive = replace(config, time_limit_s=duration_s + label_window_s)
     results: list[EpisodeResult] = []
-    for index, (seed, pose) in enumerate(starts, start=first_index):
-        operator_seed = seed * 1000 + index  # its own noise, not the arena's episode's
-        with TurtleBotSim(seed, config.sim) as sim:
+    for index, (origin, pose) in enumerate(starts, start=first_index):
+        operator_seed = origin.seed * 1000 + index  # its own noise, not the arena's episode's
+        with TurtleBotSim(origin.arena(), config.sim) as sim:
             sim.place(pose.x, pose.y, pose.yaw)
+            family = {"family": origin.family} if origin.family is not None else {}
             meta = {
-                **episode_meta(sim, seed, config),
+                **episode_meta(sim, origin.seed, config),
+                **family,
                 "start_pose": [pose.x, pose.y, pose.yaw],
                 "split": "train",
                 "recovery": {
@@ -170,14 +187,18 @@ def record_recoveries(
 
 
 def record_round(
-    dataset: Path, policy: Policy, config: RecoveryConfig, arenas: Sequence[int] | None = None
+    dataset: Path,
+    policy: Policy,
+    config: RecoveryConfig,
+    origins: Sequence[Origin] | None = None,
 ) -> tuple[EvalReport, RecordSummary]:
-    """One round on ``dataset``: ``policy`` driven in ``arenas`` (default: the dataset's
+    """One round on ``dataset``: ``policy`` driven in ``origins`` (default: the dataset's
     training arenas), then ``config.count`` recovery episodes recorded beside its episodes.
     The dataset must be prepared again before training on them."""
-    arenas = arenas or training_arenas(dataset)
-    report = evaluate(lambda sim: policy, arenas, drive_config(config), progress=False)
-    starts = visited_states(report, config)
+    origins = origins or training_arenas(dataset)
+    rooms = [origin.arena() for origin in origins]
+    report = evaluate(lambda sim: policy, rooms, drive_config(config), progress=False)
+    starts = visited_states(report, origins, config)
     summary = record_recoveries(
         dataset, starts, config.duration_s, config.label_window_s, config.record
     )

@@ -318,11 +318,12 @@ def evaluate_episode(
 
 def evaluate(
     make_policy: PolicyFactory,
-    seeds: Iterable[int],
+    seeds: Iterable[Arena | int],
     config: EvalConfig = EvalConfig(),
     progress: bool = True,
 ) -> EvalReport:
-    """Evaluate a policy on the arena of every seed, one fresh policy per episode."""
+    """Evaluate a policy in every room given (or the arena of every seed), one fresh policy
+    per episode."""
     episodes = []
     with tqdm(list(seeds), unit="episode", desc="evaluating", disable=not progress) as bar:
         for seed in bar:

@@ -7,6 +7,7 @@ import pytest
 
 from litevla.sim.dagger import (
     RECOVERY_INDEX,
+    Origin,
     RecoveryConfig,
     draw_states,
     record_recoveries,
@@ -26,12 +27,13 @@ def test_recoveries_start_at_the_given_poses_and_are_training_episodes(tmp_path:
     for seed in (40, 41):
         with TurtleBotSim(seed, SMALL.sim) as sim:
             x, y, yaw = sim.arena.start_pose
-        starts.append((seed, Pose(x, y, yaw + 1.0)))  # not where the arena's episode starts
+        starts.append((Origin(seed), Pose(x, y, yaw + 1.0)))  # not where the arena's episode starts
     summary = record_recoveries(tmp_path, starts, duration_s=1.0, label_window_s=0.5, config=SMALL)
     assert summary.episodes == 2 and summary.commands == 2 * 30, "commands for 1.0 + 0.5 s"
     names = sorted(path.name for path in (tmp_path / "episodes").iterdir())
     assert names == [f"episode_{RECOVERY_INDEX:06d}", f"episode_{RECOVERY_INDEX + 1:06d}"]
-    for (seed, pose), name in zip(starts, names, strict=True):
+    for (origin, pose), name in zip(starts, names, strict=True):
+        seed = origin.seed
         episode = tmp_path / "episodes" / name
         meta = json.loads((episode / "meta.json").read_text())
         assert meta["complete"] is True and meta["seed"] == seed
@@ -52,9 +54,9 @@ def test_recoveries_start_at_the_given_poses_and_are_training_episodes(tmp_path:
 def test_recovery_states_leave_out_the_start_and_are_drawn_reproducibly():
     waiting = [(0.0, 0.0, 0.0)] * 10  # a slow policy standing at its start
     moving = [(0.1 * tick, 0.0, 0.0) for tick in range(1, 11)]
-    drives = [(7, waiting + moving), (8, waiting)]
+    drives = [(Origin(7), waiting + moving), (Origin(8), waiting)]
     every_state = draw_states(drives, every=2, count=5, seed=0)
-    assert [seed for seed, _ in every_state] == [7] * 5
+    assert [origin.seed for origin, _ in every_state] == [7] * 5
     assert [pose.x for _, pose in every_state] == pytest.approx([0.1, 0.3, 0.5, 0.7, 0.9])
     some = draw_states(drives, every=2, count=3, seed=0)
     assert some == draw_states(drives, every=2, count=3, seed=0)
@@ -85,7 +87,7 @@ def test_a_round_drives_the_training_arenas_and_numbers_its_episodes_after_the_l
             "episode_001000": (3, "train"),  # an earlier round's, in the same arena
         },
     )
-    assert training_arenas(dataset) == [3]
+    assert training_arenas(dataset) == [Origin(3)]
     config = RecoveryConfig(count=2, duration_s=0.5, label_window_s=0.5, record=SMALL)
     drives, made = record_round(dataset, ConstantPolicy("forward_0.2_1.0s"), config)
     assert [episode.seed for episode in drives.episodes] == [3], "not the validation arena"
@@ -107,3 +109,22 @@ def test_a_round_needs_a_prepared_simulated_dataset_and_says_so(tmp_path):
     meta.write_text(json.dumps({"source": "rosbag", "instruction": "go to the red cylinder"}))
     with pytest.raises(ValueError, match=r"episode_000000/meta.json names no simulated arena"):
         training_arenas(dataset)
+
+
+def test_a_round_in_benchmark_family_rooms_draws_them_again_by_their_rule(tmp_path):
+    from litevla.sim.suite import make_episode, training_episodes
+
+    episode = training_episodes(1, ("search",))[0]
+    dataset = _dataset(tmp_path, {"episode_000000": (episode.seed, "train")})
+    meta_path = dataset / "episodes" / "episode_000000" / "meta.json"
+    meta_path.write_text(json.dumps({"source": "sim", "seed": episode.seed, "family": "search"}))
+    (origin,) = training_arenas(dataset)
+    assert origin == Origin(episode.seed, "search")
+    assert origin.arena() == make_episode("search", episode.seed).arena
+    config = RecoveryConfig(count=1, duration_s=0.5, label_window_s=0.5, record=SMALL)
+    _, made = record_round(dataset, ConstantPolicy("turn_left_0.5_1.0s"), config)
+    assert made.episodes == 1
+    meta = json.loads((dataset / "episodes" / "episode_001000" / "meta.json").read_text())
+    assert meta["family"] == "search" and meta["seed"] == episode.seed
+    target = episode.arena.target
+    assert (meta["target"]["x"], meta["target"]["y"]) == (target.x, target.y), "the family's room"
