@@ -11,7 +11,8 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from litevla.control import EXECUTION_POLICIES, ExecutorConfig
+from litevla.control import EXECUTION_POLICIES
+from litevla.policy_spec import default_execution
 from litevla.ros.loop import run_loop, summarize
 
 
@@ -24,8 +25,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--seed", type=int, default=1001)
     parser.add_argument("--domain-id", type=int, default=61)
-    parser.add_argument("--execution", choices=EXECUTION_POLICIES, default=ExecutorConfig.execution)
+    parser.add_argument(
+        "--execution",
+        choices=EXECUTION_POLICIES,
+        default=None,
+        help="the executor (default: the one the policy's policy.json recommends)",
+    )
     args = parser.parse_args(argv)
+    args.execution = args.execution or default_execution(args.checkpoint)
     loop = run_loop(
         args.backend,
         args.checkpoint,

@@ -36,6 +36,7 @@ from litevla.edge.export import ExportConfig, MmprojType, QuantType, export_gguf
 from litevla.hardware import openvino_kernels, torch_kernels
 from litevla.model.loading import load_model, saved_image_side, set_image_size
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
+from litevla.policy_spec import POLICY_FILE, PolicyFileError, read_policy_spec
 from litevla.runs import LATENCY_WORK
 from litevla.runtime.config import BACKENDS, Backend, PolicyConfig
 
@@ -235,10 +236,11 @@ class BenchConfig:
     (docs/backends.md); the export's default stays f16 for ARM boards, where ggml's bf16 dot
     product has no NEON kernel."""
     bnb_bf16_repack: bool = False
-    max_actions: int = 1
-    """Most actions per answer (``PolicyConfig.max_actions``): 1 times the paper's queries of
-    one action each, also on random weights, which would otherwise ramble on to a plan. It
-    holds for the agreement scores too: set it to a plan-trained policy's plan length."""
+    max_actions: int = 0
+    """Most actions per answer (``PolicyConfig.max_actions``), for the timing and the
+    agreement scores; 0 takes the checkpoint's ``policy.json`` plan length, and 1 (the paper's
+    queries of one action each) for random weights, which would otherwise ramble on to a plan.
+    A number that contradicts the policy's is refused."""
     dataset: Path | None = None
     """Score agreement and raw parse failures on this prepared dataset's val frames."""
     frames: int = 200
@@ -247,10 +249,25 @@ class BenchConfig:
 
     def __post_init__(self) -> None:
         check_choices(self)
-        check_max_actions(self.max_actions)
+        if self.max_actions:
+            check_max_actions(self.max_actions)
         unknown = set(self.backends) - set(BACKENDS)
         if unknown:
             raise ValueError(f"unknown backends {sorted(unknown)}; choose from {BACKENDS}")
+
+
+def plan_length(config: BenchConfig, checkpoint: Path) -> int:
+    """``config.max_actions``, or where 0 the policy's plan length (1 without ``policy.json``);
+    a number that contradicts the policy's is a :class:`PolicyFileError`."""
+    spec = read_policy_spec(checkpoint)
+    if spec is None:
+        return config.max_actions or 1
+    if config.max_actions not in (0, spec.plan_actions):
+        raise PolicyFileError(
+            f"max_actions={config.max_actions} contradicts {checkpoint / POLICY_FILE} "
+            f"(plan_actions={spec.plan_actions}); leave it at 0 to use the policy's"
+        )
+    return spec.plan_actions
 
 
 def measure(config: BenchConfig) -> dict[str, Any]:
@@ -268,6 +285,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         checkpoint = work / "random-weights"
         if not (checkpoint / "config.json").exists():
             init_smolvlm_256m(checkpoint)
+    max_actions = plan_length(config, checkpoint)
     if config.image_size and config.image_size != saved_image_side(checkpoint):
         work = work / f"{config.image_size}px"
         checkpoint = _at_size(checkpoint, config.image_size, work / checkpoint.name)
@@ -285,7 +303,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
                 "checkpoint": str(folders[backend]),
                 "threads": config.threads,
                 "bnb_bf16_repack": config.bnb_bf16_repack,
-                "max_actions": config.max_actions,
+                "max_actions": max_actions,
             },
             "dataset": str(config.dataset) if config.dataset else None,
             "frames": config.frames if config.dataset else 1,
@@ -319,7 +337,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         "gguf": f"{config.gguf_quant} {'hybrid' if config.gguf_hybrid else 'full'}, "
         f"mmproj {config.mmproj_type}",
         "bnb_bf16_repack": config.bnb_bf16_repack,
-        "max_actions": config.max_actions,
+        "max_actions": max_actions,
         "frames": config.frames if config.dataset else 0,
         "llama_cpp_kernels": llama_cpp_kernels() if "gguf" in backends else None,
         "torch_kernels": torch_kernels(),

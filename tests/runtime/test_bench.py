@@ -1,5 +1,6 @@
 """The latency benchmark's FLOP count matches what a real forward pass multiplies."""
 
+import pytest
 import torch
 
 from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question, generation_prompt
@@ -80,3 +81,17 @@ def test_the_llama_cpp_kernels_are_read_from_its_own_system_info(monkeypatch):
     )
     monkeypatch.setattr(llama_cpp, "llama_print_system_info", lambda: info)
     assert bench.llama_cpp_kernels() == "SSE3 AVX2 AVX512 OPENMP"
+
+
+def test_the_plan_length_is_the_policys_unless_given_and_never_contradicts_it(tmp_path):
+    from litevla.policy_spec import PolicyFileError, PolicySpec, write_policy_spec
+    from litevla.runtime.bench import BenchConfig, plan_length
+
+    assert plan_length(BenchConfig(), tmp_path) == 1, "random weights: one action"
+    assert plan_length(BenchConfig(max_actions=3), tmp_path) == 3
+    spec = PolicySpec(2, 3.0, 0.0, 224, "{instruction}", "latency_aware")
+    write_policy_spec(tmp_path, spec)
+    assert plan_length(BenchConfig(), tmp_path) == 2
+    assert plan_length(BenchConfig(max_actions=2), tmp_path) == 2
+    with pytest.raises(PolicyFileError, match="max_actions=1 contradicts"):
+        plan_length(BenchConfig(max_actions=1), tmp_path)
