@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from litevla.control import ChunkExecutor
+from litevla.data.transforms import IMAGE_SIZE
 from litevla.policy import Policy, Prediction
 from litevla.ros.convert import FrameError
 
@@ -174,7 +175,7 @@ class NewestFrameWorker:
 
 def warm_up(policy: Policy, instruction: str, clock: Callable[[], float] = time.monotonic) -> float:
     """Seconds one query takes, measured on a mid-grey frame before the node starts moving."""
-    frame = np.full((224, 224, 3), 128, dtype=np.uint8)
+    frame = np.full((*IMAGE_SIZE, 3), 128, dtype=np.uint8)
     began = clock()
     policy.predict(frame, instruction)
     return clock() - began

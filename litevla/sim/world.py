@@ -10,6 +10,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from litevla.data.transforms import IMAGE_SIZE
+
 TARGET_COLOURS: dict[str, tuple[float, float, float]] = {
     "red": (0.85, 0.10, 0.10),
     "green": (0.10, 0.65, 0.15),
@@ -27,9 +29,9 @@ class SimConfig:
 
     timestep_s: float = 0.002
     """Physics timestep in seconds (sim time; nothing here reads the wall clock)."""
-    image_height: int = 224
-    """Camera image height in pixels."""
-    image_width: int = 224
+    image_height: int = IMAGE_SIZE[0]
+    """Camera image height in pixels: the training frames' by default, so none is resized."""
+    image_width: int = IMAGE_SIZE[1]
     """Camera image width in pixels."""
     camera_fovy_deg: float = 75.0
     """Vertical field of view of the forward camera in degrees."""

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from litevla.actions import format_action, label_from_velocity
+from litevla.data.transforms import IMAGE_SIZE
 from litevla.model.build import SMOLVLM_256M, SMOLVLM_256M_VOCAB, idefics3_config
 from litevla.model.prompt import (
     DEFAULT_INSTRUCTION,
@@ -33,7 +34,7 @@ from litevla.training.train import add_lora
 
 def _batch(processor: object, size: int) -> dict[str, torch.Tensor]:
     rng = np.random.default_rng(0)
-    frames = [[rng.integers(0, 256, (224, 224, 3), dtype=np.uint8)] for _ in range(size)]
+    frames = [[rng.integers(0, 256, (*IMAGE_SIZE, 3), dtype=np.uint8)] for _ in range(size)]
     answer = answer_text(format_action(label_from_velocity(0.2, 0.0, 1.5)))
     text = generation_prompt(processor, action_question(DEFAULT_INSTRUCTION)) + answer
     batch = processor(text=[text] * size, images=frames, return_tensors="pt", padding=True)
