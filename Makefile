@@ -82,6 +82,8 @@ data-cards: demo
 	cp runs/data/sim_default/card.md data_cards/sim_default.md
 	cp runs/data/sim_default/card.json data_cards/sim_default.json
 	cp runs/train/tiny_sim/MODEL_CARD.md data_cards/model_tiny_sim.md
+	test ! -f runs/data/sim_suite/manifest.json || { $(VENV)/bin/litevla data card runs/data/sim_suite && \
+	  cp runs/data/sim_suite/card.md data_cards/sim_suite.md; }
 	test ! -f runs/train/tiny_suite/MODEL_CARD.md || \
 	  cp runs/train/tiny_suite/MODEL_CARD.md data_cards/model_tiny_suite.md
 	test ! -f runs/train/smollm2_suite/MODEL_CARD.md || \

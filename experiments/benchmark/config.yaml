@@ -9,3 +9,6 @@ policies:
   default-gguf:             # its GGUF export (make demo, or litevla export-gguf)
     policy: runs/edge/tiny_sim
     backend: gguf
+  instruction-torch:        # the tiny policy on the benchmark's families (litevla train --recipe instruction)
+    policy: runs/train/tiny_suite/merged
+    backend: torch

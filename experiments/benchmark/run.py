@@ -233,7 +233,11 @@ def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> 
 README = HERE.parent.parent / "README.md"
 README_BEGIN = "<!-- results:begin (python -m experiments.benchmark.run --render-only) -->"
 README_END = "<!-- results:end -->"
-ROW_NAMES = {"default-torch": "default policy, torch fp32", "default-gguf": "its GGUF export"}
+ROW_NAMES = {
+    "default-torch": "default policy, torch fp32",
+    "default-gguf": "its GGUF export",
+    "instruction-torch": "tiny policy on the families, torch fp32",
+}
 
 
 def readme_block(results_dir: Path = RESULTS_DIR) -> str:
