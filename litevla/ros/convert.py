@@ -102,3 +102,22 @@ def velocity_of(msg: Any) -> tuple[float, float]:
     """(linear.x, angular.z) of a ``Twist`` or ``TwistStamped``."""
     twist = msg.twist if hasattr(msg, "twist") else msg
     return float(twist.linear.x), float(twist.angular.z)
+
+
+def string_from_cdr(raw: bytes) -> str:
+    """The text of a serialized ``std_msgs/String`` (CDR: a 4-byte encapsulation header, then
+    a length that counts the closing NUL, then the bytes), decoded here so that bytes that
+    are not UTF-8 give a ValueError naming them instead of failing inside rclpy."""
+    if len(raw) < 8 or raw[0] != 0 or raw[1] not in (0, 1):
+        raise ValueError(f"not a CDR-serialized std_msgs/String ({len(raw)} bytes)")
+    size = int.from_bytes(raw[4:8], "little" if raw[1] == 1 else "big")
+    data = raw[8 : 8 + size]
+    if size == 0 or len(data) != size or data[-1] != 0:
+        raise ValueError(f"a std_msgs/String whose length field ({size}) does not match its data")
+    try:
+        return data[:-1].decode("utf-8")
+    except UnicodeDecodeError as error:
+        bad = data[error.start : error.end]
+        raise ValueError(
+            f"the text is not UTF-8 (bytes {bad!r} at offset {error.start})"
+        ) from error

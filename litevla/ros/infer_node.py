@@ -15,7 +15,13 @@ The operator's override is ``/litevla/enable`` (``std_msgs/Bool``, reliable, tra
 ``false`` gives zero velocity from the next control tick and no motion until ``true``; the
 state at start is ``enabled_at_start`` (default true; a latched ``false`` published earlier
 wins). Behind twist_mux, publish on a topic of its own at a priority below teleop (see
-``docs/ros.md``). Parameters: :class:`~litevla.ros.parameters.InferParameters`.
+``docs/ros.md``).
+
+The task is ``/litevla/instruction`` (``std_msgs/String``, reliable, transient local), or the
+``instruction`` parameter until one arrives: a new one stops the chunk planned for the old, and
+the next query asks it. One that is empty, too long, not UTF-8 or holds control characters is
+refused with one log line naming why, and the robot stands still until a valid one arrives.
+Parameters: :class:`~litevla.ros.parameters.InferParameters`.
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, String
 
 from litevla.control import ChunkExecutor, Command
-from litevla.ros.convert import stamp_ns, velocity_message
+from litevla.ros.convert import stamp_ns, string_from_cdr, velocity_message
 from litevla.ros.node import (
     StartError,
     Throttle,
@@ -47,8 +53,10 @@ from litevla.ros.node import (
 from litevla.ros.parameters import (
     DIAGNOSTICS_TOPIC,
     ENABLE_TOPIC,
+    INSTRUCTION_TOPIC,
     TIMING_TOPIC,
     InferParameters,
+    check_instruction,
     make_policy,
 )
 from litevla.ros.worker import NewestFrameWorker, Query, warm_up
@@ -86,7 +94,7 @@ class InferNode(Node):
             self.policy,
             self.executor_,
             frame_decoder(self.p.compressed, self.p.max_frame_pixels),
-            lambda: self.p.instruction,
+            self.p.instruction,
             self.now_s,
             config.max_frame_age_s,
             self.on_query,
@@ -99,6 +107,10 @@ class InferNode(Node):
         self.timing_pub = self.create_publisher(String, TIMING_TOPIC, 10)
         self.diagnostics_pub = self.create_publisher(String, DIAGNOSTICS_TOPIC, 10)
         self.create_subscription(Bool, ENABLE_TOPIC, self.on_enable, ENABLE_QOS)
+        # raw: the node decodes the text itself, so bytes that are not UTF-8 are refused here
+        self.create_subscription(
+            String, INSTRUCTION_TOPIC, self.on_instruction, ENABLE_QOS, raw=True
+        )
         self._receive_latched_enable()
         subscribe_frames(self, self.p.image_topic, self.p.compressed, self.on_frame)
         watch_parameters(self, lambda: self.p, self.apply_parameters, read_only=["use_sim_time"])
@@ -149,6 +161,19 @@ class InferNode(Node):
             state = "enabled: moving again" if msg.data else "DISABLED by the operator: stopped"
             self.get_logger().warning(f"{ENABLE_TOPIC}: {state}")
 
+    def on_instruction(self, raw: bytes) -> None:
+        try:
+            instruction = check_instruction(string_from_cdr(raw))
+        except ValueError as error:
+            self.get_logger().error(
+                f"{INSTRUCTION_TOPIC}: refused, {error}; standing still until a valid one arrives"
+            )
+            self.worker.set_instruction(None)
+            return
+        if instruction != self.worker.instruction:
+            self.worker.set_instruction(instruction)
+            self.get_logger().info(f"{INSTRUCTION_TOPIC}: now {instruction!r}")
+
     def on_worker_warning(self, kind: str, text: str) -> None:
         if kind == "policy_errors":
             self.get_logger().error(text)  # every one: each stops the robot
@@ -186,6 +211,7 @@ class InferNode(Node):
             **self.worker.counts,
             "discarded_predictions": self.executor_.discarded,
             "enabled": self.worker.enabled,
+            "instruction": self.worker.instruction,
             "execution": self.executor_.config.execution,
             "command_reason": self.last_reason,
             "warm_up_latency_s": self.latency_s,
@@ -207,6 +233,8 @@ class InferNode(Node):
         if limits != self.executor_.config.limits:
             self.executor_.config = replace(self.executor_.config, limits=limits)
             self.executor_.fault("limits changed")  # the next chunk is checked against them
+        if updated.instruction != self.p.instruction:
+            self.worker.set_instruction(updated.instruction)
         self.p = updated
         return ""
 

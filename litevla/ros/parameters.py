@@ -34,8 +34,28 @@ DIAGNOSTICS_TOPIC = "/litevla/diagnostics"
 the operator's enable state, the execution policy and the last command's reason."""
 ENABLE_TOPIC = "/litevla/enable"
 """``std_msgs/Bool``, transient local: the operator's override (false: zero velocity)."""
+INSTRUCTION_TOPIC = "/litevla/instruction"
+"""``std_msgs/String``, transient local: the task every query from now on asks (an operator's or
+a mission planner's); it replaces the ``instruction`` parameter while the node runs."""
+MAX_INSTRUCTION_CHARS = 200
+"""Longest instruction accepted: a prompt that long already crowds the image out of a small
+model's context."""
 STATUS_TOPIC = "/litevla/sim_status"
 """JSON from the sim bridge: pose, distance to the target, reached, collisions."""
+
+
+def check_instruction(text: str) -> str:
+    """``text`` if a policy may be asked it; else ValueError saying why: empty, longer than
+    :data:`MAX_INSTRUCTION_CHARS`, or holding a control character."""
+    if not text.strip():
+        raise ValueError("the instruction is empty")
+    if len(text) > MAX_INSTRUCTION_CHARS:
+        raise ValueError(
+            f"the instruction has {len(text)} characters, more than {MAX_INSTRUCTION_CHARS}"
+        )
+    if control := sorted({repr(c) for c in text if not c.isprintable()}):
+        raise ValueError(f"the instruction holds control characters ({', '.join(control)})")
+    return text
 
 
 @dataclass(frozen=True)
@@ -106,8 +126,7 @@ class InferParameters:
         self.limits()  # validates the three limits
         if self.max_actions:
             check_max_actions(self.max_actions)
-        if not self.instruction.strip():
-            raise ValueError("instruction must not be empty")
+        check_instruction(self.instruction)
 
     def limits(self) -> SafetyLimits:
         return SafetyLimits(self.max_linear_mps, self.max_angular_radps, self.max_duration_s)

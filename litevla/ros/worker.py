@@ -32,9 +32,16 @@ from litevla.data.transforms import IMAGE_SIZE
 from litevla.policy import Policy, Prediction
 from litevla.ros.convert import FrameError
 
-COUNTED = ("refused_stamps", "rejected_frames", "policy_errors", "dropped_disabled")
+COUNTED = (
+    "refused_stamps",
+    "rejected_frames",
+    "policy_errors",
+    "dropped_disabled",
+    "dropped_old_instruction",
+)
 """What the worker counts: frames refused on arrival for their stamp, frames that did not
-decode, queries that raised, answers that finished after the operator disabled the node."""
+decode, queries that raised, answers that finished after the operator disabled the node, and
+answers to an instruction replaced while they were computed."""
 FUTURE_TOLERANCE_S = 0.05
 """How far (s) a stamp may lie ahead of the node's clock: camera driver and node read the same
 clock on one host, so more than this is a clock or driver fault, not jitter."""
@@ -68,14 +75,16 @@ class NewestFrameWorker:
         policy: Policy,
         executor: ChunkExecutor,
         decode: Callable[[Any], np.ndarray],
-        instruction: Callable[[], str],
+        instruction: str,
         clock: Callable[[], float],
         max_frame_age_s: float,
         report: Callable[[Query], None] = lambda query: None,
         warn: Callable[[str, str], None] = lambda kind, text: None,
     ) -> None:
         self.policy, self.executor, self.decode = policy, executor, decode
-        self.instruction, self.clock = instruction, clock
+        self.clock = clock
+        self._instruction: str | None = instruction
+        self._instruction_number = 0
         self.max_frame_age_s = max_frame_age_s
         self.report, self.warn = report, warn
         self.counts: Counter[str] = Counter(dict.fromkeys(COUNTED, 0))
@@ -116,6 +125,23 @@ class NewestFrameWorker:
     def enabled(self) -> bool:
         return self._enabled
 
+    @property
+    def instruction(self) -> str | None:
+        """What the next query asks; None while no valid instruction is set (no query runs)."""
+        return self._instruction
+
+    def set_instruction(self, instruction: str | None) -> None:
+        """A new task: the running chunk, planned for the old one, stops, a query still
+        computing for it is dropped, and the next query asks ``instruction``. None (an
+        instruction that was refused) stops the robot until a valid one is set."""
+        with self._changed:
+            if instruction == self._instruction:
+                return
+            self._instruction = instruction
+            self._instruction_number += 1
+            self.executor.fault("instruction changed" if instruction else "no valid instruction")
+            self._changed.notify()
+
     def stop(self) -> None:
         with self._changed:
             self._running = False
@@ -123,7 +149,7 @@ class NewestFrameWorker:
 
     def _take(self) -> tuple[Any, float] | None:
         """The waiting frame if the executor wants it now (caller holds the lock)."""
-        if self._slot is None or not self._enabled:
+        if self._slot is None or not self._enabled or self._instruction is None:
             return None
         if self.clock() - self._slot[1] > self.max_frame_age_s:
             self._slot = None  # waited too long to be wanted: a newer frame will come
@@ -140,7 +166,8 @@ class NewestFrameWorker:
             if taken is None and timeout_s > 0 and self._running:
                 self._changed.wait(timeout_s)
                 taken = self._take()
-        if taken is None:
+            instruction, number = self._instruction, self._instruction_number
+        if taken is None or instruction is None:
             return None
         msg, frame_time_s = taken
         try:
@@ -150,7 +177,7 @@ class NewestFrameWorker:
             return None
         began = self.clock()
         try:
-            prediction = self.policy.predict(frame, self.instruction())
+            prediction = self.policy.predict(frame, instruction)
         except Exception as error:  # any policy failure must stop the robot, never the node
             self.executor.fault(f"{type(error).__name__}: {error}")
             self._count("policy_errors", f"policy failed, stopping: {error!r}")
@@ -160,6 +187,9 @@ class NewestFrameWorker:
                 return None
             if not self._enabled:
                 self.counts["dropped_disabled"] += 1
+                return None
+            if number != self._instruction_number:  # asked the task that was replaced
+                self.counts["dropped_old_instruction"] += 1
                 return None
             executed = self.executor.submit(prediction, frame_time_s)
         decided = self.clock()

@@ -168,3 +168,15 @@ def slow_forward(config):
 
     policy.predict = predict
     return policy
+
+
+class ByColour(Scripted):
+    """Drives forward while the instruction names red, turns left for any other colour."""
+
+    def predict(self, image, instruction):
+        self.text = "forward_0.1_1.0s" if "red" in instruction else "turn_left_0.5_1.0s"
+        return super().predict(image, instruction)
+
+
+def by_colour(config):
+    return ByColour("forward_0.1_1.0s")

@@ -16,6 +16,7 @@ from litevla.ros.convert import (
     image_to_rgb,
     rgb_to_image,
     stamp_ns,
+    string_from_cdr,
     velocity_message,
     velocity_of,
 )
@@ -164,3 +165,19 @@ def test_velocities_and_stamps():
     stamped = velocity_message(0.1, 0.3, stamped=True, stamp=stamp)
     assert isinstance(stamped, TwistStamped) and velocity_of(stamped) == (0.1, 0.3)
     assert stamp_ns(stamped.header.stamp) == 12_000_000_345
+
+
+def test_a_serialized_string_is_decoded_and_bytes_that_are_not_utf8_are_named():
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    raw = serialize_message(String(data="drive to the blue cylinder"))
+    assert string_from_cdr(raw) == "drive to the blue cylinder"
+    assert string_from_cdr(serialize_message(String(data=""))) == ""
+    broken = raw[:8] + b"\xffblue" + raw[13:]
+    with pytest.raises(ValueError, match=r"not UTF-8 \(bytes b'\\xff' at offset 0\)"):
+        string_from_cdr(broken)
+    with pytest.raises(ValueError, match="length field"):
+        string_from_cdr(raw[:-3])
+    with pytest.raises(ValueError, match="not a CDR-serialized"):
+        string_from_cdr(b"\x07")

@@ -15,11 +15,18 @@ from PIL import Image as PILImage
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import Bool, String
 
 from litevla.ros.convert import rgb_to_image
-from litevla.ros.parameters import DIAGNOSTICS_TOPIC, ENABLE_TOPIC, STATUS_TOPIC, TIMING_TOPIC
+from litevla.ros.parameters import (
+    DIAGNOSTICS_TOPIC,
+    ENABLE_TOPIC,
+    INSTRUCTION_TOPIC,
+    STATUS_TOPIC,
+    TIMING_TOPIC,
+)
 
 CONTROL_PERIOD_S = 0.05
 ENABLE_QOS = QoSProfile(
@@ -168,6 +175,41 @@ def set_parameter(ros, name, value):
         time.sleep(0.05)
     assert future.done()
     return future.result().results[0]
+
+
+def test_a_new_instruction_mid_drive_is_asked_next_and_a_bad_one_stops_the_robot(ros):
+    ros.start("bridge", "sim_bridge", seed=1001)
+    start_infer(ros, backend="tests.ros.fakes:by_colour")
+    instruction = ros.node.create_publisher(String, INSTRUCTION_TOPIC, ENABLE_QOS)
+    ros.wait_for("/litevla/action", 3, timeout_s=60)
+    time.sleep(0.5)
+    assert ros.messages("/cmd_vel")[-1][1].linear.x == 0.1, "driving to red"
+    switched_at = time.time()
+    instruction.publish(String(data="drive to the blue cylinder"))
+    time.sleep(1.5)
+    after = [m for t, m in ros.messages("/cmd_vel") if t > switched_at + 0.5]
+    assert after and all(m.linear.x == 0.0 for m in after), "the chunk for red stopped"
+    assert any(m.angular.z > 0 for m in after), "the next query asked for blue"
+    assert "now 'drive to the blue cylinder'" in ros.log("infer")
+    assert diagnostics(ros)[-1]["instruction"] == "drive to the blue cylinder"
+    for bad, why in (
+        (String(data=""), "the instruction is empty"),
+        (String(data="blue " * 50), "the instruction has 250 characters, more than 200"),
+    ):
+        refused_at = time.time()
+        instruction.publish(bad)
+        time.sleep(1.0)
+        after = [m for t, m in ros.messages("/cmd_vel") if t > refused_at + 2 * CONTROL_PERIOD_S]
+        assert after and all(m.linear.x == 0.0 and m.angular.z == 0.0 for m in after)
+        assert f"refused, {why}; standing still" in ros.log("infer")
+        instruction.publish(String(data="drive to the red cylinder"))
+        ros.wait_for("/litevla/action", len(ros.messages("/litevla/action")) + 2, timeout_s=10)
+    not_utf8 = serialize_message(String(data="drive to the blue cylinder"))
+    instruction.publish(not_utf8[:8] + b"\xff" + not_utf8[9:])
+    time.sleep(1.0)
+    assert "refused, the text is not UTF-8 (bytes b'\\xff' at offset 0)" in ros.log("infer")
+    assert diagnostics(ros)[-1]["instruction"] is None
+    assert ros.messages("/cmd_vel")[-1][1].linear.x == 0.0
 
 
 def test_runtime_parameters_are_applied_or_refused_never_ignored(ros):

@@ -62,7 +62,9 @@ def test_the_executor_and_plan_length_default_to_the_policys_own(tmp_path):
         ({"control_rate_hz": 0.0}, "control_rate_hz must be a finite number > 0"),
         ({"stale_timeout_s": -1.0}, "stale_timeout_s must be a finite number >= 0"),
         ({"max_linear_mps": float("nan")}, "max_linear_mps must be a finite number > 0"),
-        ({"instruction": "  "}, "instruction must not be empty"),
+        ({"instruction": "  "}, "the instruction is empty"),
+        ({"instruction": "go " * 70}, "210 characters, more than 200"),
+        ({"instruction": "go\nnow"}, r"control characters \('\\n'\)"),
         ({"max_actions": 5}, "1 to 4 actions; got max_actions=5"),
     ],
 )

@@ -25,10 +25,12 @@ class SlowPolicy:
     def __init__(self, clock: Clock, latency_s: float, text: str = "forward_0.2_3.0s") -> None:
         self.clock, self.latency_s, self.text = clock, latency_s, text
         self.frames: list[int] = []
+        self.instructions: list[str] = []
         self.fail = False
 
     def predict(self, image, instruction):
         self.frames.append(int(image[0, 0, 0]))
+        self.instructions.append(instruction)
         self.clock.now += self.latency_s
         if self.fail:
             raise RuntimeError("the policy broke")
@@ -59,7 +61,7 @@ def setup(execution="latency_aware", latency_s=1.0, max_frame_age_s=2.0, text="f
         policy,
         executor,
         decode,
-        lambda: "drive to the red cylinder",
+        "drive to the red cylinder",
         clock,
         max_frame_age_s,
         warn=lambda kind, text: warnings.append((kind, text)),
@@ -172,6 +174,40 @@ def test_a_disabled_worker_takes_no_frame_and_drops_an_answer_that_finishes_afte
     policy.predict = disable_mid_query
     assert worker.step() is None and worker.counts["dropped_disabled"] == 1
     assert executor.command().linear_x == 0.0
+
+
+def test_a_new_instruction_stops_the_old_chunk_and_drops_an_answer_to_the_old_one():
+    clock, executor, policy, worker, _, _ = setup(execution="replace_on_arrival")
+    worker.offer(frame(1), clock.now)
+    worker.step()
+    assert executor.command().linear_x == 0.2
+    worker.set_instruction("drive to the blue cylinder")
+    assert executor.command().linear_x == 0.0, "the chunk planned for red stops"
+
+    def switch_mid_query(image, instruction, predict=policy.predict):
+        worker.set_instruction("drive to the green cylinder")
+        return predict(image, instruction)
+
+    policy.predict = switch_mid_query
+    worker.offer(frame(2), clock.now)
+    assert worker.step() is None and worker.counts["dropped_old_instruction"] == 1
+    assert executor.command().linear_x == 0.0, "an answer to blue never moves the robot"
+    del policy.predict
+    worker.offer(frame(3), clock.now)
+    assert worker.step().executed
+    assert policy.instructions[-1] == "drive to the green cylinder"
+
+
+def test_without_a_valid_instruction_no_frame_is_taken_and_the_robot_stands():
+    clock, executor, policy, worker, _, _ = setup(execution="replace_on_arrival")
+    worker.offer(frame(1), clock.now)
+    worker.step()
+    worker.set_instruction(None)
+    assert executor.command().linear_x == 0.0 and worker.instruction is None
+    worker.offer(frame(2), clock.now)
+    assert worker.step() is None and policy.frames == [1]
+    worker.set_instruction("drive to the red cylinder")
+    assert worker.step().executed and policy.frames == [1, 2]
 
 
 def test_a_policy_exception_stops_the_robot_and_the_worker_goes_on():
