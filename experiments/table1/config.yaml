@@ -6,7 +6,7 @@ latency:            # SmolVLM-256M architecture with RANDOM weights (latency doe
   warmup: 2
   repeats: 10
   backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8, torch-int8-openvino]
-  mmproj_type: bf16 # x86 with AVX512_BF16 computes it in bf16 (the Pi export keeps f16: docs/backends.md)
+  mmproj_type: auto # the GGUF tower chosen for this CPU: bf16 with bf16 dot products, else f16
 stability:          # the trained tiny policy: agreement with fp32, parse failures without grammar
   checkpoint: runs/train/tiny_sim/merged
   dataset: runs/data/sim_default
@@ -15,7 +15,7 @@ stability:          # the trained tiny policy: agreement with fp32, parse failur
   warmup: 1
   repeats: 3
   backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8, torch-int8-openvino]
-  mmproj_type: bf16
+  mmproj_type: auto
 small_image:        # the same architecture saved for 256 px frames (16 image tokens): the project's bar
   arch: smolvlm-256m
   image_size: 256

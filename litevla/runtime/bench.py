@@ -23,7 +23,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -32,13 +32,13 @@ import numpy as np
 from litevla.actions import check_max_actions
 from litevla.config import ConfigError, add_config_arguments, check_choices, load_config
 from litevla.data.split import validation_frames
-from litevla.edge.export import ExportConfig, MmprojType, QuantType, export_gguf, gguf_bytes
-from litevla.hardware import openvino_kernels, torch_kernels
+from litevla.edge.export import ExportConfig, QuantType, export_gguf, gguf_bytes
+from litevla.hardware import cpu_flags, openvino_kernels, torch_kernels
 from litevla.model.loading import load_model, saved_image_side, set_image_size
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
 from litevla.policy_spec import POLICY_FILE, PolicyFileError, read_policy_spec
 from litevla.runs import LATENCY_WORK
-from litevla.runtime.config import BACKENDS, Backend, PolicyConfig
+from litevla.runtime.config import BACKENDS, Backend, PolicyConfig, recommended_backend
 
 PHASES = ("preprocess", "vision", "prefill", "decode")
 NEW_TOKENS = 10
@@ -230,11 +230,11 @@ class BenchConfig:
     gguf_quant: QuantType = "Q4_0"
     gguf_hybrid: bool = True
     """Keep the GGUF's output tensor at F32 (the hybrid); False quantizes it too (full)."""
-    mmproj_type: MmprojType = "bf16"
-    """The GGUF vision tower's precision. On x86 CPUs with AVX512_BF16, llama.cpp's tower
-    computes bf16 weights with bf16 dot products and f16 weights at about fp32 speed
-    (docs/backends.md); the export's default stays f16 for ARM boards, where ggml's bf16 dot
-    product has no NEON kernel."""
+    mmproj_type: Literal["auto", "f16", "bf16", "f32", "q8_0"] = "auto"
+    """The GGUF vision tower's precision; ``auto`` takes the one chosen for this CPU
+    (:func:`~litevla.runtime.config.recommended_backend`: bf16 with bf16 dot products, else
+    f16). The export's own default stays f16 for ARM boards, where ggml's bf16 dot product has
+    no NEON kernel."""
     bnb_bf16_repack: bool = False
     max_actions: int = 0
     """Most actions per answer (``PolicyConfig.max_actions``), for the timing and the
@@ -289,8 +289,10 @@ def measure(config: BenchConfig) -> dict[str, Any]:
     if config.image_size and config.image_size != saved_image_side(checkpoint):
         work = work / f"{config.image_size}px"
         checkpoint = _at_size(checkpoint, config.image_size, work / checkpoint.name)
+    choice = recommended_backend(cpu_flags())
+    mmproj_type = choice.mmproj_type if config.mmproj_type == "auto" else config.mmproj_type
     export = ExportConfig(
-        quant=config.gguf_quant, hybrid=config.gguf_hybrid, mmproj_type=config.mmproj_type
+        quant=config.gguf_quant, hybrid=config.gguf_hybrid, mmproj_type=mmproj_type
     )
     folders = _prepare(checkpoint, backends, work, export)
     side = saved_image_side(checkpoint)
@@ -335,7 +337,8 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         "peaks_gflops": peaks,
         "gflop_per_query": flops / 1e9,
         "gguf": f"{config.gguf_quant} {'hybrid' if config.gguf_hybrid else 'full'}, "
-        f"mmproj {config.mmproj_type}",
+        f"mmproj {mmproj_type}",
+        "recommended": asdict(choice),
         "bnb_bf16_repack": config.bnb_bf16_repack,
         "max_actions": max_actions,
         "frames": config.frames if config.dataset else 0,
@@ -407,6 +410,11 @@ def print_table(measured: dict[str, Any]) -> None:
         print(f"llama.cpp kernels (gguf): {meta['llama_cpp_kernels']}")
     for name, (answer, tokens) in measured["answers"].items():
         print(f"{name}: answer {answer!r} ({tokens} tokens)")
+    choice = meta["recommended"]
+    print(
+        f"recommended on this CPU: {choice['backend']}, GGUF tower {choice['mmproj_type']} "
+        f"(timed here: {meta['gguf']}): {choice['why']}"
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -24,6 +24,38 @@ compiled by OpenVINO.
 hybrid). ``bnb-nf4``: every linear in NF4. ``gguf``: llama-cpp-python, no torch."""
 
 
+BF16_FLAGS = ("avx512_bf16", "amx_bf16")
+"""CPU flags of bf16 dot products: without one, bf16 compute is emulated and slower than fp32."""
+
+
+@dataclass(frozen=True)
+class BackendChoice:
+    """The backend to deploy on a CPU, the GGUF vision tower's precision there, and why."""
+
+    backend: Backend
+    mmproj_type: Literal["bf16", "f16"]
+    why: str
+
+
+def recommended_backend(flags: str) -> BackendChoice:
+    """What to run on a CPU with matmul ``flags`` (:func:`litevla.hardware.cpu_flags`).
+
+    With bf16 dot products, ``torch-int8-openvino`` (int8 weights computed in bf16, the tower
+    compiled by OpenVINO) and a bf16 GGUF tower. Without, every bf16 path is emulated:
+    ``torch-int8`` and ``torch-bf16`` run slower than fp32, so the choice is ``gguf``, whose
+    Q4_0 text model uses integer dot products, with an f16 tower.
+    """
+    present = set(flags.split())
+    if bf16 := sorted(present & set(BF16_FLAGS)):
+        why = f"the CPU has bf16 dot products ({' '.join(bf16)})"
+        return BackendChoice("torch-int8-openvino", "bf16", why)
+    why = (
+        f"the CPU has no bf16 dot products (flags: {flags or 'none'}), so bf16 compute is "
+        "emulated; llama.cpp's Q4_0 kernels use integer dot products"
+    )
+    return BackendChoice("gguf", "f16", why)
+
+
 @dataclass(frozen=True)
 class PolicyConfig:
     """Which backend runs which checkpoint, and how it decodes."""

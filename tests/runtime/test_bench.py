@@ -95,3 +95,15 @@ def test_the_plan_length_is_the_policys_unless_given_and_never_contradicts_it(tm
     assert plan_length(BenchConfig(max_actions=2), tmp_path) == 2
     with pytest.raises(PolicyFileError, match="max_actions=1 contradicts"):
         plan_length(BenchConfig(max_actions=1), tmp_path)
+
+
+def test_the_backend_and_the_gguf_tower_are_chosen_by_the_cpus_bf16_support():
+    from litevla.runtime.config import recommended_backend
+
+    amx = recommended_backend("avx2 avx512f avx512_vnni avx512_bf16 amx_bf16 amx_int8")
+    assert (amx.backend, amx.mmproj_type) == ("torch-int8-openvino", "bf16")
+    assert "amx_bf16 avx512_bf16" in amx.why
+    for flags in ("avx2", "avx2 avx512f avx512_vnni", "unknown", ""):
+        choice = recommended_backend(flags)
+        assert (choice.backend, choice.mmproj_type) == ("gguf", "f16"), flags
+        assert "no bf16 dot products" in choice.why
