@@ -159,9 +159,10 @@ def write_model_card(run: Path) -> Path:
             f"- Plot: `{folder.relative_to(run)}/trajectories.png`",
             "",
         ]
-    if not evaluated:
+    if not evaluated and not benchmark:
         lines += [
-            f"Closed-loop results appear here after `litevla eval sim --policy {run / 'merged'}`.",
+            "Closed-loop results appear here once a committed benchmark result names this "
+            f"policy's sha256 (`litevla eval suite --policy {run / 'merged'} --split dev`).",
             "",
         ]
     card = run / "MODEL_CARD.md"

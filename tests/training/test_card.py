@@ -63,7 +63,7 @@ def test_card_names_the_base_weights_and_every_evaluated_colour(tmp_path):
     assert "- This policy: policy on blue" in card
     assert card.index("target red") < card.index("target blue")
     assert "and the embedding and head rows of SmolVLM's added tokens;" in card
-    assert "appear here after" not in card
+    assert "appear here once" not in card
 
 
 def test_the_benchmark_replaces_the_old_arenas_and_only_for_the_same_weights(tmp_path, monkeypatch):
@@ -101,5 +101,6 @@ def test_the_benchmark_replaces_the_old_arenas_and_only_for_the_same_weights(tmp
     assert "  - reach: success 3/10 (30%, 95% CI 10%-60%)" in card
     assert "baselines on the same episodes: operator 30%" in card
     assert "held-out arenas 1000-1019" not in card and "other weights" not in card
+    assert "appear here once" not in card, "no call for results beside the benchmark's"
     (merged / "model.safetensors").write_bytes(b"retrained")
     assert "**measured on other weights**" in write_model_card(run).read_text()
