@@ -105,13 +105,11 @@ train-smollm2: setup
 	$(VENV)/bin/litevla train --recipe instruction
 	$(VENV)/bin/litevla train --recipe instruction-smollm2
 
-# Table 1: latency/memory on the SmolVLM-256M architecture (random weights), stability on the
-# trained tiny policy (trained first when missing), then stability on the released SmolLM2
-# weights inside SmolVLM-256M and on the SmolLM2 policy (trained first when missing). Writes
-# experiments/table1/RESULTS.md and RESULTS_real_weights.md.
+# Table 1, no training: latency/memory on the SmolVLM-256M architecture (random weights),
+# stability on the shipped default policy, then stability on the released SmolLM2 weights
+# inside SmolVLM-256M and, once `make train-smollm2` has built it, on the SmolLM2 policy.
+# Writes experiments/table1/results/ (committed), RESULTS.md and RESULTS_real_weights.md.
 reproduce-table1: setup
-	$(VENV)/bin/litevla train --recipe default
-	$(VENV)/bin/litevla train --recipe instruction-smollm2
 	$(PY) -m experiments.table1.run
 	$(PY) -m experiments.table1.real_weights
 

@@ -8,7 +8,7 @@ latency:            # SmolVLM-256M architecture with RANDOM weights (latency doe
   backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8, torch-int8-openvino]
   mmproj_type: auto # the GGUF tower chosen for this CPU: bf16 with bf16 dot products, else f16
 stability:          # the trained tiny policy: agreement with fp32, parse failures without grammar
-  checkpoint: runs/train/tiny_sim/merged
+  checkpoint: experiments/checkpoints/default   # the shipped default policy: no training needed
   dataset: runs/data/sim_default
   frames: 200
   threads: 2
