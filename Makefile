@@ -123,9 +123,12 @@ reproduce: reproduce-table1
 	$(PY) -m paper.ledger
 
 # The shipped checkpoints again on the first 10 episodes per family of the benchmark's test
-# split, against the committed results (experiments/benchmark/verify.py): one line per result.
+# split, and Table 1's stability rows on the shipped default, against the committed results
+# (experiments/*/verify.py): one line per result, failing if any does not hold.
 verify: setup
-	$(PY) -m experiments.benchmark.verify
+	$(PY) -m experiments.benchmark.verify; benchmark=$$?; \
+	  $(PY) -m experiments.table1.verify; table1=$$?; \
+	  test $$benchmark -eq 0 -a $$table1 -eq 0
 
 clean:
 	rm -rf runs build dist *.egg-info .pytest_cache .ruff_cache

@@ -98,3 +98,33 @@ def test_the_deployment_bars_need_speed_size_agreement_and_a_fast_small_image():
     assert run(2.5, 0.26, 0.99, 1.3, small_s=0.21) == ["not met", "not met", "not met"]
     assert run(1.9, 0.24, 0.99, 1.1)[0] == "not met"
     assert run(2.5, 0.24, 0.97, 1.1)[0] == "not met"
+
+
+def test_verify_holds_a_stability_row_only_within_tolerance(tmp_path, monkeypatch, capsys):
+    import json
+
+    import pytest
+
+    from experiments.table1 import verify
+
+    def section(agreement, failures):
+        rows = [{"backend": "torch", "agreement": 1.0, "raw_parse_failures": 0.0}]
+        rows.append({"backend": "gguf", "agreement": agreement, "raw_parse_failures": failures})
+        return {"stability": {"rows": rows}}
+
+    committed = tmp_path / "results.json"
+    committed.write_text(json.dumps(section(0.99, 0.0)))
+    monkeypatch.setattr(verify, "RESULTS", committed)
+    monkeypatch.setattr("litevla.recipe.ensure_dataset", lambda recipe: None)
+    measured = {"now": section(0.98, 0.01)}
+    monkeypatch.setattr("litevla.runtime.bench.measure", lambda config: measured["now"])
+    with pytest.raises(SystemExit) as exit_info:
+        verify.main()
+    assert (
+        exit_info.value.code == 0
+        and "gguf: agreement 98.0% against 99.0%" in capsys.readouterr().out
+    )
+    measured["now"] = section(0.95, 0.0)
+    with pytest.raises(SystemExit) as exit_info:
+        verify.main()
+    assert exit_info.value.code == 1 and "DOES NOT HOLD" in capsys.readouterr().out
