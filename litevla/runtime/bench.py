@@ -38,7 +38,13 @@ from litevla.model.loading import load_model, saved_image_side, set_image_size
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
 from litevla.policy_spec import POLICY_FILE, PolicyFileError, read_policy_spec
 from litevla.runs import LATENCY_WORK
-from litevla.runtime.config import BACKENDS, Backend, PolicyConfig, recommended_backend
+from litevla.runtime.config import (
+    BACKENDS,
+    Backend,
+    PolicyConfig,
+    bf16_flags,
+    recommended_backend,
+)
 
 PHASES = ("preprocess", "vision", "prefill", "decode")
 NEW_TOKENS = 10
@@ -289,14 +295,17 @@ def measure(config: BenchConfig) -> dict[str, Any]:
     if config.image_size and config.image_size != saved_image_side(checkpoint):
         work = work / f"{config.image_size}px"
         checkpoint = _at_size(checkpoint, config.image_size, work / checkpoint.name)
-    choice = recommended_backend(cpu_flags())
+    flags = cpu_flags()
+    choice = recommended_backend(flags)
     mmproj_type = choice.mmproj_type if config.mmproj_type == "auto" else config.mmproj_type
     export = ExportConfig(
         quant=config.gguf_quant, hybrid=config.gguf_hybrid, mmproj_type=mmproj_type
     )
     folders = _prepare(checkpoint, backends, work, export)
     side = saved_image_side(checkpoint)
-    peaks = {d: matmul_peak_gflops(d, config.threads) for d in ("float32", "bfloat16")}
+    peaks = {"float32": matmul_peak_gflops("float32", config.threads)}
+    if bf16_flags(flags):  # emulated bf16 would take minutes to say that it is slow
+        peaks["bfloat16"] = matmul_peak_gflops("bfloat16", config.threads)
     results = {}
     for backend in backends:
         job = {
@@ -379,8 +388,12 @@ def print_table(measured: dict[str, Any]) -> None:
         f"\n{meta['source']} ({weights}), {meta['side']} px, {meta['threads']} threads, "
         f"{meta['repeats']} timed queries after {meta['warmup']} warm-up; matmul peak "
         f"fp32 {meta['peaks_gflops']['float32']:.0f} GFLOP/s, bf16 "
-        f"{meta['peaks_gflops']['bfloat16']:.0f} GFLOP/s; ~{meta['gflop_per_query']:.2f} "
-        "GFLOP per query"
+        + (
+            f"{meta['peaks_gflops']['bfloat16']:.0f} GFLOP/s"
+            if "bfloat16" in meta["peaks_gflops"]
+            else "not measured (no bf16 dot products)"
+        )
+        + f"; ~{meta['gflop_per_query']:.2f} GFLOP per query"
     )
     width = max(len("backend"), *(len(row["backend"]) for row in measured["rows"]))
     print(

@@ -28,6 +28,11 @@ BF16_FLAGS = ("avx512_bf16", "amx_bf16")
 """CPU flags of bf16 dot products: without one, bf16 compute is emulated and slower than fp32."""
 
 
+def bf16_flags(flags: str) -> list[str]:
+    """Which of :data:`BF16_FLAGS` a CPU with matmul ``flags`` has (none: bf16 is emulated)."""
+    return sorted(set(flags.split()) & set(BF16_FLAGS))
+
+
 @dataclass(frozen=True)
 class BackendChoice:
     """The backend to deploy on a CPU, the GGUF vision tower's precision there, and why."""
@@ -45,8 +50,7 @@ def recommended_backend(flags: str) -> BackendChoice:
     ``torch-int8`` and ``torch-bf16`` run slower than fp32, so the choice is ``gguf``, whose
     Q4_0 text model uses integer dot products, with an f16 tower.
     """
-    present = set(flags.split())
-    if bf16 := sorted(present & set(BF16_FLAGS)):
+    if bf16 := bf16_flags(flags):
         why = f"the CPU has bf16 dot products ({' '.join(bf16)})"
         return BackendChoice("torch-int8-openvino", "bf16", why)
     why = (
