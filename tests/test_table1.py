@@ -116,8 +116,10 @@ def test_verify_holds_a_stability_row_only_within_tolerance(tmp_path, monkeypatc
     committed.write_text(json.dumps(section(0.99, 0.0)))
     monkeypatch.setattr(verify, "RESULTS", committed)
     monkeypatch.setattr("litevla.recipe.ensure_dataset", lambda recipe: None)
-    measured = {"now": section(0.98, 0.01)}
-    monkeypatch.setattr("litevla.runtime.bench.measure", lambda config: measured["now"])
+    measured = {"now": section(0.98, 0.01)}  # measure() returns the one section it ran
+    monkeypatch.setattr(
+        "litevla.runtime.bench.measure", lambda config: measured["now"]["stability"]
+    )
     with pytest.raises(SystemExit) as exit_info:
         verify.main()
     assert (

@@ -32,7 +32,7 @@ def main() -> None:
     section = yaml.safe_load((HERE / "config.yaml").read_text())["stability"]
     ensure_dataset(RECIPES["default"].dataset)  # the frames scored (the default dataset's)
     config = replace(bench_config(section), warmup=0, repeats=1)
-    measured = by_backend(measure(config), "stability")
+    measured = {row["backend"]: row for row in measure(config)["rows"]}  # one section's
     held = []
     for backend, old in committed.items():
         new = measured.get(backend)
