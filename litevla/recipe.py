@@ -123,12 +123,18 @@ class Recipe:
             return self.train.out
         return self.train.out.with_name(self.round_dataset(k).name)
 
+    def round_seed(self, k: int) -> int:
+        """The seed of round ``k``'s fine-tuning: ``train.seed`` for the last round, else
+        ``rounds_seed`` where given."""
+        if k == self.dagger_rounds or self.rounds_seed is None:
+            return self.train.seed
+        return self.rounds_seed
+
     def up_to(self, k: int) -> Recipe:
         """The recipe that stops after round ``k``: its policy is this one's round ``k``."""
         if k == self.dagger_rounds:
             return self
-        seed = self.train.seed if self.rounds_seed is None else self.rounds_seed
-        train = replace(self.train, out=self.round_run(k), seed=seed)
+        train = replace(self.train, out=self.round_run(k), seed=self.round_seed(k))
         return replace(self, dagger_rounds=k, train=train, rounds_seed=None)
 
 
@@ -166,9 +172,10 @@ def ensure_tiny_base(config: TrainConfig, accelerator: Any) -> Path:
     """The pre-trained tiny base in ``config.pretrain.out``, made unless current."""
     from litevla.training.tiny_base import pretrain_tiny_base
 
-    _single_process(accelerator, config.pretrain.out)
+    inputs = to_json(config.pretrain)
+    _single_process(accelerator, config.pretrain.out, inputs)
     build = lambda: pretrain_tiny_base(config, accelerator)  # noqa: E731
-    return built(config.pretrain.out, to_json(config.pretrain), build, "the pre-trained tiny base")
+    return built(config.pretrain.out, inputs, build, "the pre-trained tiny base")
 
 
 def ensure_smollm2_sim_base(config: TrainConfig, accelerator: Any) -> Path:
@@ -177,17 +184,21 @@ def ensure_smollm2_sim_base(config: TrainConfig, accelerator: Any) -> Path:
     from litevla.model.smolvlm import init_smollm2_sim
 
     tiny_base = ensure_tiny_base(config, accelerator)
-    _single_process(accelerator, SMOLLM2_SIM_BASE_DIR)
     inputs = {"tiny_base": made_from(tiny_base), "seed": config.seed}
+    _single_process(accelerator, SMOLLM2_SIM_BASE_DIR, inputs)
     build = lambda: init_smollm2_sim(SMOLLM2_SIM_BASE_DIR, tiny_base, config.seed)  # noqa: E731
     return built(SMOLLM2_SIM_BASE_DIR, inputs, build, "the SmolLM2 base")
 
 
-def _single_process(accelerator: Any, folder: Path) -> None:
-    if accelerator.num_processes > 1 and not (folder / MADE_FROM).exists():
+def _single_process(accelerator: Any, folder: Path, inputs: Any) -> None:
+    """Refuse a multi-process run whose ``folder`` is not current: every process would
+    build it at once."""
+    record = folder / MADE_FROM
+    current = record.exists() and json.loads(record.read_text()) == inputs
+    if accelerator.num_processes > 1 and not current:
         raise RuntimeError(
-            f"{folder} is not built; run `litevla train` once in a single process (it builds "
-            "it first)"
+            f"{folder} is not built for this config; run `litevla train` once in a single "
+            "process (it builds it first)"
         )
 
 
@@ -206,15 +217,16 @@ def train_policy(config: TrainConfig) -> dict[str, Any]:
 
     from litevla.training.train import train
 
+    accelerator = Accelerator(cpu=config.cpu)
     if config.dataset == DEFAULT_DATASET:
-        ensure_dataset(DatasetRecipe())
+        with accelerator.main_process_first():  # the others then find it built
+            ensure_dataset(DatasetRecipe())
     elif not (config.dataset / "samples.parquet").exists():
         raise FileNotFoundError(
             f"{config.dataset} is not a prepared dataset (no samples.parquet); record one with "
             f"`litevla sim record --out {config.dataset}` and run `litevla data prepare "
             f"{config.dataset}`, or train a recipe (`litevla train --recipe NAME`)"
         )
-    accelerator = Accelerator(cpu=config.cpu)
     return train(config, base_for(config, accelerator), accelerator)
 
 
@@ -261,12 +273,11 @@ def build(recipe: Recipe) -> Path:
     for k in range(recipe.dagger_rounds + 1):
         if k:
             ensure_round(recipe, k, run)
-        seed = recipe.train.seed if k == recipe.dagger_rounds else recipe.rounds_seed
         config = replace(
             recipe.train,
             dataset=recipe.round_dataset(k),
             out=recipe.round_run(k),
-            seed=recipe.train.seed if seed is None else seed,
+            seed=recipe.round_seed(k),
         )
         run = ensure_policy(config)
     return run

@@ -130,6 +130,7 @@ def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_changes(tmp_path, m
     other = replace(config, pretrain=replace(PretrainStageConfig(), vision_steps=10))
     recipe.ensure_smollm2_sim_base(other, accelerator)
     assert len(built_bases) == 2
-    (recipe.SMOLLM2_SIM_BASE_DIR / MADE_FROM).unlink()
+    two = type("Two", (), {"num_processes": 2})()
+    recipe.ensure_smollm2_sim_base(other, two)  # current: every process may reuse it
     with pytest.raises(RuntimeError, match="single process"):
-        recipe.ensure_smollm2_sim_base(config, type("Two", (), {"num_processes": 2})())
+        recipe.ensure_smollm2_sim_base(config, two)  # stale: each process would build it

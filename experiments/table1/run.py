@@ -19,7 +19,7 @@ from typing import Any
 
 import yaml
 
-from experiments.claims import Claim, not_run, results_dir
+from experiments.claims import Claim, committed_results, not_run, results_dir
 from litevla.figures import saved_figure
 from litevla.hardware import cpu_name
 
@@ -50,11 +50,8 @@ CLAIM_IDS = (
 
 
 def with_real_weights(results: dict[str, Any]) -> dict[str, Any]:
-    """``results`` as :func:`claims` takes them, with the committed real-weight rows if any."""
-    real = RESULTS.with_name("real_weights.json")
-    return {"results": results} | (
-        {"real_weights": json.loads(real.read_text())} if real.exists() else {}
-    )
+    """``results`` as :func:`claims` takes them, beside the committed real-weight rows if any."""
+    return committed_results("table1") | {"results": results}
 
 
 def hardware(results: dict[str, Any]) -> str:
