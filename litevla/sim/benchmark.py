@@ -53,9 +53,8 @@ from litevla.sim.suite import (
     SUITE_VERSION,
     Episode,
     SuiteConfig,
-    visible,
 )
-from litevla.sim.world import zone_gaps
+from litevla.sim.world import visible, zone_gaps
 
 BASELINES = ("stop", "nearest", "operator")
 BASELINE_PREFIX = "baseline:"

@@ -13,11 +13,13 @@ a choice the camera frame cannot foresee is label noise to a policy that sees on
 import heapq
 import itertools
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 
+from litevla.config import check_choices
 from litevla.sim.robot import TurtleBotSim
-from litevla.sim.world import Arena, obstacle_distance, wrap_angle
+from litevla.sim.world import Arena, in_field_of_view, obstacle_distance, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,16 @@ class OperatorConfig:
     """Rate (1/s) of hesitation pauses while driving."""
     hesitation_s: tuple[float, float] = (0.4, 1.2)
     """Range (s) of a hesitation pause's length, drawn uniformly."""
+    search_turn: Literal["shorter", "left"] = "shorter"
+    """How the operator turns before it has first seen the target. ``shorter``: towards it,
+    the shorter way, as its privileged state allows (the benchmark's upper bound). ``left``:
+    to the left until the target is within the camera's field of view, as a person at the
+    camera would search. Only ``left`` can be imitated from the camera: under ``shorter``, a
+    frame without the target says left or right by where the target is, which it cannot
+    show."""
+
+    def __post_init__(self) -> None:
+        check_choices(self)
 
 
 def clearance_grid(
@@ -240,6 +252,7 @@ class Operator:
         self.backing_off_target = False
         self.pause_until_s = 0.0
         self.hold_until_s: float | None = None
+        self.sighted = config.search_turn == "shorter"  # whether it has seen the target yet
 
     @property
     def done(self) -> bool:
@@ -285,6 +298,13 @@ class Operator:
             del self.waypoints[: seen[-1]]
         goal_x, goal_y = self.waypoints[0]
         error = wrap_angle(np.arctan2(goal_y - pose.y, goal_x - pose.x) - pose.yaw)
+        if not self.sighted:
+            view = (pose.x, pose.y, pose.yaw)
+            index = self.arena.target_index
+            self.sighted = in_field_of_view(self.arena, view, index, self.sim.config)
+            if not self.sighted:
+                self.turn_direction = 0
+                return 0.0, cfg.fast_turn_radps
         if self.turn_direction == 0:
             if abs(error) > cfg.turn_above_rad:
                 self.turn_direction = 1 if error > 0 else -1

@@ -28,8 +28,13 @@ from litevla.sim.world import (
     Arena,
     SimConfig,
     box_distance,
+    half_view_rad,
+    in_field_of_view,
+    in_view,
     make_room,
     obstacle_distance,
+    sight,
+    visible,
     wrap_angle,
     zone_gaps,
 )
@@ -113,49 +118,6 @@ class Episode:
         return replace(self, arena=replace(self.arena, target_index=index))
 
 
-def half_view_rad(sim: SimConfig) -> float:
-    """Half the forward camera's horizontal field of view, in radians."""
-    half_fovy = np.deg2rad(sim.camera_fovy_deg) / 2
-    return float(np.arctan(np.tan(half_fovy) * sim.image_width / sim.image_height))
-
-
-CAMERA_AHEAD_M = 0.1
-"""The camera's distance ahead of the base centre (``arena_xml``)."""
-
-
-def sight(arena: Arena, pose: tuple[float, float, float], index: int) -> tuple[float, float, bool]:
-    """Cylinder ``index`` as the camera at ``pose`` sees it: bearing of its centre (rad, left
-    positive), its angular half-width (rad) and whether the line to it is clear of every box
-    and other cylinder (boxes are taller than the camera, so a box on the line hides it)."""
-    x, y, yaw = pose
-    cx, cy = x + CAMERA_AHEAD_M * np.cos(yaw), y + CAMERA_AHEAD_M * np.sin(yaw)
-    cylinder = arena.cylinders[index]
-    distance = float(np.hypot(cylinder.x - cx, cylinder.y - cy))
-    bearing = wrap_angle(float(np.arctan2(cylinder.y - cy, cylinder.x - cx)) - yaw)
-    half_width = float(np.arcsin(min(1.0, cylinder.radius / max(distance, 1e-9))))
-    t = np.linspace(0.0, 1.0 - cylinder.radius / max(distance, 1e-9), 32)
-    xs, ys = cx + t * (cylinder.x - cx), cy + t * (cylinder.y - cy)
-    blocked = any((box_distance(box, xs, ys) <= 0).any() for box in arena.boxes) or any(
-        (np.hypot(xs - other.x, ys - other.y) <= other.radius).any()
-        for k, other in enumerate(arena.cylinders)
-        if k != index
-    )
-    return bearing, half_width, not blocked
-
-
-def in_view(arena: Arena, pose: tuple[float, float, float], index: int, sim: SimConfig) -> bool:
-    """Whether cylinder ``index`` is wholly inside the camera's view and not hidden."""
-    bearing, half_width, clear = sight(arena, pose, index)
-    return clear and abs(bearing) + half_width <= half_view_rad(sim)
-
-
-def visible(arena: Arena, pose: tuple[float, float, float], sim: SimConfig) -> list[int]:
-    """Indices of the cylinders :func:`in_view`, nearest first."""
-    x, y, _ = pose
-    seen = [k for k in range(len(arena.cylinders)) if in_view(arena, pose, k, sim)]
-    return sorted(seen, key=lambda k: np.hypot(arena.cylinders[k].x - x, arena.cylinders[k].y - y))
-
-
 def _straight_way_clear(arena: Arena, x: float, y: float, clearance_m: float) -> bool:
     """Whether the segment from (x, y) to the target keeps ``clearance_m`` from every wall,
     box and other cylinder."""
@@ -201,10 +163,9 @@ def _start_ok(
         seen = visible(arena, pose, sim)
         want_not_nearest = (k // len(COLOURS)) % 10 < config.choose_not_nearest_per_10
         return len(seen) >= 2 and target in seen and (seen[0] != target) == want_not_nearest
-    bearing, half_width, _ = sight(arena, pose, target)  # obstacle
-    return (
+    return (  # obstacle
         gaps[target] >= config.obstacle_zone_gap_m
-        and abs(bearing) + half_width <= half_view_rad(sim)
+        and in_field_of_view(arena, pose, target, sim)
         and _box_beside_line(arena, x, y, config.obstacle_line_gap_m)
         and reachable(arena, x, y, radius)
     )

@@ -335,6 +335,56 @@ def wrap_angle(angle: float) -> float:
     return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
+def half_view_rad(sim: SimConfig) -> float:
+    """Half the forward camera's horizontal field of view, in radians."""
+    half_fovy = np.deg2rad(sim.camera_fovy_deg) / 2
+    return float(np.arctan(np.tan(half_fovy) * sim.image_width / sim.image_height))
+
+
+CAMERA_AHEAD_M = 0.1
+"""The camera's distance ahead of the base centre (``arena_xml``)."""
+
+
+def sight(arena: Arena, pose: tuple[float, float, float], index: int) -> tuple[float, float, bool]:
+    """Cylinder ``index`` as the camera at ``pose`` sees it: bearing of its centre (rad, left
+    positive), its angular half-width (rad) and whether the line to it is clear of every box
+    and other cylinder (boxes are taller than the camera, so a box on the line hides it)."""
+    x, y, yaw = pose
+    cx, cy = x + CAMERA_AHEAD_M * np.cos(yaw), y + CAMERA_AHEAD_M * np.sin(yaw)
+    cylinder = arena.cylinders[index]
+    distance = float(np.hypot(cylinder.x - cx, cylinder.y - cy))
+    bearing = wrap_angle(float(np.arctan2(cylinder.y - cy, cylinder.x - cx)) - yaw)
+    half_width = float(np.arcsin(min(1.0, cylinder.radius / max(distance, 1e-9))))
+    t = np.linspace(0.0, 1.0 - cylinder.radius / max(distance, 1e-9), 32)
+    xs, ys = cx + t * (cylinder.x - cx), cy + t * (cylinder.y - cy)
+    blocked = any((box_distance(box, xs, ys) <= 0).any() for box in arena.boxes) or any(
+        (np.hypot(xs - other.x, ys - other.y) <= other.radius).any()
+        for k, other in enumerate(arena.cylinders)
+        if k != index
+    )
+    return bearing, half_width, not blocked
+
+
+def in_field_of_view(
+    arena: Arena, pose: tuple[float, float, float], index: int, sim: SimConfig
+) -> bool:
+    """Whether cylinder ``index`` lies wholly inside the camera's field of view, hidden or not."""
+    bearing, half_width, _ = sight(arena, pose, index)
+    return abs(bearing) + half_width <= half_view_rad(sim)
+
+
+def in_view(arena: Arena, pose: tuple[float, float, float], index: int, sim: SimConfig) -> bool:
+    """Whether cylinder ``index`` is wholly inside the camera's view and not hidden."""
+    return sight(arena, pose, index)[2] and in_field_of_view(arena, pose, index, sim)
+
+
+def visible(arena: Arena, pose: tuple[float, float, float], sim: SimConfig) -> list[int]:
+    """Indices of the cylinders :func:`in_view`, nearest first."""
+    x, y, _ = pose
+    seen = [k for k in range(len(arena.cylinders)) if in_view(arena, pose, k, sim)]
+    return sorted(seen, key=lambda k: np.hypot(arena.cylinders[k].x - x, arena.cylinders[k].y - y))
+
+
 def make_arena(seed: int, config: SimConfig) -> Arena:
     """Draw a room, its episode target and the robot's start pose from `seed`."""
     arena, rng = _draw_room(seed, config)
@@ -463,7 +513,7 @@ def arena_xml(arena: Arena, config: SimConfig) -> str:
       <geom name="chassis" type="cylinder" size="{config.base_radius_m:.6g} 0.045" pos="0 0 0.06"
         mass="{config.base_mass_kg:.6g}" group="{ROBOT_GROUP}" rgba="0.2 0.2 0.22 1"/>
 {casters}
-      <camera name="front" pos="0.1 0 {config.camera_height_m:.6g}"
+      <camera name="front" pos="{CAMERA_AHEAD_M:.6g} 0 {config.camera_height_m:.6g}"
         fovy="{config.camera_fovy_deg:.6g}" xyaxes="0 -1 0 {_f(np.sin(pitch), 0, np.cos(pitch))}"/>
 {wheels}
     </body>

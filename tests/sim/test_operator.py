@@ -95,3 +95,34 @@ def test_the_path_ends_at_the_target_centre_not_its_grid_cell() -> None:
 def test_operator_holds_the_stop_at_the_end(drives: list[Drive]) -> None:
     hold_ticks = OperatorConfig().stop_hold_s * OperatorConfig().control_rate_hz
     assert all(d.labels["stop"] >= hold_ticks for d in drives if d.done)
+
+
+def test_a_searching_operator_turns_left_until_the_target_is_in_view_then_reaches_it() -> None:
+    # Under `shorter`, a search's first turn goes to the hidden target's side, which its frames
+    # cannot show; under `left` every turn before the target is in view goes left.
+    from litevla.sim.suite import SuiteConfig, family_seeds, make_episode
+    from litevla.sim.world import in_field_of_view
+
+    suite = SuiteConfig()
+    first_turns = {"shorter": Counter(), "left": Counter()}
+    for seed in family_seeds("dev", "search")[:8]:
+        episode = make_episode("search", seed, suite)
+        for rule in first_turns:
+            config = OperatorConfig(search_turn=rule)
+            sim = TurtleBotSim(episode.arena, suite.sim)
+            operator = Operator(sim, config, np.random.default_rng(seed))
+            seen = False
+            while not operator.done and sim.time_s < TIME_LIMIT_S:
+                pose = sim.pose()
+                view = (pose.x, pose.y, pose.yaw)
+                seen = seen or in_field_of_view(sim.arena, view, sim.arena.target_index, sim.config)
+                linear, angular = operator.command()
+                verb = label_from_velocity(linear, angular, 1 / config.control_rate_hz).verb
+                if sim.time_s == 0.0:
+                    first_turns[rule][verb] += 1
+                if rule == "left" and not seen:
+                    assert verb == "turn_left", (seed, sim.time_s, verb)
+                sim.step(linear, angular, 1 / config.control_rate_hz)
+            assert operator.done and sim.reached_target(), (seed, rule)
+    assert first_turns["left"] == Counter(turn_left=8)
+    assert first_turns["shorter"]["turn_right"] >= 2, first_turns["shorter"]

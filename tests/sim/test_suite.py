@@ -14,18 +14,21 @@ from litevla.sim.suite import (
     SPLIT_FIRST_SEED,
     TRAIN_FIRST_SEED,
     SuiteConfig,
-    box_distance,
     family_of,
     family_seeds,
-    half_view_rad,
     make_episode,
     room_seed,
-    sight,
     split_of,
     training_episodes,
-    visible,
 )
-from litevla.sim.world import obstacle_distance, zone_gaps
+from litevla.sim.world import (
+    box_distance,
+    half_view_rad,
+    obstacle_distance,
+    sight,
+    visible,
+    zone_gaps,
+)
 
 CONFIG = SuiteConfig()
 PER_FAMILY = 500
