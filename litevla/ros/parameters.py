@@ -98,8 +98,7 @@ class InferParameters:
     threads: int = 0
     """Inference threads; 0 takes every core but one. llama.cpp's and OpenMP's threads spin
     while they wait for each other, so on every core they fight the control timer, DDS and
-    the camera driver (or the simulator) for it: on 2 cores beside the sim bridge the tiny
-    GGUF policy's camera-to-decision time went from 30 ms (1 thread) to 118 ms (2)."""
+    the camera driver (or the simulator) for it; docs/ros.md has the measured difference."""
     image_size: int = 0
     max_actions: int = 0
     """Most actions one answer may list; 0 takes the policy's plan length (``policy.json``),

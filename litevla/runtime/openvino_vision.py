@@ -1,8 +1,8 @@
 """The vision tower compiled by OpenVINO, in place of transformers' (``torch-int8-openvino``).
 
-At 512 px the tower is three quarters of a query, and transformers runs it at a small fraction
-of the CPU's bf16 matmul peak; OpenVINO's CPU plugin runs the same graph about twice as fast
-(docs/backends.md). Only the tower moves: the connector and the language model stay torch, since
+At 512 px the tower is most of a query, and transformers runs it at a small fraction of the
+CPU's bf16 matmul peak; OpenVINO's CPU plugin runs the same graph faster where the CPU has
+bf16 (docs/backends.md has the figures). Only the tower moves: the connector and the language model stay torch, since
 decoding needs transformers' KV cache and the grammar's step function.
 
 The tower is converted from the int8 model itself (:func:`~litevla.runtime.torch_backend.
