@@ -27,7 +27,6 @@ from litevla.config import check_choices, to_json
 from litevla.data.prepare import PrepareConfig
 from litevla.runs import DEFAULT_DATASET, RUNS, SMOLLM2_SIM_BASE_DIR
 from litevla.sim.dagger import RecoveryConfig
-from litevla.sim.operator import OperatorConfig
 from litevla.sim.record import RecordConfig
 from litevla.sim.suite import SuiteConfig
 from litevla.training.config import (
@@ -307,26 +306,18 @@ SUITE_DATASET = DatasetRecipe(
     out=RUNS / "data" / "sim_suite",
     source="suite",
     episodes=64,
-    record=RecordConfig(
-        sim=SuiteConfig().sim,
-        operator=OperatorConfig(search_turn="left"),
-        camera_hz=5.0,
-        show_progress=False,
-    ),
+    record=RecordConfig(sim=SuiteConfig().sim, camera_hz=5.0, show_progress=False),
 )
 """64 episodes of each benchmark family (16 per colour), frames at 5 Hz: the operator's
 episodes there run about three times as long as the default arenas', and frames 0.1 s apart
-add little but training time. The operator searches to the left (``OperatorConfig.search_turn``),
-so that a frame without the target has one answer."""
-INSTRUCTION_TRAIN = replace(TrainConfig(), optim=OptimConfig(epochs=3.0), hflip_prob=0.0)
-"""The tiny base on the suite, unflipped: a flip would turn the left search into a right one
-on frames that show no target, undoing the one answer the operator gives them."""
+add little but training time. The operator turns the shorter way to a target out of view;
+searching to the left (``OperatorConfig.search_turn``) without flips did worse on ``dev``
+(docs/notes.md)."""
 SMOLLM2_TRAIN = TrainConfig(
     base=SMOLLM2_SIM_BASE,
     lora=LoraConfig(train_added_tokens=True),
     optim=OptimConfig(epochs=2.0, batch_size=8, lr=5e-4, warmup_steps=50),
     eval_batch_size=16,
-    hflip_prob=0.0,
 )
 """SmolLM2-135M-Instruct's released weights behind the tiny base's tower: the paper's adapters
 on the language model, the tower, connector and SmolVLM's added token rows in full."""
@@ -339,7 +330,9 @@ RECIPES: dict[str, Recipe] = {
         dagger_rounds=2,
         recovery=RecoveryConfig(count=150, latencies_s=SWEEP_LATENCIES_S),
     ),
-    "instruction": _recipe(SUITE_DATASET, "tiny_suite", INSTRUCTION_TRAIN),
+    "instruction": _recipe(
+        SUITE_DATASET, "tiny_suite", replace(TrainConfig(), optim=OptimConfig(epochs=3.0))
+    ),
     "instruction-smollm2": _recipe(SUITE_DATASET, "smollm2_suite", SMOLLM2_TRAIN),
 }
 """The named recipes: ``default`` (the embedded policy, one action per answer), ``plan`` (the
