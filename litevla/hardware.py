@@ -61,6 +61,19 @@ def host_id(cpuinfo: Path = CPUINFO) -> str:
     )
 
 
+def environment(packages: tuple[str, ...] = ()) -> dict[str, object]:
+    """Where and when a result was measured: the host by its one id, the UTC minute and the
+    versions of ``packages`` (installed distributions)."""
+    from datetime import UTC, datetime
+    from importlib.metadata import version
+
+    return {
+        "host": host_id(),
+        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "versions": {package: version(package) for package in packages},
+    }
+
+
 def git_revision() -> str:
     """The checkout's commit, with ``-dirty`` when files differ from it; "unknown" outside git."""
     try:

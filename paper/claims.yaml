@@ -12,7 +12,7 @@
 - id: memory-saving
   claim: The hybrid NF4 design uses about 75% less memory than FP32
   where: Sec. I contributions, Figure 2 (experiments/figure2)
-  expected: 75% less (on the tiny policy's Table 1 row and on SmolVLM-256M with real SmolLM2 weights)
+  expected: 75% less weight memory (SmolVLM-256M with SmolLM2's released weights, Table 1's model)
 - id: nf4-unstable
   claim: Quantizing the projection head too makes outputs unstable; the hybrid stays stable
   where: Table I, Sec. IV

@@ -28,7 +28,7 @@ def table1_results():
                 row("gguf", 2.0, 380.0, 500.0),
             ],
         },
-        "environment": {"date": "today", "cpu": "test cpu"},
+        "environment": {"date": "today", "host": "test cpu (avx2; 2 cores)"},
     }
 
 
@@ -274,7 +274,7 @@ def test_instruction_results_give_every_colour_and_the_mean_over_colours(tmp_pat
     results = {
         "operator": {"red": cell(1.0, 0.0, 3.0), "blue": cell(1.0, 0.0, 3.5)},
         "policies": {"smollm2_sim": policy},
-        "environment": {"date": "today", "cpu": "cpu", "cores": 2, "arenas": "3000-3019"}
+        "environment": {"date": "today", "host": "cpu (avx2; 2 cores)", "arenas": "3000-3019"}
         | {"execution": "stop_and_wait"},
     }
     text = instruction.render(results).read_text()

@@ -28,7 +28,7 @@ def results(hybrid_s, nf4_s, hybrid_size, agreements):
     return {
         "latency": {"rows": latency, "meta": meta},
         "stability": {"rows": stability},
-        "environment": {"cpu": "a CPU", "date": "today"},
+        "environment": {"host": "a CPU (avx2; 2 cores)", "date": "today"},
     }
 
 
@@ -61,7 +61,6 @@ def test_a_claim_on_both_models_holds_only_where_both_show_it():
         ]
     }
     both = verdicts(results(1.1, 0.9, 0.25, (0.99, 0.80)), real)
-    assert both["memory-saving"] == "not reproduced", "64% on the real weights"
     assert both["nf4-unstable"] == "not reproduced", "a 1-point GGUF gap"
 
 
@@ -71,24 +70,28 @@ def test_table1_names_every_claim_it_bears_on_even_before_it_ran():
     assert {c.verdict for c in missing} == {"not run yet"}
 
 
-def test_the_deployment_bars_need_speed_size_agreement_and_a_fast_small_image():
+def test_the_deployment_bars_judge_the_backend_recommended_for_the_cpu():
     bars = yaml.safe_load((TABLE1 / "expected.yaml").read_text())["deployment"]
 
-    def run(speedup, size, agreement, gguf_s, small_s=0.15):
+    def run(speedup, size, agreement, gguf_s, small_s=0.15, rss=300.0, real=0.99):
+        recommended = {"backend": "gguf", "why": "no bf16"}
         latency = [
-            {"backend": bars["backend"], "speedup": speedup, "size_ratio": size, "median_s": 1.0},
-            {"backend": "torch-bf16", "median_s": 1.0},
-            {"backend": "gguf", "median_s": gguf_s},
+            {"backend": "torch", "median_s": 2.0, "peak_rss_mb": 1000.0},
+            {"backend": "torch-int8", "median_s": 1.0, "peak_rss_mb": 500.0},
+            {"backend": "gguf", "speedup": speedup, "size_ratio": size, "median_s": gguf_s}
+            | {"peak_rss_mb": rss},
         ]
-        stability = [{"backend": bars["backend"], "agreement": agreement}]
-        small = [{"backend": bars["backend"], "median_s": small_s, "min_s": small_s}]
+        stability = [{"backend": "gguf", "agreement": agreement}]
+        small = [{"backend": "gguf", "median_s": small_s, "min_s": small_s}]
+        text_rows = {"rows": [{"backend": "gguf-q4_0-hybrid", "agreement": real}]}
         verdicts = table1.deployment_verdicts(
             {
-                "latency": {"rows": latency},
+                "latency": {"rows": latency, "meta": {"recommended": recommended}},
                 "stability": {"rows": stability},
                 "small_image": {"rows": small, "meta": {"side": 256}},
             },
             bars,
+            text_rows if real is not None else None,
         )
         return [v[-1] for v in verdicts]
 
@@ -98,6 +101,9 @@ def test_the_deployment_bars_need_speed_size_agreement_and_a_fast_small_image():
     assert run(2.5, 0.26, 0.99, 1.3, small_s=0.21) == ["not met", "not met", "not met"]
     assert run(1.9, 0.24, 0.99, 1.1)[0] == "not met"
     assert run(2.5, 0.24, 0.97, 1.1)[0] == "not met"
+    assert run(2.5, 0.24, 0.99, 1.1, rss=450.0)[0] == "not met", "peak RSS 45% of fp32's"
+    assert run(2.5, 0.24, 0.99, 1.1, real=0.95)[0] == "not met", "real weights' next tokens"
+    assert run(2.5, 0.24, 0.99, 1.1, real=None)[0] == "not met", "real weights not scored"
 
 
 def test_verify_holds_a_stability_row_only_within_tolerance(tmp_path, monkeypatch, capsys):

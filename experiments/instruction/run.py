@@ -13,10 +13,8 @@ reported beside it. ``--render-only`` rewrites ``RESULTS.md`` from the saved res
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import replace
-from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -37,7 +35,7 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
     already in ``runs/`` for the same policy and settings are reused, so processes given
     different ``names`` share the work. Only a run of every policy writes the results."""
     from litevla.config import from_mapping, to_json
-    from litevla.hardware import cpu_name
+    from litevla.hardware import environment
     from litevla.recipe import RECIPES, build
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import EvalConfig
@@ -83,10 +81,7 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
             )
         results["policies"][name] = entry
         print(f"updated {write_model_card(train.out)}")
-    results["environment"] = {
-        "cpu": cpu_name(),
-        "cores": os.cpu_count(),
-        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+    results["environment"] = environment() | {
         "arenas": f"{seeds.start}-{seeds.stop - 1}",
         "execution": shared.executor.execution,
     }
@@ -154,7 +149,7 @@ def render(results: dict[str, Any]) -> Path:
     lines = [
         "# Instruction following on four colours (results)",
         "",
-        f"Run on {env['date']}: {env['cpu']}, {env['cores']} cores; arenas {env['arenas']} "
+        f"Run on {env['date']}: {env['host']}; arenas {env['arenas']} "
         "(held out), each colour the target in the same arenas; sim time, deterministic, "
         f"`{env['execution']}`, every answer at once. Cells: success / episodes with a "
         "collision / mean time to target over the successful episodes ('all': success / "

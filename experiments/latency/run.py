@@ -13,11 +13,9 @@ results.
 from __future__ import annotations
 
 import json
-import os
 import textwrap
 import time
 from dataclasses import replace
-from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -143,7 +141,7 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
     ``confirm_first_seeds``, at 0 s and at the checked latencies (:func:`confirm`)."""
     from litevla.config import from_mapping
     from litevla.control import ExecutorConfig
-    from litevla.hardware import cpu_name
+    from litevla.hardware import environment
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.evaluate import EvalConfig
 
@@ -170,10 +168,7 @@ def run(config_path: Path, names: list[str] | None = None) -> dict[str, Any]:
             for latency_s in config["latencies_s"]:
                 cell = _measure(policy_id, policies[policy_id], execution, latency_s, shared, seeds)
                 results["cells"].append(cell)
-    results["environment"] = {
-        "cpu": cpu_name(),
-        "cores": os.cpu_count(),
-        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+    results["environment"] = environment() | {
         "arenas": _arenas(seeds),
         "default_execution": ExecutorConfig().execution,
     }
@@ -431,7 +426,7 @@ def render(results: dict[str, Any]) -> Path:
     lines = [
         "# Latency: moving while reasoning (results)",
         "",
-        f"Run on {env['date']}: {env['cpu']}, {env['cores']} cores; arenas {env['arenas']} "
+        f"Run on {env['date']}: {env['host']}; arenas {env['arenas']} "
         "(held out), sim time, deterministic. Each cell: success / episodes with a collision / "
         "mean time to target over the successful episodes. The scripted operator, answering at "
         f"once, in the same arenas: {_fmt(operator)}.",

@@ -1,7 +1,7 @@
 # A Raspberry Pi 4 ESTIMATE from what Table 1 measured here: FLOPs per query and the bytes
 # each generated token reads. Every number below is an assumption, not a measurement.
 table1_results: experiments/table1/results/results.json
-architecture: runs/bench/latency/smolvlm-256m/random-weights   # built by Table 1's run
+architecture: runs/models/smolvlm-256m-smollm2   # built by Table 1's run
 new_tokens: 13            # generated tokens per query, as in Table 1's latency runs
 pi4:
   cores: 4                # Cortex-A72 (ARMv8.0-A: NEON, no SDOT/BF16/SVE)

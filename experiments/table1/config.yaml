@@ -1,10 +1,11 @@
 # Table 1 of the paper, re-measured here: `make reproduce-table1`.
-latency:            # SmolVLM-256M architecture with RANDOM weights (latency does not depend on them)
-  arch: smolvlm-256m
+latency:            # SmolVLM-256M with SmolLM2-135M-Instruct's released weights, tower random
+  arch: smolvlm-256m-smollm2
   image_size: 0     # the architecture's own 512 px (64 image tokens), as SmolVLM-256M ships
   threads: 2
   warmup: 2
-  repeats: 10
+  repeats: 5
+  runs: 3           # child processes per backend, interleaved; a row is the median of their medians
   backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8, torch-int8-openvino]
   mmproj_type: auto # the GGUF tower chosen for this CPU: bf16 with bf16 dot products, else f16
 stability:          # the trained tiny policy: agreement with fp32, parse failures without grammar
@@ -16,10 +17,12 @@ stability:          # the trained tiny policy: agreement with fp32, parse failur
   repeats: 3
   backends: [torch, bnb-hybrid, bnb-nf4, gguf, torch-bf16, torch-int8, torch-int8-openvino]
   mmproj_type: auto
-small_image:        # the same architecture saved for 256 px frames (16 image tokens): the project's bar
-  arch: smolvlm-256m
+small_image:        # the same model saved for 256 px frames (16 image tokens): the project's bar
+  arch: smolvlm-256m-smollm2
   image_size: 256
   threads: 2
   warmup: 2
-  repeats: 10
-  backends: [torch, torch-int8, torch-int8-openvino]
+  repeats: 5
+  runs: 3
+  backends: [torch, gguf, torch-int8, torch-int8-openvino]
+  mmproj_type: auto

@@ -9,11 +9,12 @@ claims:
   nf4_fastest: {expected: true, text: "full NF4 is the fastest of the paper's rows"}
   hybrid_memory_saving: {expected: 0.75, tolerance: 0.05, text: "NF4 + FP32 head uses ~75% less weight memory than FP32"}
   nf4_unstable: {expected: true, min_gap: 0.05, text: "full NF4 gives unstable actions where hybrid is stable (agreement gap >= 5 points or more parse failures)"}
-# The project's bars for a deployable x86 variant (not the paper's): one run, fp32 as reference.
+# The project's bars (not the paper's) for the backend recommended for the CPU that ran it
+# (litevla.runtime.config.recommended_backend), fp32 as reference.
 deployment:
-  backend: torch-int8-openvino
   min_speedup: 2.0
   max_size_ratio: 0.25
+  max_peak_rss_ratio: 0.40
   min_agreement: 0.98
-  gguf_max_vs_bf16: 1.2
+  gguf_max_vs_fastest_torch: 1.2
   small_image_max_s: 0.2  # seconds per query at config.yaml's small_image size

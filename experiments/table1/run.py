@@ -1,8 +1,9 @@
 """Table 1 re-measured: latency, memory and stability of every LiteVLA variant on this machine.
 
 ``python -m experiments.table1.run`` (``make reproduce-table1``) runs the latency benchmark on
-the SmolVLM-256M architecture (random weights) at its own 512 px and at the small image size of
-the project's bar, and the stability pass on the trained tiny policy, saves
+SmolVLM-256M holding SmolLM2-135M-Instruct's released weights (the tower random), the model
+:mod:`experiments.table1.real_weights` scores, at its own 512 px and at the small image size of
+the project's bar, and the stability pass on the shipped tiny policy, saves
 ``results/results.json`` here (committed) and writes ``RESULTS.md`` and ``table1.png`` here.
 ``--render-only`` rewrites those two from the saved results.
 """
@@ -11,9 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-from datetime import UTC, datetime
-from importlib.metadata import version
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +19,7 @@ import yaml
 
 from experiments.claims import Claim, committed_results, not_run, results_dir
 from litevla.figures import saved_figure
-from litevla.hardware import cpu_name
+from litevla.hardware import environment
 
 HERE = Path(__file__).resolve().parent
 RESULTS = results_dir("table1") / "results.json"
@@ -63,7 +61,7 @@ def hardware(results: dict[str, Any]) -> str:
     if meta.get("llama_cpp_kernels"):
         builds.append(f"llama.cpp kernels: {meta['llama_cpp_kernels']}")
     build = f" ({'; '.join(builds)})" if builds else ""
-    return f"{env['cpu']}, {meta['threads']} threads, {env['date']}{build}"
+    return f"{env['host']}, {meta['threads']} threads, {env['date']}{build}"
 
 
 def claims(results: dict[str, Any]) -> list[Claim]:
@@ -83,7 +81,8 @@ def claims(results: dict[str, Any]) -> list[Claim]:
     fastest = min(("torch", "bnb-hybrid", "bnb-nf4"), key=lambda b: latency[b]["median_s"])
     text = f"{fastest} ({latency[fastest]['median_s']:.2f} s)"
     out.append(Claim("nf4-fastest", text, fastest == "bnb-nf4", evidence))
-    out.append(_memory_saving(latency, real, expected["hybrid_memory_saving"], evidence))
+    claim = expected["hybrid_memory_saving"]
+    out.append(_memory_saving(latency, measured["latency"]["meta"], claim, evidence))
     out.append(_nf4_unstable(stability, real, expected["nf4_unstable"], evidence))
     peaks = {b: latency[b]["peak_rss_mb"] for b in ("gguf", "bnb-hybrid", "torch") if b in latency}
     text = "peak RSS " + ", ".join(f"{b} {mb:.0f} MB" for b, mb in peaks.items())
@@ -91,28 +90,27 @@ def claims(results: dict[str, Any]) -> list[Claim]:
     qualifier = f"({', '.join(under)} only)" if under and len(under) < len(peaks) else ""
     out.append(Claim("smolvlm-under-1gb", text, bool(under), evidence, qualifier=qualifier))
     text = (
-        f"one architecture, one measurement: {latency['torch']['median_s']:.2f} s here (random "
-        "weights); the paper's 1080 s / 11 s = 98x cannot both hold for the same network"
+        f"one architecture, one measurement: {latency['torch']['median_s']:.2f} s here; the "
+        "paper's 1080 s / 11 s = 98x cannot both hold for the same network"
     )
     out.append(Claim("fp32-vs-baseline", text, None, evidence, "inconsistent"))
     return out
 
 
 def _memory_saving(
-    latency: dict[str, Any], real: dict[str, Any] | None, claim: dict[str, Any], evidence: str
+    latency: dict[str, Any], meta: dict[str, Any], claim: dict[str, Any], evidence: str
 ) -> Claim:
-    """Weight memory saved by the hybrid on the tiny policy's row and, where run, on SmolLM2's
-    real weights: the claim holds only where both are within the tolerance."""
+    """Weight memory saved by the hybrid on SmolVLM-256M; the text names the embeddings'
+    share, since bitsandbytes keeps them at FP32 and the saving depends on it."""
     saving, full = (1 - latency[b]["size_ratio"] for b in ("bnb-hybrid", "bnb-nf4"))
-    text = f"tiny policy: hybrid {saving:.0%} (full NF4 {full:.0%})"
-    savings = [saving]
-    if real is not None:
-        rows = {row["backend"]: row for row in real["rows"]}
-        real_saving, real_full = (1 - rows[b]["size_ratio"] for b in ("bnb-hybrid", "bnb-nf4"))
-        text += f"; real SmolLM2 weights: hybrid {real_saving:.0%} (full NF4 {real_full:.0%})"
-        savings.append(real_saving)
-    holds = all(abs(s - claim["expected"]) <= claim["tolerance"] for s in savings)
-    text += " (the embeddings at the backend's own precision: docs/backends.md)"
+    embeddings = meta.get("word_embeddings_fp32_mb")
+    text = f"hybrid {saving:.0%} (full NF4 {full:.0%})"
+    if embeddings:
+        text += (
+            f"; both keep the word embeddings at FP32 (bitsandbytes never quantizes them), "
+            f"{embeddings:.0f} MB of the hybrid's {latency['bnb-hybrid']['weight_mb']:.0f} MB"
+        )
+    holds = abs(saving - claim["expected"]) <= claim["tolerance"]
     return Claim("memory-saving", text, holds, evidence)
 
 
@@ -160,53 +158,73 @@ def bench_config(section: dict[str, Any]) -> Any:
 
 
 def run(config_path: Path) -> dict[str, Any]:
+    from litevla.recipe import RECIPES, ensure_dataset
     from litevla.runtime.bench import measure
 
+    ensure_dataset(RECIPES["default"].dataset)  # the stability pass's frames
     config = yaml.safe_load(config_path.read_text())
     results = {name: measure(bench_config(config[name])) for name in SECTIONS}
-    results["environment"] = {
-        "cpu": cpu_name(),
-        "cores": os.cpu_count(),
-        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "versions": {p: version(p) for p in PACKAGES},
-    }
+    results["environment"] = environment(PACKAGES)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     return results
 
 
-def deployment_verdicts(results: dict[str, Any], bars: dict[str, Any]) -> list[tuple[str, ...]]:
-    """(bar, expected, measured, met?) for the project's recommended x86 backend and GGUF."""
+TEXT_PATH = {"gguf": "gguf-q4_0-hybrid", "torch-int8-openvino": "torch-int8"}
+"""The real-weight row (``real_weights.json``, text only) of a backend whose name differs
+there: OpenVINO compiles only the tower, so text-only scoring runs ``torch-int8``'s text path."""
+
+
+def deployment_verdicts(
+    results: dict[str, Any], bars: dict[str, Any], real: dict[str, Any] | None = None
+) -> list[tuple[str, ...]]:
+    """(bar, expected, measured, met?) for the backend recommended for this CPU and for GGUF.
+    ``real`` (``real_weights.json``) adds the next-token agreement on the released weights;
+    without it that part of the first bar is not met."""
     latency = by_backend(results, "latency")
     stability = by_backend(results, "stability")
-    chosen, stable = latency[bars["backend"]], stability[bars["backend"]]
+    backend = results["latency"]["meta"]["recommended"]["backend"]
+    chosen, stable = latency[backend], stability[backend]
+    rss_ratio = chosen["peak_rss_mb"] / latency["torch"]["peak_rss_mb"]
+    real_rows = {row["backend"]: row for row in real["rows"]} if real else {}
+    real_agreement = real_rows.get(TEXT_PATH.get(backend, backend), {}).get("agreement")
+    agreements = [stable["agreement"]] + ([real_agreement] if real_agreement is not None else [])
     holds = (
         chosen["speedup"] >= bars["min_speedup"]
         and chosen["size_ratio"] <= bars["max_size_ratio"]
-        and stable["agreement"] >= bars["min_agreement"]
+        and rss_ratio <= bars["max_peak_rss_ratio"]
+        and real_agreement is not None
+        and min(agreements) >= bars["min_agreement"]
     )
-    gguf_vs_bf16 = latency["gguf"]["median_s"] / latency["torch-bf16"]["median_s"]
-    small = by_backend(results, "small_image")[bars["backend"]]
+    real_text = f"{real_agreement:.1%}" if real_agreement is not None else "not run"
+    torch_paths = [b for b in latency if b != "gguf"]
+    fastest = min(torch_paths, key=lambda b: latency[b]["median_s"])
+    gguf_vs_fastest = latency["gguf"]["median_s"] / latency[fastest]["median_s"]
+    small = by_backend(results, "small_image").get(backend)
     side = results["small_image"]["meta"]["side"]
+    small_holds = small is not None and small["median_s"] <= bars["small_image_max_s"]
     return [
         (
-            f"`{bars['backend']}` is fast, small and faithful at once (project bar)",
-            f">= {bars['min_speedup']:g}x, <= {bars['max_size_ratio']:.0%}, "
-            f">= {bars['min_agreement']:.0%}",
-            f"{chosen['speedup']:.2f}x, {chosen['size_ratio']:.1%}, {stable['agreement']:.1%}",
+            f"`{backend}`, recommended for this CPU, is fast, small, light and faithful at once "
+            "(project bar)",
+            f">= {bars['min_speedup']:g}x, weights <= {bars['max_size_ratio']:.0%}, peak RSS "
+            f"<= {bars['max_peak_rss_ratio']:.0%}, agreement >= {bars['min_agreement']:.0%} "
+            "(tiny policy's actions; real weights' next tokens)",
+            f"{chosen['speedup']:.2f}x, {chosen['size_ratio']:.1%}, {rss_ratio:.1%}, "
+            f"{stable['agreement']:.1%}; {real_text}",
             "met" if holds else "not met",
         ),
         (
-            "`gguf` is no slower than torch-bf16 by more than the bar (project bar)",
-            f"<= {bars['gguf_max_vs_bf16']:g}x",
-            f"{gguf_vs_bf16:.2f}x",
-            "met" if gguf_vs_bf16 <= bars["gguf_max_vs_bf16"] else "not met",
+            "`gguf` is within the bar of the fastest torch path (project bar)",
+            f"<= {bars['gguf_max_vs_fastest_torch']:g}x",
+            f"{gguf_vs_fastest:.2f}x of `{fastest}`",
+            "met" if gguf_vs_fastest <= bars["gguf_max_vs_fastest_torch"] else "not met",
         ),
         (
-            f"`{bars['backend']}` answers within the bar at {side} px (project bar)",
+            f"`{backend}` answers within the bar at {side} px (project bar)",
             f"<= {bars['small_image_max_s']:g} s",
-            f"{small['median_s']:.3f} s (min {small['min_s']:.3f})",
-            "met" if small["median_s"] <= bars["small_image_max_s"] else "not met",
+            f"{small['median_s']:.3f} s (min {small['min_s']:.3f})" if small else "not run",
+            "met" if small_holds else "not met",
         ),
     ]
 
@@ -217,14 +235,37 @@ def plot(results: dict[str, Any], path: Path) -> None:
     with saved_figure(path, ncols=2, figsize=(10, 3.6)) as (_, (left, right)):
         left.bar(names, [row["median_s"] for row in rows], color="tab:blue")
         left.set_ylabel("seconds per query (median)")
-        left.set_title(
-            f"SmolVLM-256M arch., random weights, {results['latency']['meta']['side']} px"
-        )
+        left.set_title(f"SmolVLM-256M (SmolLM2), {results['latency']['meta']['side']} px")
         right.bar(names, [row["weight_mb"] for row in rows], color="tab:orange")
         right.set_ylabel("weights (MB)")
         right.set_title("Serialized weights")
         for axis in (left, right):
             axis.tick_params(axis="x", rotation=30)
+
+
+def precision_lines(meta: dict[str, Any], backends: list[str]) -> list[str]:
+    """Each backend's weights by part, as :data:`~litevla.runtime.config.PRECISION_BY_PART`
+    states them (tests check the torch rows against the loaded modules)."""
+    from litevla.runtime.config import PARTS, PRECISION_BY_PART
+
+    tower = meta.get("mmproj_type", "f16")
+    lines = [
+        f"Weights by part (`litevla.runtime.config.PRECISION_BY_PART`; the GGUF tower here "
+        f"{tower}):",
+        "",
+        "| backend | " + " | ".join(PARTS) + " |",
+        "| --- |" + " --- |" * len(PARTS),
+    ]
+    for backend in backends:
+        parts = [p.replace("f16 or bf16", tower) for p in PRECISION_BY_PART[backend]]
+        lines.append(f"| `{backend}` | " + " | ".join(parts) + " |")
+    return lines
+
+
+def _spread(row: dict[str, Any], digits: int = 2) -> str:
+    """The range of a row's run medians (its one median where it ran once)."""
+    medians = row.get("run_medians_s", [row["median_s"]])
+    return f"{min(medians):.{digits}f}-{max(medians):.{digits}f}"
 
 
 def render(results: dict[str, Any]) -> Path:
@@ -236,14 +277,15 @@ def render(results: dict[str, Any]) -> Path:
     lines = [
         "# Table 1, re-measured",
         "",
-        f"Run {env['date']} on {env['cpu']} ({env['cores']} cores), {meta['threads']} threads; "
+        f"Run {env['date']} on {env['host']}, {meta['threads']} threads; "
         + ", ".join(f"{k} {v}" for k, v in env["versions"].items())
         + ". Generated by `make reproduce-table1`; do not edit.",
         "",
-        f"Latency: the SmolVLM-256M architecture with **RANDOM weights** at {meta['side']} px "
-        f"({meta['repeats']} timed queries after {meta['warmup']} warm-up, median and min), one "
-        "child process per backend. Latency and memory do not depend on weight values. "
-        "Stability: the trained tiny policy on "
+        f"Latency: SmolVLM-256M, {meta['weights']}, at {meta['side']} px: {meta['runs']} runs "
+        f"of {meta['repeats']} timed queries after {meta['warmup']} warm-up, each run one child "
+        "process per backend, the backends interleaved; the median of the runs' medians, and "
+        "their range. "
+        "Stability: the shipped tiny policy on "
         f"{results['stability']['meta']['frames']} validation frames. The paper's "
         "latencies are Raspberry Pi 4 figures; this is an x86_64 machine, so compare ratios, "
         "not seconds."
@@ -259,7 +301,7 @@ def render(results: dict[str, Any]) -> Path:
             else ""
         ),
         "",
-        "| paper row | precision | backend | paper latency | measured median (min) "
+        "| paper row | precision | backend | paper latency | measured median (runs' range) "
         "| paper / measured | weights | peak RSS | agreement with fp32 | raw parse failures |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
@@ -275,19 +317,19 @@ def render(results: dict[str, Any]) -> Path:
         paper = f"{paper_s:g} s" if paper_s else "-"
         lines.append(
             f"| {row} | {precision} | `{backend}` | {paper} | {measured['median_s']:.2f} s "
-            f"({measured['min_s']:.2f}) | {ratio} | {measured['weight_mb']:.0f} MB | "
+            f"({_spread(measured)}) | {ratio} | {measured['weight_mb']:.0f} MB | "
             f"{measured['peak_rss_mb']:.0f} MB | {stable.get('agreement', 1.0):.1%} | "
             f"{stable.get('raw_parse_failures', 0.0):.1%} |"
         )
-    small, chosen = results["small_image"], expected["deployment"]["backend"]
+    lines += ["", *precision_lines(meta, list(latency))]
+    small, chosen = results["small_image"], meta["recommended"]["backend"]
     split = by_backend(results, "small_image")[chosen]
     lines += [
         "",
-        f"At {small['meta']['side']} px (the same architecture saved for that size, same "
-        "settings), seconds per query, median (min): "
+        f"At {small['meta']['side']} px (the same model saved for that size, same "
+        "settings), seconds per query, median (runs' range): "
         + ", ".join(
-            f"`{row['backend']}` {row['median_s']:.3f} ({row['min_s']:.3f})"
-            for row in small["rows"]
+            f"`{row['backend']}` {row['median_s']:.3f} ({_spread(row, 3)})" for row in small["rows"]
         )
         + f"; `{chosen}` spent {split['vision']:.3f} s in the vision tower, "
         f"{split['prefill']:.3f} s in the prompt and {split['decode']:.3f} s decoding "
@@ -309,7 +351,9 @@ def render(results: dict[str, Any]) -> Path:
         "| --- | --- | --- | --- |",
         *(
             f"| {c} | {e} | {m} | {v} |"
-            for c, e, m, v in deployment_verdicts(results, expected["deployment"])
+            for c, e, m, v in deployment_verdicts(
+                results, expected["deployment"], committed_results("table1").get("real_weights")
+            )
         ),
         "",
         "![Table 1 latency and weights](table1.png)",

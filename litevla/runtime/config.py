@@ -22,6 +22,24 @@ in bf16 (word embeddings at 4 bits). ``torch-int8-openvino``: the same, with the
 compiled by OpenVINO.
 ``bnb-hybrid``: bitsandbytes NF4 backbone with the connector and lm_head in FP32 (the paper's
 hybrid). ``bnb-nf4``: every linear in NF4. ``gguf``: llama-cpp-python, no torch."""
+PARTS = ("word embeddings", "vision tower", "connector", "decoder layers", "lm_head")
+_INT8 = "int8 weights, bf16 compute"
+PRECISION_BY_PART: dict[Backend, tuple[str, ...]] = {
+    "torch": ("fp32",) * 5,
+    "torch-bf16": ("bf16",) * 5,
+    "torch-int8": ("4-bit", _INT8, _INT8, _INT8, _INT8),
+    "torch-int8-openvino": ("4-bit", "int8 weights, OpenVINO", _INT8, _INT8, _INT8),
+    "bnb-hybrid": ("fp32", "NF4, fp32 compute", "fp32", "NF4, fp32 compute", "fp32"),
+    "bnb-nf4": ("fp32",) + ("NF4, fp32 compute",) * 4,
+    "gguf": ("Q4_0", "mmproj (f16 or bf16)", "mmproj (f16 or bf16)", "Q4_0", "F32"),
+}
+"""The weights' precision in each of :data:`PARTS`, per backend. The paper's hybrid keeps only
+the connector and lm_head at FP32; that bitsandbytes never quantizes an ``nn.Embedding`` keeps
+the word embeddings at FP32 in both bnb rows too, a large share of a small model's bytes. In
+every torch row the tower's patch convolution, position table and norms stay at the model's
+float precision; OpenVINO computes the int8 tower at bf16 where the CPU has it, else fp32. The
+GGUF tower's precision is chosen by :func:`recommended_backend`; ``gguf`` keeps lm_head at F32
+unless exported full. Tests check the torch rows against the loaded modules."""
 
 
 BF16_FLAGS = ("avx512_bf16", "amx_bf16")

@@ -2,8 +2,8 @@
 
 At 512 px the tower is most of a query, and transformers runs it at a small fraction of the
 CPU's bf16 matmul peak; OpenVINO's CPU plugin runs the same graph faster where the CPU has
-bf16 (docs/backends.md has the figures). Only the tower moves: the connector and the language model stay torch, since
-decoding needs transformers' KV cache and the grammar's step function.
+bf16 (docs/backends.md has the figures). Only the tower moves: the connector and the language
+model stay torch, since decoding needs transformers' KV cache and the grammar's step function.
 
 The tower is converted from the int8 model itself (:func:`~litevla.runtime.torch_backend.
 quantize_int8`), so OpenVINO computes what ``torch-int8`` computes: it recognises an int8 weight

@@ -107,3 +107,30 @@ def test_the_backend_and_the_gguf_tower_are_chosen_by_the_cpus_bf16_support():
         choice = recommended_backend(flags)
         assert (choice.backend, choice.mmproj_type) == ("gguf", "f16"), flags
         assert "no bf16 dot products" in choice.why
+
+
+def _run(totals, weight_bytes=1000, peak=100.0, answers=("forward_0.2_0.5s",)):
+    timings = [dict.fromkeys(("preprocess", "vision", "prefill", "decode"), t / 4) for t in totals]
+    return {
+        "timings": [{**t, "total": total} for t, total in zip(timings, totals, strict=True)],
+        "weight_bytes": weight_bytes,
+        "rss_mb": peak / 2,
+        "peak_rss_mb": peak,
+        "answers": list(answers),
+        "raw_parsed": [],
+    }
+
+
+def test_a_row_is_the_median_of_its_runs_medians_and_keeps_their_spread():
+    from litevla.runtime.bench import _summary
+
+    torch_runs = [_run([2.0, 2.2, 2.1]), _run([3.0, 3.0, 3.1]), _run([2.0, 1.9, 2.0])]
+    other = [_run([1.0, 1.2], 250, 80.0), _run([0.9, 1.0], 250, 120.0), _run([5.0, 5.0], 250)]
+    row = _summary("gguf", other, torch_runs)
+    assert row["run_medians_s"] == [1.1, 0.95, 5.0]
+    assert row["median_s"] == 1.1  # one slow run moves the spread, not the median
+    assert row["speedup"] == 2.1 / 1.1
+    assert row["size_ratio"] == 0.25
+    assert row["peak_rss_mb"] == 120.0  # the largest of the runs
+    assert row["agreement"] == 1.0
+    assert _summary("torch", torch_runs, None)["median_s"] == 2.1

@@ -162,3 +162,43 @@ def test_openvino_backend_without_openvino_says_what_to_install(tiny_policy, mon
 def test_unknown_backend_is_named():
     with pytest.raises(ValueError, match=r"backend must be one of torch, .*not 'onnx'"):
         PolicyConfig(backend="onnx")
+
+
+def test_each_backends_stated_precision_by_part_is_what_loads(tiny_policy):
+    import torch
+
+    from litevla.model.loading import load_model
+    from litevla.runtime.config import PARTS, PRECISION_BY_PART
+    from litevla.runtime.quantize import load_bnb
+    from litevla.runtime.torch_backend import quantize_int8
+
+    def parts(model):
+        inner = model.model
+        return (
+            model.get_input_embeddings(),
+            inner.vision_model.encoder.layers[0].self_attn.q_proj,
+            inner.connector.modality_projection.proj,
+            inner.text_model.layers[0].self_attn.q_proj,
+            model.lm_head,
+        )
+
+    def described(module):
+        kind = type(module).__name__
+        if kind == "Linear4bit":
+            return "NF4, fp32 compute"
+        if kind == "Int4Embedding":
+            return "4-bit"
+        if kind == "Int8Linear":
+            return "int8 weights, bf16 compute"
+        return {torch.float32: "fp32", torch.bfloat16: "bf16"}[module.weight.dtype]
+
+    loaded = {
+        "torch": load_model(tiny_policy, "float32")[0],
+        "torch-bf16": load_model(tiny_policy, "bfloat16")[0],
+        "torch-int8": quantize_int8(load_model(tiny_policy, "bfloat16")[0]),
+        "bnb-hybrid": load_bnb(tiny_policy, "hybrid")[0],
+        "bnb-nf4": load_bnb(tiny_policy, "nf4")[0],
+    }
+    for backend, model in loaded.items():
+        found = tuple(described(module) for module in parts(model))
+        assert found == PRECISION_BY_PART[backend], (backend, dict(zip(PARTS, found, strict=True)))
