@@ -1,15 +1,15 @@
 """``make demo``: the paper's pipeline in miniature on the simulated TurtleBot.
 
 Records and prepares the simulated teleop dataset, pre-trains and LoRA-fine-tunes the tiny
-policy, evaluates it closed-loop, exports it to GGUF and runs that edge policy in the simulator
-and through the ROS 2 nodes. Reuses what an earlier run already built (dataset, pre-trained
-base, fine-tuned policy) and writes ``REPORT.md`` with figures.
+policy, drives it on a stated part of the benchmark's ``dev`` split beside the trivial
+baselines, exports it to GGUF and drives that edge policy on the same episodes and through the
+ROS 2 nodes. Reuses what an earlier run already built (dataset, pre-trained base, fine-tuned
+policy) and writes ``REPORT.md`` with figures.
 """
 
 from __future__ import annotations
 
 import json
-import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -21,8 +21,14 @@ from litevla.actions import VERBS
 from litevla.figures import saved_figure
 from litevla.runs import DEFAULT_DATASET, EDGE_EXPORT
 
-EVAL_SEEDS = range(1000, 1020)
-"""Held-out arenas: teleop data uses seeds 0-79, pre-training 500 000 and up."""
+BENCHMARK_PER_FAMILY = 5
+"""The first episodes of each family of the benchmark's ``dev`` split that the demo drives:
+enough to show the harness and the baselines, too few for a figure to report (that is
+``experiments/benchmark``, on ``test``)."""
+WORKERS = 2
+"""Processes driving the benchmark's episodes (each loads the policy once)."""
+ROS_ARENA = 1000
+"""A held-out arena of the default task (teleop data uses seeds 0-79) for the ROS 2 loop."""
 AGREEMENT_FRAMES = 200
 ROS_SECONDS = 30.0
 
@@ -86,16 +92,31 @@ def _agreement(reference: Any, other: Any, dataset: Path) -> float:
     return float(np.mean([reference.predict(*f).text == other.predict(*f).text for f in frames]))
 
 
+def _seconds_per_query(rows: list[dict[str, Any]]) -> float:
+    """The policy's mean wall seconds per query over its runs."""
+    policy = [r for r in rows if r["driver"] == "policy"]
+    return sum(r["policy_wall_s"] for r in policy) / max(1, sum(r["queries"] for r in policy))
+
+
 def run_demo(out: Path) -> Path:
     """Run the existing stages, write ``out/REPORT.md`` with figures; returns its path."""
     from litevla.data.card import write_card
     from litevla.data.prepare import prepare_dataset
     from litevla.edge.export import ExportConfig, export_gguf, gguf_bytes
     from litevla.recipe import RECIPES, default_policy, ensure_dataset
-    from litevla.ros.loop import run_loop, summarize
+    from litevla.ros.loop import run_loop
+    from litevla.ros.loop import summarize as summarize_loop
     from litevla.runtime import PolicyConfig, load_policy
-    from litevla.sim.evaluate import compare_with_operator, evaluate
-    from litevla.training.card import EVAL_DIR, write_model_card
+    from litevla.sim.benchmark import (
+        BASELINES,
+        BenchmarkConfig,
+        run_suite,
+        success_text,
+        summarize,
+        write_results,
+    )
+    from litevla.sim.suite import split_episodes
+    from litevla.training.card import write_model_card
 
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -122,29 +143,48 @@ def run_demo(out: Path) -> Path:
     final = metadata["final"]
     plot_confusion(final["confusion"], out / "confusion.png")
 
-    _stage(f"4/6 closed loop in {len(EVAL_SEEDS)} held-out simulated arenas (torch fp32)")
-    policy = load_policy(PolicyConfig(checkpoint=run / "merged"))
-    learned, operator = compare_with_operator(policy, EVAL_SEEDS, run / EVAL_DIR)
+    per_family = f"first {BENCHMARK_PER_FAMILY} per family of the benchmark's dev split"
+    _stage(f"4/6 closed loop on the {per_family}, beside the baselines (torch fp32)")
+    episodes = split_episodes("dev", episodes=BENCHMARK_PER_FAMILY)
+    torch_rows = run_suite(str(run / "merged"), episodes, BenchmarkConfig(), workers=WORKERS)
     write_model_card(run)
 
-    _stage("5/6 export to GGUF (Q4_0 text model, FP32 output, F16 mmproj) and run it")
+    _stage("5/6 export to GGUF (Q4_0 text model, FP32 output, F16 mmproj) and drive it")
     export_gguf(run / "merged", EDGE_EXPORT, ExportConfig())
+    policy = load_policy(PolicyConfig(checkpoint=run / "merged"))
     edge = load_policy(PolicyConfig(backend="gguf", checkpoint=EDGE_EXPORT))
     agreement = _agreement(policy, edge, DEFAULT_DATASET)
-    edge_eval = evaluate(lambda sim: edge, EVAL_SEEDS)
+    gguf_rows = run_suite(
+        str(EDGE_EXPORT), episodes, BenchmarkConfig(), workers=WORKERS, with_baselines=False
+    )
     print(f"GGUF vs torch fp32 on {AGREEMENT_FRAMES} validation frames: {agreement:.1%} agree")
+    benchmark = out / "benchmark"
+    for name, rows, spec, backend in (
+        ("torch", torch_rows, run / "merged", "torch"),
+        ("gguf", gguf_rows, EDGE_EXPORT, "gguf"),
+    ):
+        write_results(
+            rows,
+            benchmark / f"{name}.json",
+            spec=str(spec),
+            backend=backend,
+            episodes_label=per_family,
+            split="dev",
+            config=BenchmarkConfig(),
+            latency_s=(0.0,),
+        )
+    drivers = summarize(torch_rows)
+    learned, edge_run = drivers["policy"]["overall"], summarize(gguf_rows)["policy"]["overall"]
 
     _stage(f"6/6 the GGUF policy driving the simulated robot through ROS 2 ({ROS_SECONDS:.0f} s)")
-    loop = run_loop("gguf", EDGE_EXPORT, ROS_SECONDS, seed=EVAL_SEEDS[0], domain_id=62)
-    ros = summarize(loop)
+    loop = run_loop("gguf", EDGE_EXPORT, ROS_SECONDS, seed=ROS_ARENA, domain_id=62)
+    ros = summarize_loop(loop)
     status = loop["final_status"]
     print(json.dumps(ros | {"reached_target": status.get("reached_target")}, indent=1))
 
     shares = samples["verb"].value_counts(normalize=True).reindex(VERBS, fill_value=0.0)
     successes = sum(meta.get("success", False) for meta in metas)
 
-    eval_dir = run / EVAL_DIR
-    shutil.copy(eval_dir / "trajectories.png", out / "trajectories.png")  # linked beside REPORT
     lines = [
         "# LiteVLA demo report",
         "",
@@ -160,18 +200,22 @@ def run_demo(out: Path) -> Path:
         f"| validation exact-match action accuracy | {final['accuracy']:.1%} |",
         f"| validation verb accuracy | {final['verb_accuracy']:.1%} |",
         f"| outputs that do not parse (unconstrained greedy) | {final['parse_failure_rate']:.1%} |",
-        f"| closed-loop success, {len(EVAL_SEEDS)} held-out arenas | {learned.success_rate:.0%} "
-        f"(scripted operator: {operator.success_rate:.0%}) |",
-        f"| episodes with a collision | {learned.collision_rate:.0%} "
-        f"(operator: {operator.collision_rate:.0%}) |",
-        f"| policy latency per query, torch fp32 | {1 / learned.queries_per_policy_second:.3f} s |",
+        f"| closed-loop success, {per_family} | {success_text(learned)}; baselines on the same "
+        "episodes: "
+        + ", ".join(
+            f"{name} {success_text(drivers[name]['overall'], counts=False)}" for name in BASELINES
+        )
+        + " |",
+        f"| episodes with a collision | {learned['collision_rate']:.0%} "
+        f"(operator: {drivers['operator']['overall']['collision_rate']:.0%}) |",
+        f"| policy latency per query, torch fp32 | {_seconds_per_query(torch_rows):.3f} s |",
         f"| merged weights on disk (fp32 safetensors) | {_size_mb(run / 'merged'):.1f} MB |",
         f"| GGUF Q4_0 hybrid + F16 mmproj on disk | {gguf_bytes(EDGE_EXPORT) / 1e6:.1f} MB |",
         f"| GGUF answers equal to torch fp32 ({AGREEMENT_FRAMES} validation frames) | "
         f"{agreement:.1%} |",
-        f"| closed-loop success with the GGUF policy | {edge_eval.success_rate:.0%}, "
-        f"{1 / edge_eval.queries_per_policy_second:.3f} s per query |",
-        f"| ROS 2 loop (sim bridge + `litevla-infer`, GGUF), arena {EVAL_SEEDS[0]} | "
+        f"| closed-loop success with the GGUF policy, same episodes | {success_text(edge_run)}, "
+        f"{_seconds_per_query(gguf_rows):.3f} s per query |",
+        f"| ROS 2 loop (sim bridge + `litevla-infer`, GGUF), default-task arena {ROS_ARENA} | "
         f"{'reached' if status.get('reached_target') else 'not reached'} in "
         f"{loop['wall_s']:.0f} s; "
         f"{ros['queries_per_s']:.1f} queries/s; camera to /cmd_vel "
@@ -190,7 +234,7 @@ def run_demo(out: Path) -> Path:
         f"seed {manifest['split']['seed']} |",
         f"| data card | done: `{card}` |",
         f"| train | done: `{run}` ({metadata['train_seconds']} s LoRA stage) |",
-        f"| closed-loop evaluation | done: `{eval_dir}` |",
+        f"| benchmark ({per_family}) | done: `{benchmark}` (per-run rows, tables) |",
         f"| GGUF export + edge backend | done: `{EDGE_EXPORT}` |",
         "| ROS 2 loop | done (numbers above) |",
         "",
@@ -208,7 +252,10 @@ def run_demo(out: Path) -> Path:
         "",
         "![confusion](confusion.png)",
         "",
-        "![closed-loop trajectories](trajectories.png)",
+        "The default policy is trained on the default task (the red cylinder, in view); the "
+        "benchmark names any of four colours and starts some episodes with the target out of "
+        "view, so it scores what a red-only policy can. The reported figures are on the "
+        "benchmark's `test` split: `experiments/benchmark/RESULTS.md`.",
         "",
         f"Total wall time of this run: {time.perf_counter() - started:.0f} s.",
         "",
