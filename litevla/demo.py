@@ -146,7 +146,8 @@ def run_demo(out: Path) -> Path:
     per_family = f"first {BENCHMARK_PER_FAMILY} per family of the benchmark's dev split"
     _stage(f"4/6 closed loop on the {per_family}, beside the baselines (torch fp32)")
     episodes = split_episodes("dev", episodes=BENCHMARK_PER_FAMILY)
-    torch_rows = run_suite(str(run / "merged"), episodes, BenchmarkConfig(), workers=WORKERS)
+    benchmark_config = BenchmarkConfig()
+    torch_rows = run_suite(str(run / "merged"), episodes, benchmark_config, workers=WORKERS)
     write_model_card(run)
 
     _stage("5/6 export to GGUF (Q4_0 text model, FP32 output, F16 mmproj) and drive it")
@@ -155,7 +156,7 @@ def run_demo(out: Path) -> Path:
     edge = load_policy(PolicyConfig(backend="gguf", checkpoint=EDGE_EXPORT))
     agreement = _agreement(policy, edge, DEFAULT_DATASET)
     gguf_rows = run_suite(
-        str(EDGE_EXPORT), episodes, BenchmarkConfig(), workers=WORKERS, with_baselines=False
+        str(EDGE_EXPORT), episodes, benchmark_config, workers=WORKERS, with_baselines=False
     )
     print(f"GGUF vs torch fp32 on {AGREEMENT_FRAMES} validation frames: {agreement:.1%} agree")
     benchmark = out / "benchmark"
@@ -170,7 +171,7 @@ def run_demo(out: Path) -> Path:
             backend=backend,
             episodes_label=per_family,
             split="dev",
-            config=BenchmarkConfig(),
+            config=benchmark_config,
             latency_s=(0.0,),
         )
     drivers = summarize(torch_rows)

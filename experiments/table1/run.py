@@ -188,13 +188,12 @@ def deployment_verdicts(
     rss_ratio = chosen["peak_rss_mb"] / latency["torch"]["peak_rss_mb"]
     real_rows = {row["backend"]: row for row in real["rows"]} if real else {}
     real_agreement = real_rows.get(TEXT_PATH.get(backend, backend), {}).get("agreement")
-    agreements = [stable["agreement"]] + ([real_agreement] if real_agreement is not None else [])
     holds = (
         chosen["speedup"] >= bars["min_speedup"]
         and chosen["size_ratio"] <= bars["max_size_ratio"]
         and rss_ratio <= bars["max_peak_rss_ratio"]
         and real_agreement is not None
-        and min(agreements) >= bars["min_agreement"]
+        and min(stable["agreement"], real_agreement) >= bars["min_agreement"]
     )
     real_text = f"{real_agreement:.1%}" if real_agreement is not None else "not run"
     torch_paths = [b for b in latency if b != "gguf"]

@@ -329,12 +329,11 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         backends.insert(0, "torch")  # the reference every ratio is measured against
     checkpoint, weights = _model(config)
     random_weights = weights == RANDOM_WEIGHTS
-    source = str(checkpoint) if config.checkpoint else config.arch
-    work = config.work / (
-        config.arch
-        if config.checkpoint is None
-        else "_".join(config.checkpoint.resolve().parts[-3:])
-    )
+    if config.checkpoint is None:
+        source, work = config.arch, config.work / config.arch
+    else:
+        source = str(checkpoint)
+        work = config.work / "_".join(config.checkpoint.resolve().parts[-3:])
     max_actions = plan_length(config, checkpoint)
     if config.image_size and config.image_size != saved_image_side(checkpoint):
         work = work / f"{config.image_size}px"
