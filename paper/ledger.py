@@ -50,7 +50,7 @@ def config_claims() -> list[Claim]:
         f"trains {train.optim.epochs:g} epochs with the same adapters and "
         f"vision_tower={train.lora.vision_tower})"
     )
-    size = prepare.image_size
+    size = prepare.frame_shape
     preprocess = (
         f"{size[0]}x{size[1]}, mean {SIGLIP_MEAN}, std {SIGLIP_STD}, hflip p={train.hflip_prob}"
     )

@@ -51,12 +51,12 @@ def test_a_folder_without_one_keeps_the_grammars_longest_plan_and_the_default_ex
     assert default_execution(tmp_path) == "stop_and_wait"
 
 
-def test_a_plan_length_or_image_size_that_contradicts_it_is_refused_naming_the_file(plan_policy):
+def test_a_plan_length_or_image_side_that_contradicts_it_is_refused_naming_the_file(plan_policy):
     with pytest.raises(PolicyFileError, match=rf"max_actions=1 contradicts .*{POLICY_FILE}"):
         resolve(PolicyConfig(checkpoint=plan_policy, max_actions=1))
-    with pytest.raises(PolicyFileError, match="image_size=256 contradicts"):
-        resolve(PolicyConfig(checkpoint=plan_policy, image_size=256))
-    assert resolve(PolicyConfig(checkpoint=plan_policy, max_actions=2, image_size=224))
+    with pytest.raises(PolicyFileError, match="image_side_px=256 contradicts"):
+        resolve(PolicyConfig(checkpoint=plan_policy, image_side_px=256))
+    assert resolve(PolicyConfig(checkpoint=plan_policy, max_actions=2, image_side_px=224))
 
 
 def test_a_policy_trained_with_another_prompt_is_refused(tmp_path):

@@ -55,8 +55,8 @@ def test_a_claim_on_both_models_holds_only_where_both_show_it():
                 ("torch", 1.0, 1.0),
                 ("bnb-hybrid", 0.97, 0.36),
                 ("bnb-nf4", 0.90, 0.24),
-                ("gguf-q4_0-hybrid", 0.95, 0.37),
-                ("gguf-q4_0-full", 0.94, 0.20),
+                ("gguf", 0.95, 0.37),
+                ("gguf-full", 0.94, 0.20),
             )
         ]
     }
@@ -83,7 +83,7 @@ def test_the_deployment_bars_judge_the_backend_recommended_for_the_cpu():
         ]
         stability = [{"backend": "gguf", "agreement": agreement}]
         small = [{"backend": "gguf", "median_s": small_s, "min_s": small_s}]
-        text_rows = {"rows": [{"backend": "gguf-q4_0-hybrid", "agreement": real}]}
+        text_rows = {"rows": [{"backend": "gguf", "agreement": real}]}
         verdicts = table1.deployment_verdicts(
             {
                 "latency": {"rows": latency, "meta": {"recommended": recommended}},

@@ -1,7 +1,7 @@
 # Table 1 of the paper, re-measured here: `make reproduce-table1`.
 latency:            # SmolVLM-256M with SmolLM2-135M-Instruct's released weights, tower random
   arch: smolvlm-256m-smollm2
-  image_size: 0     # the architecture's own 512 px (64 image tokens), as SmolVLM-256M ships
+  image_side_px: 0     # the architecture's own 512 px (64 image tokens), as SmolVLM-256M ships
   threads: 2
   warmup: 2
   repeats: 5
@@ -19,7 +19,7 @@ stability:          # the trained tiny policy: agreement with fp32, parse failur
   mmproj_type: auto
 small_image:        # the same model saved for 256 px frames (16 image tokens): the project's bar
   arch: smolvlm-256m-smollm2
-  image_size: 256
+  image_side_px: 256
   threads: 2
   warmup: 2
   repeats: 5

@@ -47,9 +47,11 @@ VARIANTS = (
     "torch-int8",
     "bnb-hybrid",
     "bnb-nf4",
-    "gguf-q4_0-hybrid",
-    "gguf-q4_0-full",
+    "gguf",
+    "gguf-full",
 )
+"""The bench's backend names; ``gguf`` is its Q4_0 export with the head kept at FP32, and
+``gguf-full`` quantizes the head too."""
 POLICY = RECIPES["instruction-smollm2"].train.out / "merged"
 """The instruction-conditioned policy on SmolLM2 (``make train-smollm2``)."""
 POLICY_DATASET = RECIPES["instruction-smollm2"].dataset.out
@@ -59,19 +61,15 @@ Scorer = Callable[[list[int]], np.ndarray]
 
 
 def _torch_variant(name: str, checkpoint: Path) -> tuple[Scorer, int]:
+    """The backend ``name`` loaded as deployment loads it (:func:`load_backend`), so its
+    weights and peak RSS are the deployed path's."""
     import torch
 
-    from litevla.model.loading import load_model
-    from litevla.runtime.quantize import load_bnb, weight_bytes
+    from litevla.runtime import PolicyConfig
+    from litevla.runtime.quantize import weight_bytes
+    from litevla.runtime.torch_backend import load_backend
 
-    if name.startswith("bnb-"):
-        model, _ = load_bnb(checkpoint, name.removeprefix("bnb-"))
-    else:
-        model, _ = load_model(checkpoint, "bfloat16" if name == "torch-bf16" else "float32")
-        if name == "torch-int8":
-            from litevla.runtime.torch_backend import quantize_int8
-
-            model = quantize_int8(model)
+    model, _ = load_backend(PolicyConfig(backend=name, checkpoint=checkpoint, threads=THREADS))
 
     def score(ids: list[int]) -> np.ndarray:
         with torch.no_grad():
@@ -85,7 +83,7 @@ def _gguf_variant(name: str, checkpoint: Path) -> tuple[Scorer, int]:
 
     from litevla.edge.export import TEXT_FILE, ExportConfig, export_gguf, gguf_bytes
 
-    hybrid = name.endswith("hybrid")
+    hybrid = name == "gguf"
     folder = WORK / name
     if not (folder / TEXT_FILE).exists():
         export_gguf(checkpoint, folder, ExportConfig(quant="Q4_0", hybrid=hybrid))
@@ -209,12 +207,8 @@ def policy_actions() -> dict[str, Any] | None:
     )
     hybrid = measure(config)
     full = measure(replace(config, backends=("torch", "gguf"), gguf_hybrid=False))
-    gguf_full = {**full["rows"][-1], "backend": "gguf-q4_0-full"}
-    rows = [
-        {**row, "backend": row["backend"].replace("gguf", "gguf-q4_0-hybrid")}
-        for row in hybrid["rows"]
-    ]
-    return {"meta": hybrid["meta"], "rows": [*rows, gguf_full]}
+    gguf_full = {**full["rows"][-1], "backend": "gguf-full"}
+    return {"meta": hybrid["meta"], "rows": [*hybrid["rows"], gguf_full]}
 
 
 def render(results: dict[str, Any]) -> Path:

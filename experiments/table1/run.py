@@ -130,7 +130,7 @@ def _nf4_unstable(
     real_gaps = []
     if real is not None:
         rows = {row["backend"]: row for row in real["rows"]}
-        pairs = [("bnb-hybrid", "bnb-nf4"), ("gguf-q4_0-hybrid", "gguf-q4_0-full")]
+        pairs = [("bnb-hybrid", "bnb-nf4"), ("gguf", "gguf-full")]
         text += "; real SmolLM2 weights: " + "; ".join(
             f"{h} {rows[h]['agreement']:.1%} / {f} {rows[f]['agreement']:.1%} next-token "
             f"agreement, perplexity {rows[h]['perplexity']:.2f} / {rows[f]['perplexity']:.2f} "
@@ -170,9 +170,10 @@ def run(config_path: Path) -> dict[str, Any]:
     return results
 
 
-TEXT_PATH = {"gguf": "gguf-q4_0-hybrid", "torch-int8-openvino": "torch-int8"}
-"""The real-weight row (``real_weights.json``, text only) of a backend whose name differs
-there: OpenVINO compiles only the tower, so text-only scoring runs ``torch-int8``'s text path."""
+TEXT_PATH = {"torch-int8-openvino": "torch-int8"}
+"""The real-weight row (``real_weights.json``, text only) that scores a backend run only in
+part there: OpenVINO compiles only the tower, so text-only scoring runs ``torch-int8``'s
+text path."""
 
 
 def deployment_verdicts(

@@ -32,7 +32,7 @@ directory::
                           split ("train"|"val"), instruction
       manifest.json       prepare: format_version, config, split {seed, val_fraction, train,
                           val, fixed_by_source (episodes whose meta set the side)},
-                          preprocess {image_size, mean, std, online}, counts, per-episode
+                          preprocess {frame_shape, mean, std, online}, counts, per-episode
                           sync counts, problems [{file, problem}], samples_sha256 (of the file)
       card.md, card.json  card: classes per split, durations, speeds, environment, limits
 

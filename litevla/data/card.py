@@ -216,7 +216,7 @@ def _markdown(card: dict[str, Any]) -> str:
         "",
         "## Preprocessing",
         "",
-        f"Images {preprocess['image_size'][0]}x{preprocess['image_size'][1]} (height x width), "
+        f"Images {preprocess['frame_shape'][0]}x{preprocess['frame_shape'][1]} (height x width), "
         f"normalised by {preprocess['normalised_by']}; "
         f"{preprocess['online']}.",
         "",

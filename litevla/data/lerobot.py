@@ -227,7 +227,7 @@ def export_lerobot(dataset: Path, out: Path, *, video: bool = False) -> LeRobotE
     if video and (height % 2 or width % 2):
         raise DatasetError(
             f"{first_image} is {width}x{height}; yuv420p video needs an even width and height: "
-            "prepare with an even --set image_size, or export without --video"
+            "prepare with an even --set frame_shape, or export without --video"
         )
     partial = out.with_name(out.name + ".partial")
     shutil.rmtree(partial, ignore_errors=True)
@@ -254,7 +254,7 @@ def export_lerobot(dataset: Path, out: Path, *, video: bool = False) -> LeRobotE
                         raise DatasetError(
                             f"{path} is {pixels.shape[1]}x{pixels.shape[0]}, but {first_image} "
                             f"is {width}x{height}; a LeRobot camera has one size: prepare with "
-                            "one --set image_size"
+                            "one --set frame_shape"
                         )
                     for channel in range(3):
                         episode_histograms[channel] += np.bincount(

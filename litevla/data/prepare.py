@@ -24,7 +24,7 @@ from litevla.actions import MAX_PLAN_ACTIONS
 from litevla.data.recorder import FORMAT_VERSION, PNG_COMPRESS_LEVEL, write_json_atomic
 from litevla.data.split import split_episodes
 from litevla.data.sync import SyncReport, label_commands, match_frames
-from litevla.data.transforms import IMAGE_SIZE, resize
+from litevla.data.transforms import FRAME_SHAPE, resize
 
 SKIP_HINT = "re-record the episode or run prepare without --strict to skip it"
 FRAME_FIELDS: dict[str, type] = {"index": int, "file": str, "stamp_ns": int}
@@ -77,7 +77,7 @@ class PrepareConfig:
     as the operator did, which one frame cannot show: from a standing start or after a short
     turn the policy skips a second of the operator's plan (``experiments/latency`` measures
     it). Frames with no command that long after them stay unlabelled."""
-    image_size: tuple[int, int] = IMAGE_SIZE
+    frame_shape: tuple[int, int] = FRAME_SHAPE
     """(height, width) of training images; other sizes get a resized copy."""
     val_fraction: float = 0.15
     """Share of episodes (not frames) held out for validation."""
@@ -96,9 +96,9 @@ class PrepareConfig:
                 f"PrepareConfig.plan_actions must be 1 to {MAX_PLAN_ACTIONS}, got "
                 f"{self.plan_actions}"
             )
-        if len(self.image_size) != 2 or min(self.image_size) < 1:
+        if len(self.frame_shape) != 2 or min(self.frame_shape) < 1:
             raise ValueError(
-                f"PrepareConfig.image_size must be (height, width), got {self.image_size!r}"
+                f"PrepareConfig.frame_shape must be (height, width), got {self.frame_shape!r}"
             )
 
 
@@ -115,7 +115,7 @@ class PrepareReport:
     """Synchronisation counts over the usable episodes; ``sync.matched`` frames are the rows
     of ``samples.parquet``."""
     resized: int
-    """Frames with a resized copy because they were not ``image_size``."""
+    """Frames with a resized copy because they were not ``frame_shape``."""
     split_episodes: dict[str, int]
     split_samples: dict[str, int]
     problems: tuple[Problem, ...] = field(default=())
@@ -344,7 +344,7 @@ def process_episode(
         return None
     check_stamps(frames["stamp_ns"], f"{rel}/frames.jsonl", "frame", problems)
     check_stamps(commands["stamp_ns"], f"{rel}/commands.jsonl", "command", problems)
-    frames = check_frames(episode_dir, rel, frames, config.image_size, problems)
+    frames = check_frames(episode_dir, rel, frames, config.frame_shape, problems)
     labelled = label_commands(
         commands,
         round(config.command_timeout_ms * 1e6),
@@ -457,7 +457,7 @@ def prepare_dataset(
         split[part] = sorted(split[part] + [name for name, side in fixed.items() if side == part])
     side = {name: part for part, names in split.items() for name in names}
     samples = pd.concat(
-        [write_episode(root, r, side[r.name], config.image_size) for r in usable],
+        [write_episode(root, r, side[r.name], config.frame_shape) for r in usable],
         ignore_index=True,
     )
     tmp = root / ".samples.parquet.tmp"
@@ -501,7 +501,7 @@ def write_manifest(
             ),
         },
         "preprocess": {
-            "image_size": list(config.image_size),
+            "frame_shape": list(config.frame_shape),
             "normalised_by": "the model's image processor (image_mean, image_std in its "
             "processor_config.json), in training and at inference",
             "online": "random_hflip with action mirroring, per epoch",

@@ -14,11 +14,11 @@ from PIL import Image
 
 from litevla.actions import Plan, mirrored_plan
 
-IMAGE_SIZE = (224, 224)
+FRAME_SHAPE = (224, 224)
 """(height, width) in pixels."""
 
 
-def resize(image: np.ndarray, size: tuple[int, int] = IMAGE_SIZE) -> np.ndarray:
+def resize(image: np.ndarray, size: tuple[int, int] = FRAME_SHAPE) -> np.ndarray:
     """Bilinear resize to ``size`` = (height, width); returns the image itself if already there."""
     height, width = size
     if image.shape[:2] == (height, width):

@@ -162,7 +162,7 @@ def export_gguf(checkpoint: Path, out: Path, config: ExportConfig = ExportConfig
         "checkpoint": str(checkpoint),
         "llama_cpp_python": version("llama-cpp-python"),
         "image_seq_len": processor["image_seq_len"],
-        "image_size": saved_image_side(checkpoint),
+        "image_side_px": saved_image_side(checkpoint),
         "bytes": {name: (out / name).stat().st_size for name in (TEXT_FILE, MMPROJ_FILE)},
     }
     (out / MANIFEST_FILE).write_text(json.dumps(manifest, indent=2) + "\n")

@@ -47,7 +47,7 @@ output sizes divisible by 32, and SIMD kernels like round sizes."""
 class ArchSpec:
     """The shape of a SmolVLM-family model (Idefics3: SigLIP + pixel shuffle + Llama)."""
 
-    image_size: int
+    image_side_px: int
     """Square input side in pixels the vision tower is built for."""
     patch_size: int
     vision_hidden: int
@@ -55,7 +55,7 @@ class ArchSpec:
     vision_layers: int
     vision_heads: int
     scale_factor: int
-    """Pixel-shuffle factor: image tokens = (image_size / patch_size / scale_factor) ** 2."""
+    """Pixel-shuffle factor: image tokens = (image_side_px / patch_size / scale_factor) ** 2."""
     text_hidden: int
     text_intermediate: int
     text_layers: int
@@ -67,7 +67,7 @@ class ArchSpec:
     @property
     def image_seq_len(self) -> int:
         """Image tokens per frame after pixel shuffle."""
-        side = self.image_size // self.patch_size
+        side = self.image_side_px // self.patch_size
         if side % self.scale_factor:
             raise ValueError(
                 f"{side}x{side} patches cannot be pixel-shuffled by {self.scale_factor}: "
@@ -77,7 +77,7 @@ class ArchSpec:
 
 
 SMOLVLM_256M = ArchSpec(
-    image_size=512,
+    image_side_px=512,
     patch_size=16,
     vision_hidden=768,
     vision_intermediate=3072,
@@ -101,7 +101,7 @@ SIGLIP_STD = (0.5, 0.5, 0.5)
 processors built here do the same, in training and at inference."""
 
 TINY = ArchSpec(
-    image_size=224,
+    image_side_px=224,
     patch_size=16,
     vision_hidden=96,
     vision_intermediate=192,
@@ -159,8 +159,8 @@ def _processor(tokenizer: object, spec: ArchSpec) -> object:
     # (image_seq_len 169, 364-px tiles), which would not fit these models.
     image_processor = Idefics3ImageProcessorPil(
         do_resize=True,
-        size={"longest_edge": spec.image_size},
-        max_image_size={"longest_edge": spec.image_size},
+        size={"longest_edge": spec.image_side_px},
+        max_image_size={"longest_edge": spec.image_side_px},
         do_image_splitting=False,
         image_mean=list(SIGLIP_MEAN),
         image_std=list(SIGLIP_STD),
@@ -183,7 +183,7 @@ def idefics3_config(spec: ArchSpec, vocab_size: int, image_token_id: int, pad_to
             "intermediate_size": spec.vision_intermediate,
             "num_hidden_layers": spec.vision_layers,
             "num_attention_heads": spec.vision_heads,
-            "image_size": spec.image_size,
+            "image_size": spec.image_side_px,
             "patch_size": spec.patch_size,
         },
         text_config={

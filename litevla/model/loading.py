@@ -50,12 +50,12 @@ def load_model(name_or_path: str | Path, dtype: str = "float32") -> tuple[Any, A
 
 
 def saved_image_side(folder: Path) -> int:
-    """The frame side (px) a saved checkpoint's processor resizes to (:func:`set_image_size`)."""
+    """The frame side (px) a saved checkpoint's processor resizes to (:func:`set_image_side`)."""
     processor = json.loads((Path(folder) / "processor_config.json").read_text())
     return processor["image_processor"]["max_image_size"]["longest_edge"]
 
 
-def set_image_size(model: Any, processor: Any, side: int) -> None:
+def set_image_side(model: Any, processor: Any, side: int) -> None:
     """Feed the vision tower ``side``-px square frames (one global image, no tiles).
 
     The processor's image token count follows (side / patch / scale factor) ** 2, e.g. 256 px

@@ -120,7 +120,7 @@ def init_smolvlm_256m_smollm2(out: Path, seed: int = 0) -> Path:
 
 def smollm2_sim_spec(tiny: ArchSpec) -> ArchSpec:
     """SmolLM2-135M's text shape behind the tiny base's vision tower and pixel shuffle."""
-    vision = ("image_size", "patch_size", "scale_factor")
+    vision = ("image_side_px", "patch_size", "scale_factor")
     vision += tuple(name for name in ArchSpec.__dataclass_fields__ if name.startswith("vision_"))
     return replace(SMOLVLM_256M, **{name: getattr(tiny, name) for name in vision})
 

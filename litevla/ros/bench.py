@@ -20,7 +20,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="litevla bench ros", description=__doc__.splitlines()[0])
     parser.add_argument("--backend", default="gguf")
     parser.add_argument("--checkpoint", type=Path, required=True)
-    parser.add_argument("--image-size", type=int, default=0)
+    parser.add_argument("--image-side-px", type=int, default=0)
     parser.add_argument("--threads", type=int, default=0)
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--seed", type=int, default=1001)
@@ -39,7 +39,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         args.seconds,
         args.seed,
         args.domain_id,
-        args.image_size,
+        args.image_side_px,
         args.threads,
         args.execution,
     )

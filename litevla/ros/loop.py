@@ -41,7 +41,7 @@ def run_loop(
     seconds: float,
     seed: int = 1001,
     domain_id: int = 61,
-    image_size: int = 0,
+    image_side_px: int = 0,
     threads: int = 0,
     execution: str = ExecutorConfig.execution,
 ) -> dict[str, Any]:
@@ -64,7 +64,7 @@ def run_loop(
         "checkpoint": checkpoint,
         "stamped": True,
         "threads": threads,
-        "image_size": image_size,
+        "image_side_px": image_side_px,
         "execution": execution,
     }
     infer = subprocess.Popen(node_command("infer_node", infer_parameters), env=env)

@@ -99,7 +99,7 @@ class InferParameters:
     """Inference threads; 0 takes every core but one. llama.cpp's and OpenMP's threads spin
     while they wait for each other, so on every core they fight the control timer, DDS and
     the camera driver (or the simulator) for it; docs/ros.md has the measured difference."""
-    image_size: int = 0
+    image_side_px: int = 0
     max_actions: int = 0
     """Most actions one answer may list; 0 takes the policy's plan length (``policy.json``),
     and another value that contradicts it is refused at start."""
@@ -116,7 +116,7 @@ class InferParameters:
                 f"execution {self.execution!r}: choose from {', '.join(EXECUTION_POLICIES)}"
             )
         positive = ("control_rate_hz", "max_frame_pixels")
-        not_negative = ("stale_timeout_s", "max_frame_age_s", "threads", "image_size")
+        not_negative = ("stale_timeout_s", "max_frame_age_s", "threads", "image_side_px")
         for name in positive + not_negative:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0 or (name in positive and value == 0):
@@ -160,7 +160,7 @@ class InferParameters:
         return PolicyConfig(
             checkpoint=Path(self.checkpoint),
             threads=self.threads or max(1, (os.cpu_count() or 1) - 1),
-            image_size=self.image_size,
+            image_side_px=self.image_side_px,
             limits=self.limits(),
             max_actions=self.max_actions,
         )

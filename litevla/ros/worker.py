@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from litevla.control import ChunkExecutor
-from litevla.data.transforms import IMAGE_SIZE
+from litevla.data.transforms import FRAME_SHAPE
 from litevla.policy import Policy, Prediction
 from litevla.ros.convert import FrameError
 
@@ -205,7 +205,7 @@ class NewestFrameWorker:
 
 def warm_up(policy: Policy, instruction: str, clock: Callable[[], float] = time.monotonic) -> float:
     """Seconds one query takes, measured on a mid-grey frame before the node starts moving."""
-    frame = np.full((*IMAGE_SIZE, 3), 128, dtype=np.uint8)
+    frame = np.full((*FRAME_SHAPE, 3), 128, dtype=np.uint8)
     began = clock()
     policy.predict(frame, instruction)
     return clock() - began

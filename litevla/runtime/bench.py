@@ -37,7 +37,7 @@ from litevla.config import ConfigError, add_config_arguments, check_choices, loa
 from litevla.data.split import validation_frames
 from litevla.edge.export import ExportConfig, QuantType, export_gguf, gguf_bytes
 from litevla.hardware import cpu_flags, openvino_kernels, torch_kernels
-from litevla.model.loading import load_model, saved_image_side, set_image_size
+from litevla.model.loading import load_model, saved_image_side, set_image_side
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
 from litevla.policy_spec import POLICY_FILE, PolicyFileError, read_policy_spec
 from litevla.runs import LATENCY_WORK, SMOLVLM_SMOLLM2_DIR
@@ -167,12 +167,12 @@ def _older_than(marker: Path, checkpoint: Path) -> bool:
 
 
 def _at_size(checkpoint: Path, side: int, target: Path) -> Path:
-    """``checkpoint`` saved to ``target`` for ``side``-px frames (:func:`set_image_size`), so
+    """``checkpoint`` saved to ``target`` for ``side``-px frames (:func:`set_image_side`), so
     that every backend, GGUF included, runs at that size natively; remade when stale."""
     if _older_than(target / "config.json", checkpoint):
         print(f"saving {checkpoint} for {side}-px frames -> {target}", flush=True)
         model, processor = load_model(checkpoint)
-        set_image_size(model, processor, side)
+        set_image_side(model, processor, side)
         model.save_pretrained(target)
         processor.save_pretrained(target)
     return target
@@ -247,7 +247,7 @@ class BenchConfig:
     checkpoint: Path | None = None
     """A merged checkpoint to time instead of ``arch``."""
     backends: tuple[Backend, ...] = BACKENDS
-    image_size: int = 0
+    image_side_px: int = 0
     """Frame side (px); 0 takes the checkpoint's. Another size times a copy of the checkpoint
     saved for it, so that the GGUF export has that size's position table too."""
     threads: int = 2
@@ -328,16 +328,15 @@ def measure(config: BenchConfig) -> dict[str, Any]:
     if "torch" not in backends:
         backends.insert(0, "torch")  # the reference every ratio is measured against
     checkpoint, weights = _model(config)
-    random_weights = weights == RANDOM_WEIGHTS
     if config.checkpoint is None:
         source, work = config.arch, config.work / config.arch
     else:
         source = str(checkpoint)
         work = config.work / "_".join(config.checkpoint.resolve().parts[-3:])
     max_actions = plan_length(config, checkpoint)
-    if config.image_size and config.image_size != saved_image_side(checkpoint):
-        work = work / f"{config.image_size}px"
-        checkpoint = _at_size(checkpoint, config.image_size, work / checkpoint.name)
+    if config.image_side_px and config.image_side_px != saved_image_side(checkpoint):
+        work = work / f"{config.image_side_px}px"
+        checkpoint = _at_size(checkpoint, config.image_side_px, work / checkpoint.name)
     flags = cpu_flags()
     choice = recommended_backend(flags)
     mmproj_type = choice.mmproj_type if config.mmproj_type == "auto" else config.mmproj_type
@@ -381,7 +380,6 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         row["efficiency_fp32"] = row["gflops_per_s"] / peaks["float32"]
     meta = {
         "source": source,
-        "random_weights": random_weights,
         "weights": weights,
         "side": side,
         "threads": config.threads,

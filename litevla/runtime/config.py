@@ -88,7 +88,7 @@ class PolicyConfig:
     ``litevla quantize`` also works), or a folder from ``litevla export-gguf`` (gguf)."""
     constrained: bool = True
     """Decode under the action grammar; False measures the raw model's parse failures."""
-    image_size: int = 0
+    image_side_px: int = 0
     """Square side (px) fed to the vision tower; 0 keeps the checkpoint's processor size."""
     threads: int = 0
     """CPU threads for inference; 0 uses every core (torch's default; set for llama.cpp)."""
@@ -130,10 +130,10 @@ def resolve(config: PolicyConfig) -> PolicyConfig:
             f"max_actions={config.max_actions} contradicts {where} (plan_actions="
             f"{spec.plan_actions}); leave max_actions at 0 to use the policy's"
         )
-    if config.image_size not in (0, spec.image_side_px):
+    if config.image_side_px not in (0, spec.image_side_px):
         raise PolicyFileError(
-            f"image_size={config.image_size} contradicts {where} (image_side_px="
-            f"{spec.image_side_px}); leave image_size at 0 to use the policy's"
+            f"image_side_px={config.image_side_px} contradicts {where} (image_side_px="
+            f"{spec.image_side_px}); leave image_side_px at 0 to use the policy's"
         )
     if spec.prompt != action_question("{instruction}"):
         raise PolicyFileError(

@@ -67,10 +67,10 @@ class GgufPolicy:
             )
         self.config = config
         self.manifest = json.loads((folder / MANIFEST_FILE).read_text())
-        self.side = self.manifest["image_size"]
-        if config.image_size not in (0, self.side):
+        self.side = self.manifest["image_side_px"]
+        if config.image_side_px not in (0, self.side):
             raise ValueError(
-                f"{folder} was exported for {self.side}-px frames, not {config.image_size}; "
+                f"{folder} was exported for {self.side}-px frames, not {config.image_side_px}; "
                 "export a checkpoint whose processor uses that size"
             )
         self._c, self._mtmd = llama_c, mtmd_cpp

@@ -22,7 +22,7 @@ from litevla.runtime.constrained import TokenTrie, greedy_decode
 
 def load_backend(config: PolicyConfig) -> tuple[Any, Any]:
     """``(model, processor)`` for a transformers backend, on the CPU."""
-    from litevla.model.loading import load_model, set_image_size
+    from litevla.model.loading import load_model, set_image_side
 
     if config.backend in ("bnb-hybrid", "bnb-nf4"):
         from litevla.runtime.quantize import load_bnb
@@ -34,8 +34,8 @@ def load_backend(config: PolicyConfig) -> tuple[Any, Any]:
         model, processor = load_model(config.checkpoint, dtype)
         if config.backend.startswith("torch-int8"):
             model = quantize_int8(model)
-    if config.image_size:
-        set_image_size(model, processor, config.image_size)
+    if config.image_side_px:
+        set_image_side(model, processor, config.image_side_px)
     if config.backend == "torch-int8-openvino":
         from litevla.runtime.openvino_vision import compile_vision_tower
 

@@ -12,7 +12,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from litevla.data.transforms import IMAGE_SIZE
+from litevla.data.transforms import FRAME_SHAPE
 from litevla.sim.record import RecordConfig, record_dataset
 from litevla.sim.robot import TurtleBotSim
 from litevla.sim.world import SimConfig
@@ -27,7 +27,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=4, help="episodes per recording repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument(
-        "--size", type=int, default=IMAGE_SIZE[0], help="square image size in pixels"
+        "--size", type=int, default=FRAME_SHAPE[0], help="square image size in pixels"
     )
     args = parser.parse_args(argv)
     sim_config = SimConfig(image_height=args.size, image_width=args.size)

@@ -124,7 +124,7 @@ def episode_meta(sim: TurtleBotSim, seed: int, config: RecordConfig) -> dict[str
         "start_pose": list(sim.arena.start_pose),
         "camera_hz": config.camera_hz,
         "control_rate_hz": config.operator.control_rate_hz,
-        "image_size": [config.sim.image_height, config.sim.image_width],
+        "frame_shape": [config.sim.image_height, config.sim.image_width],
     }
 
 

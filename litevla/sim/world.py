@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from litevla.data.transforms import IMAGE_SIZE
+from litevla.data.transforms import FRAME_SHAPE
 
 TARGET_COLOURS: dict[str, tuple[float, float, float]] = {
     "red": (0.85, 0.10, 0.10),
@@ -29,9 +29,9 @@ class SimConfig:
 
     timestep_s: float = 0.002
     """Physics timestep in seconds (sim time; nothing here reads the wall clock)."""
-    image_height: int = IMAGE_SIZE[0]
+    image_height: int = FRAME_SHAPE[0]
     """Camera image height in pixels: the training frames' by default, so none is resized."""
-    image_width: int = IMAGE_SIZE[1]
+    image_width: int = FRAME_SHAPE[1]
     """Camera image width in pixels."""
     camera_fovy_deg: float = 75.0
     """Vertical field of view of the forward camera in degrees."""

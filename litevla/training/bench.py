@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from litevla.actions import format_action, label_from_velocity
-from litevla.data.transforms import IMAGE_SIZE
+from litevla.data.transforms import FRAME_SHAPE
 from litevla.model.build import SMOLVLM_256M, SMOLVLM_256M_VOCAB, idefics3_config
 from litevla.model.prompt import (
     DEFAULT_INSTRUCTION,
@@ -34,7 +34,7 @@ from litevla.training.train import add_lora
 
 def _batch(processor: object, size: int) -> dict[str, torch.Tensor]:
     rng = np.random.default_rng(0)
-    frames = [[rng.integers(0, 256, (*IMAGE_SIZE, 3), dtype=np.uint8)] for _ in range(size)]
+    frames = [[rng.integers(0, 256, (*FRAME_SHAPE, 3), dtype=np.uint8)] for _ in range(size)]
     answer = answer_text(format_action(label_from_velocity(0.2, 0.0, 1.5)))
     text = generation_prompt(processor, action_question(DEFAULT_INSTRUCTION)) + answer
     batch = processor(text=[text] * size, images=frames, return_tensors="pt", padding=True)
@@ -79,8 +79,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         return
     config = idefics3_config(SMOLVLM_256M, SMOLVLM_256M_VOCAB, processor.image_token_id, 2)
     model = add_lora(Idefics3ForConditionalGeneration(config), LoraConfig(vision_tower="lora"))
-    processor.image_processor.size = {"longest_edge": SMOLVLM_256M.image_size}
-    processor.image_processor.max_image_size = {"longest_edge": SMOLVLM_256M.image_size}
+    processor.image_processor.size = {"longest_edge": SMOLVLM_256M.image_side_px}
+    processor.image_processor.max_image_size = {"longest_edge": SMOLVLM_256M.image_side_px}
     processor.image_seq_len = SMOLVLM_256M.image_seq_len
     times = _time_steps(model, _batch(processor, 1), 1, args.steps)
     print(

@@ -132,7 +132,7 @@ class TrainConfig:
     pretrain: PretrainStageConfig = field(default_factory=PretrainStageConfig)
     hflip_prob: float = 0.5
     """Chance of a horizontal flip per sample and epoch (the action is mirrored with it)."""
-    image_longest_edge: int = 0
+    image_side_px: int = 0
     """Square side (px) of the frames fed to the vision tower; 0 keeps the processor's own.
     Must be a multiple of patch size x pixel-shuffle factor (64 px for SmolVLM-256M)."""
     eval_max_samples: int = 0

@@ -299,7 +299,7 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
     """
     from accelerate import Accelerator
 
-    from litevla.model.loading import load_model, set_image_size
+    from litevla.model.loading import load_model, set_image_side
 
     base = base or config.base
     if base in (TINY_BASE, SMOLLM2_SIM_BASE):
@@ -312,8 +312,8 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
     if config.threads:
         torch.set_num_threads(config.threads)
     model, processor = load_model(base)
-    if config.image_longest_edge:
-        set_image_size(model, processor, config.image_longest_edge)
+    if config.image_side_px:
+        set_image_side(model, processor, config.image_side_px)
     train_samples = action_samples(config.dataset, "train")
     val_samples = action_samples(config.dataset, "val")
     if config.eval_max_samples:

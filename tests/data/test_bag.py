@@ -137,7 +137,7 @@ def test_import_and_prepare(
         expected = np.repeat(expected[..., :1], 3, axis=2)
     assert np.array_equal(decoded, expected)
 
-    report = prepare_dataset(root, PrepareConfig(image_size=(HEIGHT, WIDTH)))
+    report = prepare_dataset(root, PrepareConfig(frame_shape=(HEIGHT, WIDTH)))
     assert report.problems == ()
     assert report.sync.matched == 10
     samples = pd.read_parquet(root / "samples.parquet")
@@ -205,7 +205,7 @@ def test_a_truncated_frame_is_reported_by_topic_and_stamp_skipped_and_counted(
     frames = pd.read_parquet(imported.episode_dir / "index.parquet")
     assert BAD_STAMP_NS not in frames["stamp_ns"].tolist() and len(frames) == 9
 
-    report = prepare_dataset(root, PrepareConfig(image_size=(HEIGHT, WIDTH)))
+    report = prepare_dataset(root, PrepareConfig(frame_shape=(HEIGHT, WIDTH)))
     assert report.sync.matched == 9
     [problem] = report.problems
     assert "1 bad message(s) skipped by import-bag" in str(problem)

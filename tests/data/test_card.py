@@ -10,7 +10,7 @@ def test_card_counts_classes_splits_and_environment(record_episode) -> None:
     turns = [(0.0, 0.5)] * 4 + [(0.0, -0.5)] * 4 + [(0.0, 0.0)] * 2
     for number in range(6):
         root = record_episode(number, turns if number % 2 else [(0.2, 0.0)] * 10).parents[1]
-    prepare_dataset(root, PrepareConfig(image_size=(48, 64), split_seed=1))
+    prepare_dataset(root, PrepareConfig(frame_shape=(48, 64), split_seed=1))
     path = write_card(root)
     card = json.loads((root / "card.json").read_text())
 

@@ -21,7 +21,7 @@ from litevla.data.prepare import DatasetError, PrepareConfig, prepare_dataset
 from litevla.data.recorder import EpisodeRecorder
 
 SIZE = (48, 64)
-CONFIG = PrepareConfig(image_size=SIZE)
+CONFIG = PrepareConfig(frame_shape=SIZE)
 INSTRUCTIONS = ("reach the red cube", "drive to the door")
 EPISODES = 6
 
@@ -277,7 +277,7 @@ def test_the_data_commands_export_and_import_lerobot(
     assert len(list((back / "episodes").glob("episode_*"))) == EPISODES
 
 
-def test_a_video_export_refuses_an_odd_image_size_before_writing(tmp_path: Path) -> None:
+def test_a_video_export_refuses_an_odd_frame_shape_before_writing(tmp_path: Path) -> None:
     pytest.importorskip("av")
     root = tmp_path / "odd"
     for number in range(2):
@@ -286,7 +286,7 @@ def test_a_video_export_refuses_an_odd_image_size_before_writing(tmp_path: Path)
             for tick in range(3):
                 recorder.add_command(0.1, 0.0, tick * 100_000_000)
                 recorder.add_frame(np.zeros((45, 61, 3), dtype=np.uint8), tick * 100_000_000)
-    prepare_dataset(root, PrepareConfig(image_size=(45, 61)))
+    prepare_dataset(root, PrepareConfig(frame_shape=(45, 61)))
     with pytest.raises(DatasetError, match="even width and height"):
         export_lerobot(root, tmp_path / "out", video=True)
     assert not (tmp_path / "out").exists() and not (tmp_path / "out.partial").exists()

@@ -12,7 +12,7 @@ from PIL import Image
 from litevla.data.prepare import DatasetError, PrepareConfig, prepare_dataset
 from litevla.data.recorder import EpisodeRecorder
 
-NATIVE = PrepareConfig(image_size=(48, 64))
+NATIVE = PrepareConfig(frame_shape=(48, 64))
 """The fixture's frame size, so nothing is resized."""
 
 
@@ -63,7 +63,7 @@ def test_clean_dataset_writes_samples_labels_and_manifest(record_episode) -> Non
     assert sorted(manifest["split"]["train"] + manifest["split"]["val"]) == sorted(
         samples["episode"].unique()
     )
-    assert manifest["preprocess"]["image_size"] == [48, 64]
+    assert manifest["preprocess"]["frame_shape"] == [48, 64]
     assert "image processor" in manifest["preprocess"]["normalised_by"]
     assert "mean" not in manifest["config"] and "std" not in manifest["config"]
     digest = hashlib.sha256((root / "samples.parquet").read_bytes()).hexdigest()
@@ -75,7 +75,7 @@ def test_clean_dataset_writes_samples_labels_and_manifest(record_episode) -> Non
 
 def test_other_sizes_get_resized_copies(record_episode) -> None:
     root = record_episode(0, size=(48, 64)).parents[1]
-    report = prepare_dataset(root, PrepareConfig(image_size=(24, 32)))
+    report = prepare_dataset(root, PrepareConfig(frame_shape=(24, 32)))
     assert report.resized == 10
     samples = pd.read_parquet(root / "samples.parquet")
     assert samples.loc[0, "image"] == "episodes/episode_000000/frames_24x32/000000.png"
@@ -135,7 +135,7 @@ def test_duplicate_and_backward_stamps_are_reported(tmp_path: Path) -> None:
         for stamp_ms in (0, 100, 100, 300, 200, 500):
             recorder.add_frame(image, stamp_ms * 1_000_000)
             recorder.add_command(0.0, 0.5, stamp_ms * 1_000_000)
-    report = prepare_dataset(tmp_path, PrepareConfig(image_size=(8, 8)))
+    report = prepare_dataset(tmp_path, PrepareConfig(frame_shape=(8, 8)))
     frames_problems = problems_by_file(report)["episodes/episode_000000/frames.jsonl"]
     assert any("1 frame stamp(s) go backwards (at 0-based rows 4)" in p for p in frames_problems)
     assert any("1 duplicate frame stamp(s) (at 0-based rows 2)" in p for p in frames_problems)
@@ -171,7 +171,7 @@ def test_no_episodes_is_an_error(tmp_path: Path) -> None:
     [
         {"tolerance_ms": 0.0},
         {"command_timeout_ms": -1.0},
-        {"image_size": (224,)},
+        {"frame_shape": (224,)},
         {"lookahead_s": -0.5},
         {"lookahead_s": float("nan")},
     ],

@@ -172,7 +172,7 @@ def test_a_full_disk_mid_frame_names_the_episode_and_leaves_it_readable(
         "000001.png",
         "000002.png",
     ]
-    report = prepare_dataset(tmp_path / "ds", PrepareConfig(image_size=(8, 8)))
+    report = prepare_dataset(tmp_path / "ds", PrepareConfig(frame_shape=(8, 8)))
     assert report.sync.matched == 3
     assert [problem.message.split(":")[0] for problem in report.problems] == ["complete=false"]
 
@@ -188,7 +188,7 @@ def test_a_full_disk_at_close_names_the_episode_and_leaves_it_incomplete_but_rea
     episode = tmp_path / "ds" / "episodes" / "episode_000000"
     assert json.loads((episode / "meta.json").read_text())["complete"] is False
     assert not list(episode.glob(".*.tmp")) and not (episode / "index.parquet").exists()
-    assert prepare_dataset(tmp_path / "ds", PrepareConfig(image_size=(8, 8))).sync.matched == 3
+    assert prepare_dataset(tmp_path / "ds", PrepareConfig(frame_shape=(8, 8))).sync.matched == 3
 
 
 def test_close_fsyncs_every_frame_log_and_index_before_marking_the_episode_complete(

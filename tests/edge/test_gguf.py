@@ -78,17 +78,17 @@ def test_the_export_carries_the_checkpoints_policy_json(tiny_policy, tmp_path):
     assert load_policy(PolicyConfig(backend="gguf", checkpoint=folder)).config.max_actions == 1
 
 
-def test_a_checkpoint_saved_at_a_smaller_image_size_exports_at_that_size(tiny_policy, tmp_path):
-    from litevla.model.loading import load_model, set_image_size
+def test_a_checkpoint_saved_at_a_smaller_image_side_exports_at_that_size(tiny_policy, tmp_path):
+    from litevla.model.loading import load_model, set_image_side
 
     model, processor = load_model(tiny_policy)
-    set_image_size(model, processor, 160)
+    set_image_side(model, processor, 160)
     model.save_pretrained(tmp_path / "160px")
     processor.save_pretrained(tmp_path / "160px")
     folder = export_gguf(tmp_path / "160px", tmp_path / "gguf", ExportConfig(quant="F32"))
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=folder))
     hf = load_policy(PolicyConfig(checkpoint=tmp_path / "160px"))
-    assert policy.manifest["image_size"] == 160 and policy.manifest["image_seq_len"] == 25
+    assert policy.manifest["image_side_px"] == 160 and policy.manifest["image_seq_len"] == 25
     assert_same_logits(policy, hf)
 
 

@@ -90,17 +90,17 @@ def test_smolvlm_256m_architecture_has_the_published_size():
     assert 227.0e6 < tied_parameters < 229.0e6, "a tied lm_head would be SmolVLM-228M"
 
 
-def test_image_sizes_that_cannot_be_pixel_shuffled_are_refused():
-    spec = ArchSpec(**{**TINY.__dict__, "image_size": 224, "scale_factor": 4})
+def test_image_sides_that_cannot_be_pixel_shuffled_are_refused():
+    spec = ArchSpec(**{**TINY.__dict__, "image_side_px": 224, "scale_factor": 4})
     with pytest.raises(ValueError, match="cannot be pixel-shuffled"):
         _ = spec.image_seq_len
 
 
-def test_set_image_size_changes_tokens_per_frame_and_refuses_bad_sides(tiny_dir):
-    from litevla.model.loading import load_model, set_image_size
+def test_set_image_side_changes_tokens_per_frame_and_refuses_bad_sides(tiny_dir):
+    from litevla.model.loading import load_model, set_image_side
 
     model, processor = load_model(tiny_dir)
-    set_image_size(model, processor, 160)
+    set_image_side(model, processor, 160)
     frame = np.zeros((224, 224, 3), dtype=np.uint8)
     prompt = generation_prompt(processor, action_question(DEFAULT_INSTRUCTION))
     inputs = processor(text=[prompt], images=[[frame]], return_tensors="pt")
@@ -108,13 +108,13 @@ def test_set_image_size_changes_tokens_per_frame_and_refuses_bad_sides(tiny_dir)
     assert int((inputs["input_ids"] == model.config.image_token_id).sum()) == 25
     assert model.generate(**inputs, max_new_tokens=2, do_sample=False).shape[1] > 0
     with pytest.raises(ValueError, match="multiple of patch_size"):
-        set_image_size(model, processor, 200)
+        set_image_side(model, processor, 200)
 
 
-def test_a_set_image_size_is_saved_with_the_tower_reading_the_rows_it_read_before(
+def test_a_set_image_side_is_saved_with_the_tower_reading_the_rows_it_read_before(
     tiny_dir, tmp_path
 ):
-    from litevla.model.loading import load_model, set_image_size
+    from litevla.model.loading import load_model, set_image_side
 
     frame = np.random.default_rng(0).integers(0, 256, (224, 224, 3), dtype=np.uint8)
 
@@ -132,7 +132,7 @@ def test_a_set_image_size_is_saved_with_the_tower_reading_the_rows_it_read_befor
     processor.image_seq_len = 25
     expected = logits(model, processor)
     model, processor = load_model(tiny_dir)
-    set_image_size(model, processor, 160)
+    set_image_side(model, processor, 160)
     table = model.model.vision_model.embeddings.position_embedding.weight
     assert table.shape[0] == (160 // model.config.vision_config.patch_size) ** 2
     assert torch.equal(logits(model, processor), expected)
