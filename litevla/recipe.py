@@ -39,24 +39,36 @@ from litevla.training.config import (
 
 MADE_FROM = "made_from.json"
 """The inputs a built folder was made from, written when it is complete."""
+STARTED_FROM = "started_from.json"
+"""The inputs a resumable build was started from, while it is not complete."""
 
 EpisodeSource = Literal["arenas", "suite"]
 
 
-def built(folder: Path, inputs: Any, build: Callable[[], None], what: str) -> Path:
+def built(
+    folder: Path, inputs: Any, build: Callable[[], None], what: str, resumable: bool = False
+) -> Path:
     """``folder``, reused when its :data:`MADE_FROM` holds ``inputs`` (JSON values), else
     emptied and made by ``build()``. The record is written last, so a build cut short is
-    never reused."""
-    record = folder / MADE_FROM
+    never reused. A ``resumable`` build cut short is not emptied when :data:`STARTED_FROM`
+    shows it was started from the same inputs: ``build()`` goes on from what it left."""
+    record, started = folder / MADE_FROM, folder / STARTED_FROM
     if record.exists() and json.loads(record.read_text()) == inputs:
         print(f"reusing {what} in {folder}", flush=True)
         return folder
-    if folder.exists():
-        print(f"{what} in {folder} was made from other inputs; making it again", flush=True)
-        shutil.rmtree(folder)
+    if resumable and started.exists() and json.loads(started.read_text()) == inputs:
+        print(f"going on with {what} in {folder}, stopped before it was finished", flush=True)
+    else:
+        if folder.exists():
+            print(f"{what} in {folder} was made from other inputs; making it again", flush=True)
+            shutil.rmtree(folder)
+        if resumable:
+            folder.mkdir(parents=True)
+            started.write_text(json.dumps(inputs, indent=2) + "\n")
     build()
     folder.mkdir(parents=True, exist_ok=True)
     record.write_text(json.dumps(inputs, indent=2) + "\n")
+    started.unlink(missing_ok=True)
     return folder
 
 
@@ -233,7 +245,8 @@ def train_policy(config: TrainConfig) -> dict[str, Any]:
 def ensure_policy(config: TrainConfig) -> Path:
     """The training run of ``config`` on its prepared dataset, made unless current."""
     inputs = {"config": to_json(config), "dataset_samples_sha256": dataset_sha256(config.dataset)}
-    return built(config.out, inputs, lambda: train_policy(config), "the fine-tuned policy")
+    build = lambda: train_policy(config)  # noqa: E731
+    return built(config.out, inputs, build, "the fine-tuned policy", resumable=config.resume)
 
 
 def ensure_round(recipe: Recipe, k: int, previous: Path) -> Path:
@@ -291,10 +304,11 @@ def default_policy() -> Path:
 def _recipe(
     dataset: DatasetRecipe, out: str, train: TrainConfig | None = None, **fields: Any
 ) -> Recipe:
-    """A recipe training ``train`` (the default config) on 2 threads: the thread count is
-    part of the recipe, so a retraining on 2 cores reproduces the shipped weights."""
+    """A recipe training ``train`` (the default config) on 2 threads, the thread count part of
+    the recipe so that a retraining on 2 cores reproduces the shipped weights, and resuming:
+    a training stopped anywhere goes on from its last saved state when run again."""
     train = TrainConfig() if train is None else train
-    config = replace(train, dataset=dataset.out, out=RUNS / "train" / out, threads=2)
+    config = replace(train, dataset=dataset.out, out=RUNS / "train" / out, threads=2, resume=True)
     return Recipe(dataset=dataset, train=config, **fields)
 
 

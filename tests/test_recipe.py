@@ -39,6 +39,29 @@ def test_a_build_cut_short_is_never_reused(tmp_path):
     assert made, "no record: made again"
 
 
+def test_a_resumable_build_cut_short_goes_on_from_what_it_left_unless_its_inputs_changed(
+    tmp_path,
+):
+    def cut_short(folder, inputs):
+        def build():
+            (folder / "state").write_text("half")
+            raise KeyboardInterrupt
+
+        with pytest.raises(KeyboardInterrupt):
+            built(folder, inputs, build, "run", resumable=True)
+
+    def again(folder, inputs):
+        found = []
+        built(folder, inputs, lambda: found.append((folder / "state").exists()), "run", True)
+        assert not (folder / recipe.STARTED_FROM).exists()
+        return found == [True]
+
+    cut_short(tmp_path / "same", {"a": 1})
+    assert again(tmp_path / "same", {"a": 1}), "the same inputs: goes on"
+    cut_short(tmp_path / "other", {"a": 1})
+    assert not again(tmp_path / "other", {"a": 2}), "other inputs: made again from nothing"
+
+
 def test_rounds_share_their_folders_with_a_recipe_that_stops_earlier_or_reseeds():
     plan = RECIPES["plan"]
     assert plan.round_dataset(0) == plan.dataset.out
@@ -85,7 +108,7 @@ def test_a_recipe_trains_on_its_own_dataset():
 def test_every_recipe_names_its_thread_count_and_its_own_run():
     runs = [r.train.out for r in RECIPES.values()]
     assert len(set(runs)) == len(runs)
-    assert all(r.train.threads == 2 for r in RECIPES.values())
+    assert all(r.train.threads == 2 and r.train.resume for r in RECIPES.values())
     shared = RECIPES["instruction"].dataset
     assert RECIPES["instruction-smollm2"].dataset == shared, "the same data for both"
     assert shared.source == "suite"

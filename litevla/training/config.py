@@ -139,8 +139,9 @@ class TrainConfig:
     """Validation frames scored per epoch; 0 scores them all."""
     eval_batch_size: int = 32
     resume: bool = False
-    """Continue after the last finished epoch saved in ``out/train_state.pt``; otherwise a
-    run starts over."""
+    """Go on from the state saved in ``out/train_state.pt`` (after each epoch and every
+    :data:`~litevla.training.train.SAVE_EVERY_S` within one) to the weights an uninterrupted
+    run ends with; otherwise a run starts over. Every recipe resumes."""
     seed: int = 0
     threads: int = 0
     """torch intra-op threads; 0 keeps torch's default (all cores)."""

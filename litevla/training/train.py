@@ -159,6 +159,11 @@ def score(
     return metrics
 
 
+SAVE_EVERY_S = 600.0
+"""Seconds of training between the states saved within an epoch, so that a run stopped
+anywhere loses at most this much of it."""
+
+
 def fit(
     model: Any,
     processor: Any,
@@ -171,6 +176,7 @@ def fit(
     evaluate: Any,
     state_path: Path | None = None,
     accelerator: Any = None,
+    save_every_s: float = SAVE_EVERY_S,
 ) -> list[dict[str, Any]]:
     """Train the parameters that require grad; ``evaluate(epoch)`` returns metrics per epoch.
 
@@ -178,9 +184,10 @@ def fit(
     model. Under ``accelerate launch`` or ``torchrun`` every process draws the same batch
     order and flips, trains on its share of each batch and averages gradients with the
     others, so a batch is ``optim.batch_size`` samples however many processes share it; the
-    main process alone evaluates and saves. With ``state_path``, the trainable weights,
-    optimizer and RNG are saved after each epoch and a run finding that file resumes after
-    the last finished epoch.
+    main process alone evaluates and saves. With ``state_path``, the trainable weights, the
+    optimizer, both random generators (batch order and flips; dropout) and the place in the
+    epoch are saved after each epoch and every ``save_every_s`` within one, and a run finding
+    that file goes on from there: its weights end as an uninterrupted run's would.
     """
     if accelerator is None:
         from accelerate import Accelerator
@@ -193,7 +200,7 @@ def fit(
     total_steps = math.ceil(optim.epochs * steps_per_epoch)
     epochs = math.ceil(total_steps / steps_per_epoch)
     history: list[dict[str, Any]] = []
-    step, first_epoch = 0, 0
+    step, first_epoch, order, position = 0, 0, None, 0
     rng = np.random.default_rng(seed)
     if state_path is not None and state_path.exists():
         state = torch.load(state_path, weights_only=True)  # tensors, dicts, ints: no code
@@ -202,15 +209,41 @@ def fit(
             trainable[name].data.copy_(value)
         optimizer.load_state_dict(state["optimizer"])
         rng.bit_generator.state = state["rng"]
-        step, first_epoch, history = state["step"], state["epoch"] + 1, state["history"]
-        print(f"resuming {desc} after epoch {state['epoch'] + 1} (step {step})")
+        torch.set_rng_state(state["torch_rng"])
+        step, first_epoch, history = state["step"], state["epoch"], state["history"]
+        order, position = state["order"], state["position"]
+        where = f"in epoch {first_epoch + 1}" if order is not None else f"after epoch {first_epoch}"
+        print(f"resuming {desc} {where} (step {step})")
     wrapped, optimizer = accelerator.prepare(model, optimizer)
+
+    def save(epoch: int, order: Any, position: int) -> None:
+        """The state to go on from: ``epoch`` (0-based) at batch ``position`` of ``order``, or
+        with ``order`` None, before it starts."""
+        if state_path is None or not accelerator.is_main_process:
+            return
+        weights = {n: p.detach().clone() for n, p in model.named_parameters() if p.requires_grad}
+        state = {
+            "weights": weights,
+            "optimizer": optimizer.state_dict(),
+            "rng": rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "step": step,
+            "epoch": epoch,
+            "order": order,
+            "position": position,
+            "history": history,
+        }
+        torch.save(state, state_path.with_suffix(".partial"))
+        state_path.with_suffix(".partial").replace(state_path)  # never half a state
+
     progress = tqdm(total=total_steps, initial=step, desc=desc, unit="step", disable=rank != 0)
+    saved = time.perf_counter()
     for epoch in range(first_epoch, epochs):
         wrapped.train()
-        order = rng.permutation(len(train))
-        seen, started = 0, time.perf_counter()
-        for start in range(0, len(order), optim.batch_size):
+        if order is None:
+            order, position = rng.permutation(len(train)).tolist(), 0
+        seen, rate, started = 0, 0.0, time.perf_counter()
+        for start in range(position, len(order), optim.batch_size):
             if step >= total_steps:
                 break
             picked = [train[i] for i in order[start : start + optim.batch_size]]
@@ -231,25 +264,16 @@ def fit(
             rate = seen / (time.perf_counter() - started)
             progress.set_postfix(loss=f"{loss.item():.4f}", samples_s=f"{rate:.1f}")
             progress.update()
+            if time.perf_counter() - saved >= save_every_s:
+                save(epoch, order, start + optim.batch_size)
+                saved = time.perf_counter()
         if accelerator.is_main_process:
             metrics = {"epoch": epoch + 1, "step": step, "samples_per_s": rate, **evaluate(epoch)}
             history.append(metrics)
             tqdm.write(f"{desc} epoch {epoch + 1}: {json.dumps(_headline(metrics))}")
-        if state_path is not None and accelerator.is_main_process:
-            weights = {
-                n: p.detach().clone() for n, p in model.named_parameters() if p.requires_grad
-            }
-            torch.save(
-                {
-                    "weights": weights,
-                    "optimizer": optimizer.state_dict(),
-                    "rng": rng.bit_generator.state,
-                    "step": step,
-                    "epoch": epoch,
-                    "history": history,
-                },
-                state_path,
-            )
+        order = None
+        save(epoch + 1, None, 0)
+        saved = time.perf_counter()
         accelerator.wait_for_everyone()
     progress.close()
     return history

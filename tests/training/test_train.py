@@ -9,7 +9,13 @@ from transformers import AutoProcessor, Idefics3ForConditionalGeneration
 from litevla.policy_spec import read_policy_spec
 from litevla.training.config import LoraConfig, OptimConfig, TrainConfig
 from litevla.training.data import action_samples, collate
-from litevla.training.train import add_lora, answer_token_hits, fit, score, train
+from litevla.training.train import (
+    add_lora,
+    answer_token_hits,
+    fit,
+    score,
+    train,
+)
 
 
 def _trainable(tiny_base, lora: LoraConfig) -> list[str]:
@@ -37,6 +43,52 @@ def test_full_vision_side_trains_tower_and_connector_with_text_adapters(tiny_bas
     text = [n for n in names if n not in vision]
     assert text and all("lora_" in n and "text_model" in n for n in text)
     assert not any("lm_head" in n or "embed_tokens" in n for n in names)
+
+
+def test_a_fit_stopped_mid_epoch_goes_on_to_the_weights_of_one_never_stopped(
+    tiny_base, tmp_path, monkeypatch
+):
+    """Saved every step and stopped in its second epoch, a fit resumes from the state file
+    (batch order, flips, dropout, optimizer) and ends with an uninterrupted fit's weights."""
+    import numpy as np
+    from PIL import Image
+
+    from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question
+    from litevla.training import train as train_module
+    from litevla.training.data import Sample
+
+    rng = np.random.default_rng(0)
+    samples = []
+    for index, answer in enumerate(["stop", "forward_0.2_1.0s", "turn_left_0.5_1.0s"] * 2):
+        path = tmp_path / f"{index}.png"
+        Image.fromarray(rng.integers(0, 256, (224, 224, 3), dtype=np.uint8)).save(path)
+        samples.append(Sample(path, action_question(DEFAULT_INSTRUCTION), answer, True))
+    processor = AutoProcessor.from_pretrained(tiny_base)
+    optim = OptimConfig(epochs=2, batch_size=2, lr=1e-3, warmup_steps=1)
+
+    def fitted(state_path):
+        torch.manual_seed(0)
+        model = add_lora(Idefics3ForConditionalGeneration.from_pretrained(tiny_base), LoraConfig())
+        kwargs = dict(seed=0, flip_prob=0.5, desc="fit", evaluate=lambda epoch: {})
+        fit(model, processor, samples, optim, state_path=state_path, save_every_s=0, **kwargs)
+        return {n: p.detach() for n, p in model.named_parameters() if p.requires_grad}
+
+    whole = fitted(tmp_path / "whole.pt")
+    calls = []
+
+    def collate_then_stop(*args):
+        calls.append(1)
+        if len(calls) == 5:  # the second batch of the second epoch
+            raise KeyboardInterrupt
+        return collate(*args)
+
+    monkeypatch.setattr(train_module, "collate", collate_then_stop)
+    with pytest.raises(KeyboardInterrupt):
+        fitted(tmp_path / "stopped.pt")
+    monkeypatch.setattr(train_module, "collate", collate)
+    resumed = fitted(tmp_path / "stopped.pt")
+    for name, value in whole.items():
+        assert torch.equal(resumed[name], value), name
 
 
 def test_vision_tower_mode_is_checked():
