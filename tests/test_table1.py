@@ -1,5 +1,6 @@
 """Table 1's verdicts follow the tolerances in expected.yaml."""
 
+import json
 from pathlib import Path
 
 import yaml
@@ -62,6 +63,19 @@ def test_a_claim_on_both_models_holds_only_where_both_show_it():
     }
     both = verdicts(results(1.1, 0.9, 0.25, (0.99, 0.80)), real)
     assert both["nf4-unstable"] == "not reproduced", "a 1-point GGUF gap"
+
+
+def test_results_md_regenerates_unchanged_from_the_committed_runs(tmp_path):
+    reference = json.loads(table1.RESULTS.read_text())
+    out = table1.render(reference, tmp_path / "RESULTS.md")
+    assert out.read_text() == (TABLE1 / "RESULTS.md").read_text()
+    for other in table1.other_cpu_results():
+        assert f"## On {other['environment']['host']}" in out.read_text()
+
+
+def test_a_run_on_another_cpu_is_kept_under_its_host_id():
+    path = table1.other_cpu_path("AMD EPYC (avx2 avx512f avx512_bf16; 2 cores)")
+    assert path == table1.OTHER_CPUS / "amd-epyc-avx2-avx512f-avx512-bf16-2-cores.json"
 
 
 def test_table1_names_every_claim_it_bears_on_even_before_it_ran():

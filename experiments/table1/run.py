@@ -6,12 +6,18 @@ SmolVLM-256M holding SmolLM2-135M-Instruct's released weights (the tower random)
 the project's bar, and the stability pass on the shipped tiny policy, saves
 ``results/results.json`` here (committed) and writes ``RESULTS.md`` and ``table1.png`` here.
 ``--render-only`` rewrites those two from the saved results.
+
+The backend recommended for deployment is chosen from the CPU's flags, so its bars hold or fail
+per kind of CPU. ``--other-cpu`` saves the same run under ``results/other_cpus/`` instead, one
+file per host id, and ``RESULTS.md`` gives each such host's rows and bars after the reference
+run's; the paper's claims are read from the reference run alone.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -19,11 +25,13 @@ import yaml
 
 from experiments.claims import Claim, committed_results, not_run, results_dir
 from litevla.figures import saved_figure
-from litevla.hardware import environment
+from litevla.hardware import environment, host_id
 
 HERE = Path(__file__).resolve().parent
 RESULTS = results_dir("table1") / "results.json"
 """The committed results, beside ``real_weights.json`` (:mod:`experiments.table1.real_weights`)."""
+OTHER_CPUS = RESULTS.parent / "other_cpus"
+"""The same run on other kinds of CPU, one ``<host id>.json`` each (:func:`other_cpu_path`)."""
 EXPECTED = HERE / "expected.yaml"
 PACKAGES = ("torch", "transformers", "bitsandbytes", "llama-cpp-python", "openvino")
 
@@ -157,7 +165,17 @@ def bench_config(section: dict[str, Any]) -> Any:
     return from_mapping(BenchConfig(), section)
 
 
-def run(config_path: Path) -> dict[str, Any]:
+def other_cpu_path(host: str) -> Path:
+    """Where a run on ``host`` (:func:`~litevla.hardware.host_id`) is kept as another CPU's."""
+    return OTHER_CPUS / (re.sub(r"[^a-z0-9]+", "-", host.lower()).strip("-") + ".json")
+
+
+def other_cpu_results() -> list[dict[str, Any]]:
+    """The committed runs on other kinds of CPU, by file name."""
+    return [json.loads(path.read_text()) for path in sorted(OTHER_CPUS.glob("*.json"))]
+
+
+def run(config_path: Path, out: Path) -> dict[str, Any]:
     from litevla.recipe import RECIPES, ensure_dataset
     from litevla.runtime.bench import measure
 
@@ -165,8 +183,8 @@ def run(config_path: Path) -> dict[str, Any]:
     config = yaml.safe_load(config_path.read_text())
     results = {name: measure(bench_config(config[name])) for name in SECTIONS}
     results["environment"] = environment(PACKAGES)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(results, indent=2) + "\n")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2) + "\n")
     return results
 
 
@@ -268,7 +286,57 @@ def _spread(row: dict[str, Any], digits: int = 2) -> str:
     return f"{min(medians):.{digits}f}-{max(medians):.{digits}f}"
 
 
-def render(results: dict[str, Any]) -> Path:
+def other_cpu_lines(results: dict[str, Any], bars: dict[str, Any]) -> list[str]:
+    """A run on another kind of CPU (:data:`OTHER_CPUS`): every backend's row, the backend
+    recommended there and the project's bars on it. The real weights' next-token agreement
+    in the first bar is the committed ``real_weights.json``'s, named with its host."""
+    env, meta = results["environment"], results["latency"]["meta"]
+    stability = by_backend(results, "stability")
+    choice = meta["recommended"]
+    real = committed_results("table1").get("real_weights")
+    real_host = f" (next tokens scored on {real['environment']['host']})" if real else ""
+    lines = [
+        f"## On {env['host']}",
+        "",
+        f"Run {env['date']}, {meta['threads']} threads, the same settings and versions "
+        + ", ".join(f"{k} {v}" for k, v in env["versions"].items())
+        + f"; torch kernels: {meta.get('torch_kernels', 'not recorded')}; llama.cpp kernels "
+        f"{meta.get('llama_cpp_kernels', 'not recorded')}. Recommended here: "
+        f"`{choice['backend']}` with a {choice['mmproj_type']} GGUF tower, since {choice['why']}.",
+        "",
+        "| backend | measured median (runs' range) | vs fp32 | weights | peak RSS "
+        "| agreement with fp32 | raw parse failures |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for backend, row in by_backend(results, "latency").items():
+        stable = stability.get(backend, {})
+        lines.append(
+            f"| `{backend}` | {row['median_s']:.2f} s ({_spread(row)}) | {row['speedup']:.2f}x "
+            f"| {row['weight_mb']:.0f} MB | {row['peak_rss_mb']:.0f} MB | "
+            f"{stable.get('agreement', 1.0):.1%} | {stable.get('raw_parse_failures', 0.0):.1%} |"
+        )
+    small = results["small_image"]
+    lines += [
+        "",
+        f"At {small['meta']['side']} px, seconds per query, median (runs' range): "
+        + ", ".join(
+            f"`{row['backend']}` {row['median_s']:.3f} ({_spread(row, 3)})" for row in small["rows"]
+        )
+        + ".",
+        "",
+        f"The project's bars on this CPU{real_host}:",
+        "",
+        "| bar | expected | measured here | verdict |",
+        "| --- | --- | --- | --- |",
+        *(f"| {c} | {e} | {m} | {v} |" for c, e, m, v in deployment_verdicts(results, bars, real)),
+        "",
+    ]
+    return lines
+
+
+def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
+    """``out`` (``RESULTS.md``) and the figure beside it, from the reference run ``results``
+    and the committed runs on other CPUs."""
     expected = yaml.safe_load((HERE / "expected.yaml").read_text())
     latency = by_backend(results, "latency")
     stability = by_backend(results, "stability")
@@ -359,8 +427,9 @@ def render(results: dict[str, Any]) -> Path:
         "![Table 1 latency and weights](table1.png)",
         "",
     ]
-    plot(results, HERE / "table1.png")
-    out = HERE / "RESULTS.md"
+    for other in other_cpu_results():
+        lines += other_cpu_lines(other, expected["deployment"])
+    plot(results, out.with_name("table1.png"))
     out.write_text("\n".join(lines))
     return out
 
@@ -369,9 +438,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", type=Path, default=HERE / "config.yaml")
     parser.add_argument("--render-only", action="store_true")
+    parser.add_argument(
+        "--other-cpu",
+        action="store_true",
+        help="keep this run as another CPU's (results/other_cpus/), not the reference run",
+    )
     args = parser.parse_args()
-    results = json.loads(RESULTS.read_text()) if args.render_only else run(args.config)
-    print(f"wrote {render(results)}")
+    if not args.render_only:
+        run(args.config, other_cpu_path(host_id()) if args.other_cpu else RESULTS)
+    print(f"wrote {render(json.loads(RESULTS.read_text()))}")
 
 
 if __name__ == "__main__":
