@@ -1,8 +1,9 @@
 """Load a SmolVLM (Idefics3) model and processor from a hub id or a local folder.
 
-``load_model("HuggingFaceTB/SmolVLM-256M-Instruct")`` behaves exactly as transformers does for
-a user with internet; a folder written by ``save_pretrained`` (the project's tiny base, a merged
-LiteVLA checkpoint, downloaded weights) loads the same way. Nothing falls back silently: a name
+``load_model("HuggingFaceTB/SmolVLM-256M-Instruct")`` downloads the model's files into the hub
+cache, as ``hf download`` does for a user with internet, and loads that folder; a folder written
+by ``save_pretrained`` (the project's tiny base, a merged LiteVLA checkpoint, downloaded weights)
+loads the same way. Nothing falls back silently: a name
 that cannot be loaded raises :class:`ModelNotAvailableError` saying how to get it.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +24,10 @@ HOW_TO_GET_WEIGHTS = (
 )
 
 
+MODEL_FILES = ["*.json", "*.safetensors", "*.jinja", "*.txt"]
+"""What ``save_pretrained`` writes for a model and its processor."""
+
+
 class ModelNotAvailableError(OSError):
     """The weights are neither in the folder given nor reachable on the hub."""
 
@@ -31,22 +37,83 @@ def load_model(name_or_path: str | Path, dtype: str = "float32") -> tuple[Any, A
     import torch
     from transformers import AutoProcessor, Idefics3ForConditionalGeneration
 
+    folder = model_folder(name_or_path)
+    try:
+        processor = AutoProcessor.from_pretrained(folder)
+        model = Idefics3ForConditionalGeneration.from_pretrained(
+            folder, dtype=getattr(torch, dtype)
+        )
+    except OSError as error:
+        message = f"cannot load {folder}: {error}\n{HOW_TO_GET_WEIGHTS}"
+        raise ModelNotAvailableError(message) from error
+    model.eval()
+    return model, processor
+
+
+def model_folder(name_or_path: str | Path) -> Path:
+    """The local folder of a hub id (downloaded as transformers would) or of a folder."""
     source = str(name_or_path)
-    if not Path(source).is_dir() and not HUB_ID.fullmatch(source):
+    if Path(source).is_dir():
+        return Path(source)
+    if not HUB_ID.fullmatch(source):
         raise ModelNotAvailableError(
             f"{source!r} is neither a model folder nor a hub id.\n{HOW_TO_GET_WEIGHTS}"
         )
-    try:
-        processor = AutoProcessor.from_pretrained(source)
-        model = Idefics3ForConditionalGeneration.from_pretrained(
-            source, dtype=getattr(torch, dtype)
-        )
+    from huggingface_hub import snapshot_download
+
+    try:  # the model's files, not the repository's other exports (SmolVLM's ONNX folder)
+        return Path(snapshot_download(source, allow_patterns=MODEL_FILES))
     except OSError as error:
         raise ModelNotAvailableError(
             f"cannot load {source!r}: {error}\n{HOW_TO_GET_WEIGHTS}"
         ) from error
-    model.eval()
-    return model, processor
+
+
+SAFETENSORS_DTYPES = {
+    "F32": "float32",
+    "F16": "float16",
+    "BF16": "bfloat16",
+    "I64": "int64",
+    "I32": "int32",
+    "I8": "int8",
+    "U8": "uint8",
+    "BOOL": "bool",
+}
+
+
+def read_tensors(folder: Path) -> Iterator[tuple[str, Any]]:
+    """Every tensor a ``save_pretrained`` folder holds (one file or an index of shards), one at
+    a time, each read into memory of its own.
+
+    ``safetensors`` maps the file, and every page it touches counts in the process's resident
+    set while the map lives, so a model loaded through it peaks at its weights plus the whole
+    file. Plain reads leave the file in the page cache, which counts for no process: a caller
+    that converts each tensor as it comes holds one at a time beside what it keeps.
+    """
+    import torch
+
+    index = folder / "model.safetensors.index.json"
+    files = (
+        sorted(set(json.loads(index.read_text())["weight_map"].values()))
+        if index.exists()
+        else ["model.safetensors"]
+    )
+    for file in files:
+        with (folder / file).open("rb") as stream:
+            header_size = int.from_bytes(stream.read(8), "little")
+            header = json.loads(stream.read(header_size))
+            header.pop("__metadata__", None)
+            for name, entry in sorted(header.items(), key=lambda item: item[1]["data_offsets"]):
+                dtype = getattr(torch, SAFETENSORS_DTYPES[entry["dtype"]])
+                begin, end = entry["data_offsets"]
+                if begin == end:
+                    yield name, torch.empty(entry["shape"], dtype=dtype)
+                    continue
+                data = bytearray(end - begin)
+                stream.seek(8 + header_size + begin)
+                if stream.readinto(data) != len(data):
+                    raise ValueError(f"{folder / file} ends inside tensor {name}")
+                yield name, torch.frombuffer(data, dtype=dtype).reshape(entry["shape"])
 
 
 def saved_image_side(folder: Path) -> int:

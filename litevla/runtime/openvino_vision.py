@@ -6,7 +6,7 @@ bf16 (docs/backends.md has the figures). Only the tower moves: the connector and
 model stay torch, since decoding needs transformers' KV cache and the grammar's step function.
 
 The tower is converted from the int8 model itself (:func:`~litevla.runtime.torch_backend.
-quantize_int8`), so OpenVINO computes what ``torch-int8`` computes: it recognises an int8 weight
+load_int8`), so OpenVINO computes what ``torch-int8`` computes: it recognises an int8 weight
 multiplied by its scale before a matmul and keeps the weight at 8 bits inside its kernels. The
 conversion takes seconds, so it runs at load and nothing is cached on disk.
 """
@@ -104,7 +104,10 @@ class OpenVINOVisionTower(torch.nn.Module):
 
 def compile_vision_tower(model: Any, threads: int) -> Any:
     """``model`` with its vision tower replaced by :class:`OpenVINOVisionTower`."""
+    from litevla.runtime.torch_backend import release_freed_memory
+
     inner = model.model
     side = model.config.vision_config.image_size
     inner.vision_model = OpenVINOVisionTower(inner.vision_model, side, threads)
+    release_freed_memory()  # the conversion's copies
     return model

@@ -9,11 +9,14 @@ connector, so the split holds for every variant.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from litevla.model.loading import model_folder, read_tensors
 from litevla.model.prompt import END_OF_UTTERANCE, action_question, generation_prompt, strip_answer
 from litevla.policy import Prediction, prediction_from_text
 from litevla.runtime.config import PolicyConfig
@@ -29,11 +32,11 @@ def load_backend(config: PolicyConfig) -> tuple[Any, Any]:
 
         mode = config.backend.removeprefix("bnb-")
         model, processor = load_bnb(config.checkpoint, mode, config.bnb_bf16_repack)
+    elif config.backend.startswith("torch-int8"):
+        model, processor = load_int8(config.checkpoint)
     else:
         dtype = "float32" if config.backend == "torch" else "bfloat16"
         model, processor = load_model(config.checkpoint, dtype)
-        if config.backend.startswith("torch-int8"):
-            model = quantize_int8(model)
     if config.image_side_px:
         set_image_side(model, processor, config.image_side_px)
     if config.backend == "torch-int8-openvino":
@@ -41,6 +44,15 @@ def load_backend(config: PolicyConfig) -> tuple[Any, Any]:
 
         model = compile_vision_tower(model, config.threads or torch.get_num_threads())
     return model, processor
+
+
+def _by_rows(
+    weight: torch.Tensor, quantize: Callable[[torch.Tensor], tuple[torch.Tensor, ...]]
+) -> tuple[torch.Tensor, ...]:
+    """``quantize`` (a function of whole rows) on blocks of ``weight``'s rows, joined: the
+    float copies it makes stay the size of a block, not of a 49 280-row table."""
+    blocks = [quantize(block) for block in weight.split(4096)]
+    return tuple(torch.cat(parts) for parts in zip(*blocks, strict=True))
 
 
 class Int4Embedding(torch.nn.Module):
@@ -54,18 +66,24 @@ class Int4Embedding(torch.nn.Module):
 
     def __init__(self, weight: torch.Tensor) -> None:
         super().__init__()
-        rows, width = weight.shape
+        width = weight.shape[1]
         if width % self.GROUP:
             raise ValueError(f"embedding width {width} is not a multiple of {self.GROUP}")
-        groups = weight.detach().float().reshape(rows, width // self.GROUP, self.GROUP)
-        low = groups.amin(-1, keepdim=True)
-        scale = ((groups.amax(-1, keepdim=True) - low) / 15).clamp(min=1e-8)
-        codes = ((groups - low) / scale).round().clamp(0, 15).to(torch.uint8).reshape(rows, width)
-        self.register_buffer("codes", codes[:, 0::2] | (codes[:, 1::2] << 4))
-        self.register_buffer("scale", scale.half())
-        self.register_buffer("low", low.half())
+        codes, scale, low = _by_rows(weight, self._quantize)
+        self.register_buffer("codes", codes)
+        self.register_buffer("scale", scale)
+        self.register_buffer("low", low)
         self.width = width
         self.dtype = weight.dtype
+
+    @classmethod
+    def _quantize(cls, rows: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        groups = rows.detach().float().reshape(rows.shape[0], -1, cls.GROUP)
+        low = groups.amin(-1, keepdim=True)
+        scale = ((groups.amax(-1, keepdim=True) - low) / 15).clamp(min=1e-8)
+        codes = ((groups - low) / scale).round().clamp(0, 15).to(torch.uint8)
+        codes = codes.reshape(rows.shape)
+        return codes[:, 0::2] | (codes[:, 1::2] << 4), scale.half(), low.half()
 
     def forward(self, ids: torch.Tensor) -> torch.Tensor:
         packed = self.codes[ids]
@@ -88,16 +106,20 @@ class Int8Linear(torch.nn.Module):
     FEW_ROWS = 16
     """Up to this many rows use the int8-weight kernel (faster than dequantizing there)."""
 
-    def __init__(self, linear: torch.nn.Linear) -> None:
+    def __init__(self, weight: torch.Tensor, bias: torch.Tensor | None = None) -> None:
         super().__init__()
-        weight = linear.weight.detach().float()
-        scale = (weight.abs().amax(1) / 127).clamp(min=1e-12)
-        self.register_buffer("weight", (weight / scale[:, None]).round().to(torch.int8))
-        self.register_buffer("scale", scale.to(linear.weight.dtype))
-        bias = linear.bias
+        codes, scale = _by_rows(weight, self._quantize)
+        self.register_buffer("weight", codes)
+        self.register_buffer("scale", scale)
         self.register_buffer("bias", None if bias is None else bias.detach().clone())
         # torch's kernel crashed the process on rows of 100 and 104 values (not on 96 or 112)
-        self.kernel = linear.in_features % 32 == 0
+        self.kernel = weight.shape[1] % 32 == 0
+
+    @staticmethod
+    def _quantize(rows: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        weight = rows.detach().float()
+        scale = (weight.abs().amax(1) / 127).clamp(min=1e-12)
+        return (weight / scale[:, None]).round().to(torch.int8), scale.to(rows.dtype)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if torch.jit.is_tracing():  # OpenVINO's converter: it keeps this form's weights int8
@@ -113,20 +135,78 @@ class Int8Linear(torch.nn.Module):
         return out.reshape(*x.shape[:-1], -1)
 
 
-def quantize_int8(model: Any) -> Any:
-    """Every ``nn.Linear`` (lm_head too) as :class:`Int8Linear` and the word embeddings as
-    :class:`Int4Embedding`, on a bf16 model.
+def load_int8(checkpoint: str | Path) -> tuple[Any, Any]:
+    """``(model, processor)`` of ``torch-int8``: every ``nn.Linear`` (lm_head too) an
+    :class:`Int8Linear` and the word embeddings an :class:`Int4Embedding`, quantized from the
+    checkpoint's weights rounded to bf16; every other tensor bf16.
 
-    The word embeddings only look up the prompt's few tokens, yet at 16 bits (or 8) they would
-    keep SmolVLM-256M above a quarter of fp32's bytes. The vision tower's position table,
-    convolution and norms stay bf16: every image token reads them, and they are small.
+    The model is built without weights and each tensor is quantized as it is read
+    (:func:`~litevla.model.loading.read_tensors`), so loading never holds the model at fp32
+    or bf16, nor the file's pages: its peak is about the int8 model's size, not fp32's plus
+    bf16's. The word embeddings only look up the prompt's few tokens, yet at 16 bits (or 8)
+    they would keep SmolVLM-256M above a quarter of fp32's bytes. The vision tower's position
+    table, convolution and norms stay bf16: every image token reads them, and they are small.
     """
-    for name, module in list(model.named_modules()):
-        if isinstance(module, torch.nn.Linear):
-            parent, _, child = name.rpartition(".")
-            setattr(model.get_submodule(parent), child, Int8Linear(module))
-    model.set_input_embeddings(Int4Embedding(model.get_input_embeddings().weight))
-    return model
+    from accelerate import init_empty_weights
+    from transformers import AutoConfig, AutoProcessor, Idefics3ForConditionalGeneration
+
+    folder = model_folder(checkpoint)
+    processor = AutoProcessor.from_pretrained(folder)
+    with init_empty_weights(include_buffers=False):
+        model = Idefics3ForConditionalGeneration._from_config(
+            AutoConfig.from_pretrained(folder), dtype=torch.bfloat16
+        )
+    embedding = model.get_input_embeddings()
+    linears = {n: m for n, m in model.named_modules() if isinstance(m, torch.nn.Linear)}
+    pending: dict[str, dict[str, torch.Tensor]] = {}
+    word_embeddings = None
+    for name, tensor in read_tensors(folder):
+        owner, _, leaf = name.rpartition(".")
+        try:
+            module = model.get_submodule(owner)
+        except AttributeError as error:
+            raise ValueError(f"{folder}: tensor {name} belongs to no module") from error
+        value = tensor.to(torch.bfloat16) if tensor.is_floating_point() else tensor
+        if owner in linears:
+            pending.setdefault(owner, {})[leaf] = value
+            if len(pending[owner]) == (2 if linears[owner].bias is not None else 1):
+                parts = pending.pop(owner)
+                _replace(model, owner, Int8Linear(parts["weight"], parts.get("bias")))
+        elif module is embedding:
+            word_embeddings = value
+            model.set_input_embeddings(Int4Embedding(value))
+        elif leaf in module._parameters:
+            module._parameters[leaf] = torch.nn.Parameter(value, requires_grad=False)
+        else:
+            module._buffers[leaf] = value
+    tied = model.config.tie_word_embeddings  # lm_head is the word embeddings, saved once
+    if tied and isinstance(model.lm_head, torch.nn.Linear) and word_embeddings is not None:
+        _replace(model, "lm_head", Int8Linear(word_embeddings))
+    missing = [n for n, t in [*model.named_parameters(), *model.named_buffers()] if t.is_meta]
+    if missing or pending:
+        raise ValueError(f"{folder} lacks the tensors {', '.join(missing or list(pending))}")
+    model.eval()
+    release_freed_memory()
+    return model, processor
+
+
+def release_freed_memory() -> None:
+    """Hand the heap's free pages back to the system (glibc; elsewhere a no-op).
+
+    Reading and quantizing tensor by tensor frees a few hundred MB of copies in pieces that
+    glibc keeps mapped, and a query's activations would then count on top of them in the
+    process's resident set."""
+    import ctypes
+    import ctypes.util
+
+    libc = ctypes.util.find_library("c")
+    if libc and hasattr(library := ctypes.CDLL(libc), "malloc_trim"):
+        library.malloc_trim(0)
+
+
+def _replace(model: Any, name: str, module: torch.nn.Module) -> None:
+    parent, _, child = name.rpartition(".")
+    setattr(model.get_submodule(parent), child, module)
 
 
 class _VisionClock:

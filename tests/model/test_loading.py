@@ -24,3 +24,16 @@ def test_unreachable_hub_id_fails_loudly_with_the_download_command():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert result.stdout.startswith("ModelNotAvailableError"), result.stdout + result.stderr
     assert "hf download HuggingFaceTB/SmolVLM-256M-Instruct" in result.stdout
+
+
+def test_read_tensors_gives_what_safetensors_loads_one_tensor_at_a_time(tiny_policy):
+    import torch
+    from safetensors.torch import load_file
+
+    from litevla.model.loading import read_tensors
+
+    expected = load_file(tiny_policy / "model.safetensors")
+    found = dict(read_tensors(tiny_policy))
+    assert sorted(found) == sorted(expected)
+    for name, tensor in expected.items():
+        assert found[name].dtype == tensor.dtype and torch.equal(found[name], tensor), name

@@ -115,7 +115,7 @@ def test_int4_embedding_rows_are_within_half_a_step_of_the_table():
 def test_int8_linear_matches_its_bf16_layer_on_few_and_many_rows(width, rows):
     torch.manual_seed(0)
     layer = torch.nn.Linear(width, 48).to(torch.bfloat16)
-    quantized = Int8Linear(layer)
+    quantized = Int8Linear(layer.weight, layer.bias)
     assert quantized.weight.dtype == torch.int8 and quantized.kernel == (width == 96)
     x = torch.randn(2, rows, width, dtype=torch.bfloat16)
     out = quantized(x)
@@ -129,6 +129,55 @@ def test_int8_backend_quantizes_every_linear_and_the_word_embeddings(tiny_policy
     assert isinstance(model.get_input_embeddings(), Int4Embedding)
     assert isinstance(model.lm_head, Int8Linear)
     assert not any(isinstance(m, torch.nn.Linear) for m in model.modules())
+
+
+def test_int8_quantizes_a_long_table_in_blocks_as_it_would_whole():
+    torch.manual_seed(0)
+    weight = torch.randn(9000, 64, dtype=torch.bfloat16)  # three blocks of rows
+    whole = weight.float()
+    scale = (whole.abs().amax(1) / 127).clamp(min=1e-12)
+    layer = Int8Linear(weight)
+    assert torch.equal(layer.weight, (whole / scale[:, None]).round().to(torch.int8))
+    assert torch.equal(layer.scale, scale.to(torch.bfloat16))
+    table = Int4Embedding(weight)
+    assert table.codes.shape == (9000, 32) and table.scale.shape == (9000, 2, 1)
+    assert torch.equal(table.codes[4096:], Int4Embedding(weight[4096:]).codes)
+
+
+def test_int8_loads_tensor_by_tensor_to_what_quantizing_the_bf16_model_gives(tiny_policy):
+    from litevla.model.loading import load_model
+    from litevla.runtime.torch_backend import load_int8
+
+    reference = load_model(tiny_policy, "bfloat16")[0]
+    for name, module in list(reference.named_modules()):
+        if isinstance(module, torch.nn.Linear):
+            parent, _, child = name.rpartition(".")
+            setattr(reference.get_submodule(parent), child, Int8Linear(module.weight, module.bias))
+    reference.set_input_embeddings(Int4Embedding(reference.get_input_embeddings().weight))
+    loaded = load_int8(tiny_policy)[0]
+    expected, found = dict(reference.named_buffers()), dict(loaded.named_buffers())
+    expected |= dict(reference.named_parameters())
+    found |= dict(loaded.named_parameters())
+    assert sorted(found) == sorted(expected)
+    for name, tensor in expected.items():
+        assert found[name].dtype == tensor.dtype and torch.equal(found[name], tensor), name
+
+
+def test_int8_refuses_a_checkpoint_missing_a_tensor_naming_it(tiny_policy, tmp_path):
+    import shutil
+
+    from safetensors.torch import load_file, save_file
+
+    from litevla.runtime.torch_backend import load_int8
+
+    broken = tmp_path / "broken"
+    shutil.copytree(tiny_policy, broken)
+    tensors = load_file(broken / "model.safetensors")
+    gone = next(name for name in tensors if name.endswith("q_proj.weight"))
+    del tensors[gone]
+    save_file(tensors, broken / "model.safetensors", metadata={"format": "pt"})
+    with pytest.raises(ValueError, match=rf"lacks the tensors {gone}"):
+        load_int8(broken)
 
 
 def test_openvino_tower_computes_what_the_int8_tower_does_and_keeps_its_size(tiny_policy):
@@ -170,7 +219,7 @@ def test_each_backends_stated_precision_by_part_is_what_loads(tiny_policy):
     from litevla.model.loading import load_model
     from litevla.runtime.config import PARTS, PRECISION_BY_PART
     from litevla.runtime.quantize import load_bnb
-    from litevla.runtime.torch_backend import quantize_int8
+    from litevla.runtime.torch_backend import load_int8
 
     def parts(model):
         inner = model.model
@@ -195,7 +244,7 @@ def test_each_backends_stated_precision_by_part_is_what_loads(tiny_policy):
     loaded = {
         "torch": load_model(tiny_policy, "float32")[0],
         "torch-bf16": load_model(tiny_policy, "bfloat16")[0],
-        "torch-int8": quantize_int8(load_model(tiny_policy, "bfloat16")[0]),
+        "torch-int8": load_int8(tiny_policy)[0],
         "bnb-hybrid": load_bnb(tiny_policy, "hybrid")[0],
         "bnb-nf4": load_bnb(tiny_policy, "nf4")[0],
     }
