@@ -105,13 +105,14 @@ train-smollm2: setup
 	$(VENV)/bin/litevla train --recipe instruction
 	$(VENV)/bin/litevla train --recipe instruction-smollm2
 
-# Table 1, no training: latency/memory on the SmolVLM-256M architecture (random weights),
-# stability on the shipped default policy, then stability on the released SmolLM2 weights
-# inside SmolVLM-256M and, once `make train-smollm2` has built it, on the SmolLM2 policy.
+# Table 1, no training: latency and memory on SmolVLM-256M holding SmolLM2's released weights
+# (tower random) and stability on the shipped default policy; next-token agreement on those
+# weights; then agreement on the frames the default policy meets in closed loop on `test`.
 # Writes experiments/table1/results/ (committed), RESULTS.md and RESULTS_real_weights.md.
 reproduce-table1: setup
 	$(PY) -m experiments.table1.run
 	$(PY) -m experiments.table1.real_weights
+	$(PY) -m experiments.table1.closed_loop
 
 # Every experiment, then the claims ledger paper/CLAIMS.md from their committed results.
 reproduce: reproduce-table1

@@ -334,6 +334,25 @@ def other_cpu_lines(results: dict[str, Any], bars: dict[str, Any]) -> list[str]:
     return lines
 
 
+def closed_loop_line(results: dict[str, Any]) -> str:
+    """Agreement on the frames the default policy met in closed loop
+    (:mod:`experiments.table1.closed_loop`)."""
+    rows = [r for r in results["rows"] if r["backend"] != "torch"]
+    return (
+        f"On the frames the robot sees: the shipped default policy drove the benchmark's "
+        f"`test` episodes ({results['episodes_label']}) under torch fp32 and "
+        f"`{results['execution']}`, reaching the target in {results['successes']} of "
+        f"{results['episodes']}, and each backend answered {results['frames_scored']} of the "
+        f"{results['frames_seen']} frames it queried, spread evenly "
+        f"({results['environment']['host']}, {results['environment']['date']}). Agreement with "
+        "fp32 (raw parse failures): "
+        + ", ".join(
+            f"`{r['backend']}` {r['agreement']:.1%} ({r['raw_parse_failures']:.1%})" for r in rows
+        )
+        + "."
+    )
+
+
 def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
     """``out`` (``RESULTS.md``) and the figure beside it, from the reference run ``results``
     and the committed runs on other CPUs."""
@@ -390,6 +409,8 @@ def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
             f"{stable.get('raw_parse_failures', 0.0):.1%} |"
         )
     lines += ["", *precision_lines(meta, list(latency))]
+    if closed_loop := committed_results("table1").get("closed_loop"):
+        lines += ["", closed_loop_line(closed_loop)]
     small, chosen = results["small_image"], meta["recommended"]["backend"]
     split = by_backend(results, "small_image")[chosen]
     lines += [

@@ -63,8 +63,29 @@ def memory_mb(field: str) -> float:
     raise RuntimeError(f"{field} not in /proc/self/status")
 
 
-def _inputs(dataset: Path | None, count: int, side: int) -> list[tuple[np.ndarray, str]]:
-    """Validation frames of ``dataset``, or one seeded random frame of ``side`` px."""
+def save_frames(path: Path, frames: list[tuple[np.ndarray, str]]) -> Path:
+    """Frames and their instructions, for :attr:`BenchConfig.frames_file`."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    images = np.stack([image for image, _ in frames])
+    np.savez_compressed(path, images=images, instructions=np.array([i for _, i in frames]))
+    return path
+
+
+def load_frames(path: Path, count: int) -> list[tuple[np.ndarray, str]]:
+    """The first ``count`` frames of a :func:`save_frames` file, with their instructions."""
+    with np.load(path) as saved:
+        return list(
+            zip(saved["images"][:count], saved["instructions"][:count].tolist(), strict=True)
+        )
+
+
+def _inputs(
+    dataset: Path | None, frames_file: Path | None, count: int, side: int
+) -> list[tuple[np.ndarray, str]]:
+    """The frames of ``frames_file``, validation frames of ``dataset``, or one seeded random
+    frame of ``side`` px."""
+    if frames_file is not None:
+        return load_frames(frames_file, count)
     if dataset is not None:
         return validation_frames(dataset, count)
     frame = np.random.default_rng(0).integers(0, 256, (side, side, 3), dtype=np.uint8)
@@ -76,7 +97,11 @@ def child(job: dict[str, Any]) -> dict[str, Any]:
     from litevla.runtime import load_policy
 
     config = PolicyConfig(**{**job["config"], "checkpoint": Path(job["config"]["checkpoint"])})
-    inputs = _inputs(job["dataset"] and Path(job["dataset"]), job["frames"], job["side"])
+    frames_file = job["frames_file"] and Path(job["frames_file"])
+    inputs = _inputs(
+        job["dataset"] and Path(job["dataset"]), frames_file, job["frames"], job["side"]
+    )
+    scored = bool(job["dataset"] or frames_file)
     started = time.perf_counter()
     policy = load_policy(config)
     load_s = time.perf_counter() - started
@@ -89,9 +114,9 @@ def child(job: dict[str, Any]) -> dict[str, Any]:
     else:
         answer_tokens = len(policy.processor.tokenizer(answer, add_special_tokens=False).input_ids)
     answers, raw = [], []
-    if job["dataset"]:
+    if scored:
         answers = [policy.predict(*frame).text for frame in inputs]
-    if job["dataset"] and job["raw"]:
+    if scored and job["raw"]:
         unconstrained = load_policy(replace(config, constrained=False))
         raw = [unconstrained.predict(*frame).parsed for frame in inputs]
     gc.collect()
@@ -273,6 +298,9 @@ class BenchConfig:
     A number that contradicts the policy's is refused."""
     dataset: Path | None = None
     """Score agreement and raw parse failures on this prepared dataset's val frames."""
+    frames_file: Path | None = None
+    """Score them on the frames of this :func:`save_frames` file instead (the frames a policy
+    saw in closed loop)."""
     frames: int = 200
     raw: bool = True
     work: Path = LATENCY_WORK
@@ -348,6 +376,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
     peaks = {"float32": matmul_peak_gflops("float32", config.threads)}
     if bf16_flags(flags):  # emulated bf16 would take minutes to say that it is slow
         peaks["bfloat16"] = matmul_peak_gflops("bfloat16", config.threads)
+    scored = bool(config.dataset or config.frames_file)
     results: dict[str, list[dict[str, Any]]] = {}
     for run, backend in itertools.product(range(config.runs), backends):
         job = {
@@ -359,7 +388,8 @@ def measure(config: BenchConfig) -> dict[str, Any]:
                 "max_actions": max_actions,
             },
             "dataset": str(config.dataset) if config.dataset else None,
-            "frames": config.frames if config.dataset else 1,
+            "frames_file": str(config.frames_file) if config.frames_file else None,
+            "frames": config.frames if scored else 1,
             "side": side,
             "warmup": config.warmup,
             "repeats": config.repeats,
@@ -395,7 +425,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         "recommended": asdict(choice),
         "bnb_bf16_repack": config.bnb_bf16_repack,
         "max_actions": max_actions,
-        "frames": config.frames if config.dataset else 0,
+        "frames": config.frames if scored else 0,
         "llama_cpp_kernels": llama_cpp_kernels() if "gguf" in backends else None,
         "torch_kernels": torch_kernels(),
         "openvino_kernels": openvino_kernels() if "torch-int8-openvino" in backends else None,

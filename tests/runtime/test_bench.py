@@ -134,3 +134,17 @@ def test_a_row_is_the_median_of_its_runs_medians_and_keeps_their_spread():
     assert row["peak_rss_mb"] == 120.0  # the largest of the runs
     assert row["agreement"] == 1.0
     assert _summary("torch", torch_runs, None)["median_s"] == 2.1
+
+
+def test_saved_frames_come_back_with_their_instructions_in_order(tmp_path):
+    import numpy as np
+
+    from litevla.runtime.bench import _inputs, load_frames, save_frames
+
+    rng = np.random.default_rng(0)
+    frames = [(rng.integers(0, 256, (8, 8, 3), dtype=np.uint8), f"go to {c}") for c in "abc"]
+    path = save_frames(tmp_path / "frames.npz", frames)
+    loaded = load_frames(path, 2)
+    assert [i for _, i in loaded] == ["go to a", "go to b"]
+    assert all(np.array_equal(a, b) for (a, _), (b, _) in zip(loaded, frames, strict=False))
+    assert len(_inputs(None, path, 200, 8)) == 3, "a frames file wins over the random frame"
