@@ -176,9 +176,9 @@ def load_int8(checkpoint: str | Path) -> tuple[Any, Any]:
             word_embeddings = value
             model.set_input_embeddings(Int4Embedding(value))
         elif leaf in module._parameters:
-            module._parameters[leaf] = torch.nn.Parameter(value, requires_grad=False)
+            module.register_parameter(leaf, torch.nn.Parameter(value, requires_grad=False))
         else:
-            module._buffers[leaf] = value
+            module.register_buffer(leaf, value)
     tied = model.config.tie_word_embeddings  # lm_head is the word embeddings, saved once
     if tied and isinstance(model.lm_head, torch.nn.Linear) and word_embeddings is not None:
         _replace(model, "lm_head", Int8Linear(word_embeddings))

@@ -163,6 +163,21 @@ def test_int8_loads_tensor_by_tensor_to_what_quantizing_the_bf16_model_gives(tin
         assert found[name].dtype == tensor.dtype and torch.equal(found[name], tensor), name
 
 
+def test_int8_quantizes_a_head_tied_to_the_word_embeddings_from_them(tiny_policy, tmp_path):
+    from litevla.model.loading import load_model
+    from litevla.runtime.torch_backend import load_int8
+
+    model, processor = load_model(tiny_policy)
+    model.config.tie_word_embeddings = True
+    model.lm_head.weight = model.get_input_embeddings().weight
+    model.save_pretrained(tmp_path / "tied")
+    processor.save_pretrained(tmp_path / "tied")
+    loaded = load_int8(tmp_path / "tied")[0]
+    expected = Int8Linear(model.get_input_embeddings().weight.to(torch.bfloat16))
+    assert torch.equal(loaded.lm_head.weight, expected.weight)
+    assert torch.equal(loaded.lm_head.scale, expected.scale)
+
+
 def test_int8_refuses_a_checkpoint_missing_a_tensor_naming_it(tiny_policy, tmp_path):
     import shutil
 
