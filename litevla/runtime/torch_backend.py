@@ -32,11 +32,10 @@ def load_backend(config: PolicyConfig) -> tuple[Any, Any]:
 
         mode = config.backend.removeprefix("bnb-")
         model, processor = load_bnb(config.checkpoint, mode, config.bnb_bf16_repack)
-    elif config.backend.startswith("torch-int8"):
-        model, processor = load_int8(config.checkpoint)
+    elif config.backend == "torch":
+        model, processor = load_model(config.checkpoint)
     else:
-        dtype = "float32" if config.backend == "torch" else "bfloat16"
-        model, processor = load_model(config.checkpoint, dtype)
+        model, processor = load_bf16(config.checkpoint, config.backend.startswith("torch-int8"))
     if config.image_side_px:
         set_image_side(model, processor, config.image_side_px)
     if config.backend == "torch-int8-openvino":
@@ -135,17 +134,18 @@ class Int8Linear(torch.nn.Module):
         return out.reshape(*x.shape[:-1], -1)
 
 
-def load_int8(checkpoint: str | Path) -> tuple[Any, Any]:
-    """``(model, processor)`` of ``torch-int8``: every ``nn.Linear`` (lm_head too) an
-    :class:`Int8Linear` and the word embeddings an :class:`Int4Embedding`, quantized from the
-    checkpoint's weights rounded to bf16; every other tensor bf16.
+def load_bf16(checkpoint: str | Path, int8: bool = False) -> tuple[Any, Any]:
+    """``(model, processor)`` of ``torch-bf16``, or with ``int8`` of ``torch-int8``: every
+    ``nn.Linear`` (lm_head too) an :class:`Int8Linear` and the word embeddings an
+    :class:`Int4Embedding`, quantized from the checkpoint's weights rounded to bf16; every
+    other tensor bf16.
 
-    The model is built without weights and each tensor is quantized as it is read
-    (:func:`~litevla.model.loading.read_tensors`), so loading never holds the model at fp32
-    or bf16, nor the file's pages: its peak is about the int8 model's size, not fp32's plus
-    bf16's. The word embeddings only look up the prompt's few tokens, yet at 16 bits (or 8)
-    they would keep SmolVLM-256M above a quarter of fp32's bytes. The vision tower's position
-    table, convolution and norms stay bf16: every image token reads them, and they are small.
+    The model is built without weights and each tensor is converted as it is read
+    (:func:`~litevla.model.loading.read_tensors`), so loading never holds the fp32 weights,
+    nor the file's pages: its peak is about the loaded model's size, not fp32's plus it. The
+    word embeddings only look up the prompt's few tokens, yet at 16 bits (or 8) they would
+    keep SmolVLM-256M above a quarter of fp32's bytes. The vision tower's position table,
+    convolution and norms stay bf16: every image token reads them, and they are small.
     """
     from accelerate import init_empty_weights
     from transformers import AutoConfig, AutoProcessor, Idefics3ForConditionalGeneration
@@ -167,21 +167,29 @@ def load_int8(checkpoint: str | Path) -> tuple[Any, Any]:
         except AttributeError as error:
             raise ValueError(f"{folder}: tensor {name} belongs to no module") from error
         value = tensor.to(torch.bfloat16) if tensor.is_floating_point() else tensor
-        if owner in linears:
+        if int8 and owner in linears:
             pending.setdefault(owner, {})[leaf] = value
             if len(pending[owner]) == (2 if linears[owner].bias is not None else 1):
                 parts = pending.pop(owner)
                 _replace(model, owner, Int8Linear(parts["weight"], parts.get("bias")))
-        elif module is embedding:
+        elif int8 and module is embedding:
             word_embeddings = value
             model.set_input_embeddings(Int4Embedding(value))
         elif leaf in module._parameters:
             module.register_parameter(leaf, torch.nn.Parameter(value, requires_grad=False))
         else:
             module.register_buffer(leaf, value)
-    tied = model.config.tie_word_embeddings  # lm_head is the word embeddings, saved once
-    if tied and isinstance(model.lm_head, torch.nn.Linear) and word_embeddings is not None:
-        _replace(model, "lm_head", Int8Linear(word_embeddings))
+    head = model.lm_head
+    if (
+        model.config.tie_word_embeddings
+        and isinstance(head, torch.nn.Linear)
+        and head.weight.is_meta
+    ):
+        # the head is the word embeddings, saved once
+        if int8:
+            _replace(model, "lm_head", Int8Linear(word_embeddings))
+        else:
+            head.weight = embedding.weight
     missing = [n for n, t in [*model.named_parameters(), *model.named_buffers()] if t.is_meta]
     if missing or pending:
         raise ValueError(f"{folder} lacks the tensors {', '.join(missing or list(pending))}")

@@ -144,17 +144,19 @@ def test_int8_quantizes_a_long_table_in_blocks_as_it_would_whole():
     assert torch.equal(table.codes[4096:], Int4Embedding(weight[4096:]).codes)
 
 
-def test_int8_loads_tensor_by_tensor_to_what_quantizing_the_bf16_model_gives(tiny_policy):
+@pytest.mark.parametrize("int8", [False, True])
+def test_bf16_loads_tensor_by_tensor_to_what_converting_the_whole_model_gives(tiny_policy, int8):
     from litevla.model.loading import load_model
-    from litevla.runtime.torch_backend import load_int8
+    from litevla.runtime.torch_backend import load_bf16
 
     reference = load_model(tiny_policy, "bfloat16")[0]
     for name, module in list(reference.named_modules()):
-        if isinstance(module, torch.nn.Linear):
+        if int8 and isinstance(module, torch.nn.Linear):
             parent, _, child = name.rpartition(".")
             setattr(reference.get_submodule(parent), child, Int8Linear(module.weight, module.bias))
-    reference.set_input_embeddings(Int4Embedding(reference.get_input_embeddings().weight))
-    loaded = load_int8(tiny_policy)[0]
+    if int8:
+        reference.set_input_embeddings(Int4Embedding(reference.get_input_embeddings().weight))
+    loaded = load_bf16(tiny_policy, int8)[0]
     expected, found = dict(reference.named_buffers()), dict(loaded.named_buffers())
     expected |= dict(reference.named_parameters())
     found |= dict(loaded.named_parameters())
@@ -165,14 +167,14 @@ def test_int8_loads_tensor_by_tensor_to_what_quantizing_the_bf16_model_gives(tin
 
 def test_int8_quantizes_a_head_tied_to_the_word_embeddings_from_them(tiny_policy, tmp_path):
     from litevla.model.loading import load_model
-    from litevla.runtime.torch_backend import load_int8
+    from litevla.runtime.torch_backend import load_bf16
 
     model, processor = load_model(tiny_policy)
     model.config.tie_word_embeddings = True
     model.lm_head.weight = model.get_input_embeddings().weight
     model.save_pretrained(tmp_path / "tied")
     processor.save_pretrained(tmp_path / "tied")
-    loaded = load_int8(tmp_path / "tied")[0]
+    loaded = load_bf16(tmp_path / "tied", int8=True)[0]
     expected = Int8Linear(model.get_input_embeddings().weight.to(torch.bfloat16))
     assert torch.equal(loaded.lm_head.weight, expected.weight)
     assert torch.equal(loaded.lm_head.scale, expected.scale)
@@ -183,7 +185,7 @@ def test_int8_refuses_a_checkpoint_missing_a_tensor_naming_it(tiny_policy, tmp_p
 
     from safetensors.torch import load_file, save_file
 
-    from litevla.runtime.torch_backend import load_int8
+    from litevla.runtime.torch_backend import load_bf16
 
     broken = tmp_path / "broken"
     shutil.copytree(tiny_policy, broken)
@@ -192,7 +194,7 @@ def test_int8_refuses_a_checkpoint_missing_a_tensor_naming_it(tiny_policy, tmp_p
     del tensors[gone]
     save_file(tensors, broken / "model.safetensors", metadata={"format": "pt"})
     with pytest.raises(ValueError, match=rf"lacks the tensors {gone}"):
-        load_int8(broken)
+        load_bf16(broken, int8=True)
 
 
 def test_openvino_tower_computes_what_the_int8_tower_does_and_keeps_its_size(tiny_policy):
@@ -234,7 +236,7 @@ def test_each_backends_stated_precision_by_part_is_what_loads(tiny_policy):
     from litevla.model.loading import load_model
     from litevla.runtime.config import PARTS, PRECISION_BY_PART
     from litevla.runtime.quantize import load_bnb
-    from litevla.runtime.torch_backend import load_int8
+    from litevla.runtime.torch_backend import load_bf16
 
     def parts(model):
         inner = model.model
@@ -258,8 +260,8 @@ def test_each_backends_stated_precision_by_part_is_what_loads(tiny_policy):
 
     loaded = {
         "torch": load_model(tiny_policy, "float32")[0],
-        "torch-bf16": load_model(tiny_policy, "bfloat16")[0],
-        "torch-int8": load_int8(tiny_policy)[0],
+        "torch-bf16": load_bf16(tiny_policy)[0],
+        "torch-int8": load_bf16(tiny_policy, int8=True)[0],
         "bnb-hybrid": load_bnb(tiny_policy, "hybrid")[0],
         "bnb-nf4": load_bnb(tiny_policy, "nf4")[0],
     }
