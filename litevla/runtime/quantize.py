@@ -7,7 +7,6 @@ model in NF4, while the vision-to-text connector (the projection into the langua
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Any, Literal, get_args
 
@@ -79,12 +78,17 @@ def quantize(checkpoint: Path, mode: QuantMode, out: Path) -> Path:
 
 
 def weight_bytes(model: Any) -> int:
-    """Bytes of the serialized state dict: right for packed int8 and 4-bit weights, where
-    ``get_memory_footprint()`` is not; a module compiled elsewhere (the OpenVINO tower) adds
-    its ``weight_bytes``."""
+    """Bytes of the state dict's tensors, each storage once (what ``torch.save`` writes, less
+    its framing): right for packed int8 and 4-bit weights, where ``get_memory_footprint()`` is
+    not. Counted, not serialized: a serialized copy would add the model's size to the peak
+    memory of the process that measures it. A module compiled elsewhere (the OpenVINO tower)
+    adds its ``weight_bytes``."""
     import torch
 
-    buffer = io.BytesIO()
-    torch.save(model.state_dict(), buffer)
+    storages = {
+        tensor.untyped_storage().data_ptr(): tensor.untyped_storage().nbytes()
+        for tensor in model.state_dict().values()
+        if isinstance(tensor, torch.Tensor)
+    }
     compiled = sum(getattr(module, "weight_bytes", 0) for module in model.modules())
-    return buffer.tell() + compiled
+    return sum(storages.values()) + compiled
