@@ -54,13 +54,12 @@ def drive(checkpoint: Path, execution: str) -> tuple[list[tuple[np.ndarray, str]
     recorder = _Recorder(load_policy(PolicyConfig(checkpoint=checkpoint, threads=2)))
     config = BenchmarkConfig()
     config = replace(config, executor=replace(config.executor, execution=execution))
+    eval_config = config.eval_config((0.0,))
     successes = []
     for family in FAMILIES:
         for seed in family_seeds("test", family, EPISODES_PER_FAMILY):
-            episode = make_episode(family, seed)
-            factory = lambda sim: recorder  # noqa: E731
-            result = evaluate_episode(factory, episode.arena, config.eval_config((0.0,)))
-            successes.append(result.success)
+            arena = make_episode(family, seed).arena
+            successes.append(evaluate_episode(lambda sim: recorder, arena, eval_config).success)
     return recorder.frames, successes
 
 

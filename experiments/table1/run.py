@@ -286,14 +286,15 @@ def _spread(row: dict[str, Any], digits: int = 2) -> str:
     return f"{min(medians):.{digits}f}-{max(medians):.{digits}f}"
 
 
-def other_cpu_lines(results: dict[str, Any], bars: dict[str, Any]) -> list[str]:
+def other_cpu_lines(
+    results: dict[str, Any], bars: dict[str, Any], real: dict[str, Any] | None
+) -> list[str]:
     """A run on another kind of CPU (:data:`OTHER_CPUS`): every backend's row, the backend
     recommended there and the project's bars on it. The real weights' next-token agreement
-    in the first bar is the committed ``real_weights.json``'s, named with its host."""
+    in the first bar is ``real``'s (``real_weights.json``), named with its host."""
     env, meta = results["environment"], results["latency"]["meta"]
     stability = by_backend(results, "stability")
     choice = meta["recommended"]
-    real = committed_results("table1").get("real_weights")
     real_host = f" (next tokens scored on {real['environment']['host']})" if real else ""
     lines = [
         f"## On {env['host']}",
@@ -357,6 +358,8 @@ def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
     """``out`` (``RESULTS.md``) and the figure beside it, from the reference run ``results``
     and the committed runs on other CPUs."""
     expected = yaml.safe_load((HERE / "expected.yaml").read_text())
+    committed = committed_results("table1")
+    real = committed.get("real_weights")
     latency = by_backend(results, "latency")
     stability = by_backend(results, "stability")
     env = results["environment"]
@@ -409,7 +412,7 @@ def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
             f"{stable.get('raw_parse_failures', 0.0):.1%} |"
         )
     lines += ["", *precision_lines(meta, list(latency))]
-    if closed_loop := committed_results("table1").get("closed_loop"):
+    if closed_loop := committed.get("closed_loop"):
         lines += ["", closed_loop_line(closed_loop)]
     small, chosen = results["small_image"], meta["recommended"]["backend"]
     split = by_backend(results, "small_image")[chosen]
@@ -440,16 +443,14 @@ def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
         "| --- | --- | --- | --- |",
         *(
             f"| {c} | {e} | {m} | {v} |"
-            for c, e, m, v in deployment_verdicts(
-                results, expected["deployment"], committed_results("table1").get("real_weights")
-            )
+            for c, e, m, v in deployment_verdicts(results, expected["deployment"], real)
         ),
         "",
         "![Table 1 latency and weights](table1.png)",
         "",
     ]
     for other in other_cpu_results():
-        lines += other_cpu_lines(other, expected["deployment"])
+        lines += other_cpu_lines(other, expected["deployment"], real)
     plot(results, out.with_name("table1.png"))
     out.write_text("\n".join(lines))
     return out
