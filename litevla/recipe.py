@@ -25,7 +25,9 @@ from typing import Any, Literal
 
 from litevla.config import check_choices, to_json
 from litevla.data.prepare import PrepareConfig
+from litevla.hardware import cpu_flags
 from litevla.runs import DEFAULT_DATASET, RUNS, SMOLLM2_SIM_BASE_DIR
+from litevla.runtime.config import bf16_flags
 from litevla.sim.dagger import RecoveryConfig
 from litevla.sim.record import RecordConfig
 from litevla.sim.suite import SuiteConfig
@@ -190,15 +192,45 @@ def ensure_tiny_base(config: TrainConfig, accelerator: Any) -> Path:
     return built(config.pretrain.out, inputs, build, "the pre-trained tiny base")
 
 
+CENTRING_FRAMES = 64
+"""Training frames the SmolLM2 base's connector is centred on
+(:func:`~litevla.model.smolvlm.centre_connector`)."""
+
+
+def training_frames(dataset: Path, count: int) -> list[Any]:
+    """``count`` RGB frames spread evenly over the training split of a prepared dataset."""
+    import numpy as np
+    import pandas as pd
+    from PIL import Image
+
+    samples = pd.read_parquet(dataset / "samples.parquet")
+    images = samples.loc[samples["split"] == "train", "image"].to_numpy()
+    picks = images[np.linspace(0, len(images) - 1, count).astype(int)]
+    frames = []
+    for image in picks:
+        with Image.open(dataset / image) as file:
+            frames.append(np.asarray(file.convert("RGB")))
+    return frames
+
+
 def ensure_smollm2_sim_base(config: TrainConfig, accelerator: Any) -> Path:
     """The SmolLM2 policy's base in :data:`SMOLLM2_SIM_BASE_DIR`, built from the tiny base
-    (made first unless current), unless it was built from today's tiny base."""
+    (made first unless current) with its connector centred on ``config.dataset``'s training
+    frames, unless it was built from today's tiny base and dataset."""
     from litevla.model.smolvlm import init_smollm2_sim
 
     tiny_base = ensure_tiny_base(config, accelerator)
-    inputs = {"tiny_base": made_from(tiny_base), "seed": config.seed}
+    inputs = {
+        "tiny_base": made_from(tiny_base),
+        "centred_on": dataset_sha256(config.dataset),
+        "seed": config.seed,
+    }
     _single_process(accelerator, SMOLLM2_SIM_BASE_DIR, inputs)
-    build = lambda: init_smollm2_sim(SMOLLM2_SIM_BASE_DIR, tiny_base, config.seed)  # noqa: E731
+
+    def build() -> None:
+        frames = training_frames(config.dataset, CENTRING_FRAMES)
+        init_smollm2_sim(SMOLLM2_SIM_BASE_DIR, tiny_base, frames, config.seed)
+
     return built(SMOLLM2_SIM_BASE_DIR, inputs, build, "the SmolLM2 base")
 
 
@@ -330,11 +362,20 @@ searching to the left (``OperatorConfig.search_turn``) without flips did worse o
 SMOLLM2_TRAIN = TrainConfig(
     base=SMOLLM2_SIM_BASE,
     lora=LoraConfig(train_added_tokens=True),
-    optim=OptimConfig(epochs=2.0, batch_size=8, lr=5e-4, warmup_steps=50),
+    optim=OptimConfig(
+        epochs=2.0,
+        batch_size=8,
+        lr=5e-4,
+        warmup_steps=50,
+        bf16_autocast=bool(bf16_flags(cpu_flags())),
+    ),
     eval_batch_size=16,
 )
 """SmolLM2-135M-Instruct's released weights behind the tiny base's tower: the paper's adapters
-on the language model, the tower, connector and SmolVLM's added token rows in full."""
+on the language model, the tower, connector and SmolVLM's added token rows in full. Under bf16
+autocast where the CPU has bf16 dot products (half the fp32 step there, docs/notes.md), in
+fp32 where bf16 would be emulated; the choice is in the run's config, so a run stopped on one
+kind of CPU starts again, not resumes, on the other."""
 
 RECIPES: dict[str, Recipe] = {
     "default": _recipe(DatasetRecipe(), "tiny_sim"),

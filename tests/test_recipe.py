@@ -2,6 +2,7 @@
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -127,14 +128,16 @@ def test_a_dataset_is_recorded_again_only_when_its_recipe_changes(tmp_path):
     assert json.loads((dataset.out / MADE_FROM).read_text())["first_seed"] == 7
 
 
-def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_changes(tmp_path, monkeypatch):
+def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_or_dataset_changes(
+    tmp_path, monkeypatch
+):
     from litevla.training.config import PretrainStageConfig, TrainConfig
 
     monkeypatch.chdir(tmp_path)
     built_bases = []
 
-    def build(out, tiny_base, seed):
-        built_bases.append((out, tiny_base, seed))
+    def build(out, tiny_base, frames, seed):
+        built_bases.append((out, tiny_base, frames, seed))
         out.mkdir(parents=True, exist_ok=True)
 
     def tiny(config, accelerator):
@@ -145,14 +148,20 @@ def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_changes(tmp_path, m
 
     monkeypatch.setattr("litevla.model.smolvlm.init_smollm2_sim", build)
     monkeypatch.setattr(recipe, "ensure_tiny_base", tiny)
+    monkeypatch.setattr(recipe, "dataset_sha256", lambda dataset: f"sha of {dataset.name}")
+    monkeypatch.setattr(recipe, "training_frames", lambda dataset, count: (dataset.name, count))
     accelerator = type("Single", (), {"num_processes": 1})()
-    config = TrainConfig(base="smollm2-sim")
+    config = TrainConfig(base="smollm2-sim", dataset=Path("suite"))
     assert recipe.ensure_smollm2_sim_base(config, accelerator) == recipe.SMOLLM2_SIM_BASE_DIR
     recipe.ensure_smollm2_sim_base(config, accelerator)
-    assert built_bases == [(recipe.SMOLLM2_SIM_BASE_DIR, tmp_path / "tiny", 0)], "reused"
+    frames = ("suite", recipe.CENTRING_FRAMES)
+    assert built_bases == [(recipe.SMOLLM2_SIM_BASE_DIR, tmp_path / "tiny", frames, 0)]
     other = replace(config, pretrain=replace(PretrainStageConfig(), vision_steps=10))
     recipe.ensure_smollm2_sim_base(other, accelerator)
     assert len(built_bases) == 2
+    recipe.ensure_smollm2_sim_base(replace(other, dataset=Path("other")), accelerator)
+    assert built_bases[-1][2] == ("other", recipe.CENTRING_FRAMES) and len(built_bases) == 3
+    recipe.ensure_smollm2_sim_base(other, accelerator)
     two = type("Two", (), {"num_processes": 2})()
     recipe.ensure_smollm2_sim_base(other, two)  # current: every process may reuse it
     with pytest.raises(RuntimeError, match="single process"):

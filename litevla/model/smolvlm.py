@@ -18,6 +18,7 @@ project (processor, training, quantization, GGUF export) treats it as the releas
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -71,13 +72,48 @@ def smolvlm_tokenizer(base: Any) -> Any:
     )
 
 
+def centre_connector(model: Any, pixel_values: Any) -> float:
+    """Point ``model``'s random connector away from what all image tokens share, at the scale
+    of the word embeddings; returns the share of the tower's token energy that was shared.
+
+    The tiny base's tower (its caption stage ends at its prior) hands on tokens that are
+    almost one common vector whatever the frame, so a random connector gives the language
+    model image tokens in which a frame and its mirror image are nearly equal: the side of a
+    target is a small remainder that LoRA on SmolLM2 did not learn to read. Projecting the
+    common direction, measured on ``pixel_values`` (frames as the processor gives them), out
+    of the connector's input and scaling its output to the word embeddings' row norm gives
+    that remainder the whole scale. The architecture is unchanged.
+    """
+    import torch
+
+    connector = model.model.connector
+    with torch.no_grad():
+        features = model.model.vision_model(pixel_values=pixel_values).last_hidden_state
+        tokens = connector.pixel_shuffle(features, connector.scale_factor)
+        tokens = tokens.reshape(-1, tokens.shape[-1])
+        mean = tokens.mean(0)
+        shared = float(mean.norm() ** 2 / (tokens.norm(dim=1) ** 2).mean())
+        common = mean / mean.norm()
+        weight = connector.modality_projection.proj.weight
+        weight -= torch.outer(weight @ common, common)
+        word_norm = model.model.text_model.embed_tokens.weight.norm(dim=1).median()
+        weight *= word_norm / (tokens @ weight.T).norm(dim=1).median()
+    return shared
+
+
 def _save_on_smollm2(
-    spec: ArchSpec, out: Path, seed: int, vision: dict[str, Any] | None, card: dict[str, Any]
+    spec: ArchSpec,
+    out: Path,
+    seed: int,
+    vision: dict[str, Any] | None,
+    card: dict[str, Any],
+    frames: Sequence[Any] = (),
 ) -> Path:
     """Write an Idefics3 model of ``spec`` whose text model is SmolLM2-135M-Instruct.
 
     The vision tower loads ``vision`` (a ``vision_model`` state dict) or stays random (seeded);
-    the connector is always random, since it maps the tower into SmolLM2's 576 dimensions.
+    the connector is always random, since it maps the tower into SmolLM2's 576 dimensions,
+    and centred on ``frames`` (RGB arrays) where given (:func:`centre_connector`).
     """
     import torch
     from transformers import Idefics3ForConditionalGeneration
@@ -102,10 +138,18 @@ def _save_on_smollm2(
         model.lm_head.weight.copy_(rows)
     if vision is not None:
         model.model.vision_model.load_state_dict(vision, strict=True)
+    processor = _processor(tokenizer, spec)
+    if frames:
+        images = processor.image_processor([[frame] for frame in frames], return_tensors="pt")
+        share = centre_connector(model, images["pixel_values"][:, 0])
+        card["connector"] = (
+            f"centred on {len(frames)} training frames, where the tower's tokens had "
+            f"{share:.1%} of their energy in common"
+        )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model.save_pretrained(out)
-    _processor(tokenizer, spec).save_pretrained(out)
+    processor.save_pretrained(out)
     card = {"text": NAME, "language_model": WEIGHTS_NOTE, **card, "seed": seed}
     (out / CARD_FILE).write_text(json.dumps(card, indent=2) + "\n")
     return out
@@ -125,19 +169,20 @@ def smollm2_sim_spec(tiny: ArchSpec) -> ArchSpec:
     return replace(SMOLVLM_256M, **{name: getattr(tiny, name) for name in vision})
 
 
-def init_smollm2_sim(out: Path, tiny_base: Path, seed: int = 0) -> Path:
+def init_smollm2_sim(out: Path, tiny_base: Path, frames: Sequence[Any], seed: int = 0) -> Path:
     """Write the base of the SmolLM2 policy: SmolLM2-135M-Instruct behind the tiny base's tower.
 
     SmolVLM-256M's own SigLIP tower (93 M parameters at 512 px) cannot be pretrained on this
     CPU, and random it gives the language model nothing to read. The tiny base's tower
     (:mod:`litevla.training.tiny_base`) was pre-trained on simulator captions that name where
     each of the four colours is, which is what an instruction-conditioned policy must see;
-    at 224 px it costs 49 image tokens. The connector is new (random), trained in full with
-    the tower while LoRA adapts the language model. :data:`SIM_LABEL` says so wherever used.
+    at 224 px it costs 49 image tokens. The connector is new (random, centred on ``frames``,
+    RGB training frames: :func:`centre_connector`), trained in full with the tower while LoRA
+    adapts the language model. :data:`SIM_LABEL` says so wherever used.
     """
     from transformers import Idefics3ForConditionalGeneration
 
     tiny = Idefics3ForConditionalGeneration.from_pretrained(tiny_base)
     vision = tiny.model.vision_model.state_dict()
     card = {"label": SIM_LABEL, "vision_tower": f"the tiny base's, from {tiny_base}"}
-    return _save_on_smollm2(smollm2_sim_spec(TINY), out, seed, vision, card)
+    return _save_on_smollm2(smollm2_sim_spec(TINY), out, seed, vision, card, frames)

@@ -117,7 +117,9 @@ def test_the_sim_policy_base_is_smollm2_behind_the_tiny_bases_tower(tmp_path):
     from litevla.training.tiny_base import init_tiny
 
     tiny = init_tiny(tmp_path / "tiny")
-    model, processor = load_model(init_smollm2_sim(tmp_path / "base", tiny))
+    frame = np.zeros((224, 224, 3), dtype=np.uint8)
+    base = init_smollm2_sim(tmp_path / "base", tiny, [frame, np.full_like(frame, 200)])
+    model, processor = load_model(base)
     tower = Idefics3ForConditionalGeneration.from_pretrained(tiny).model.vision_model
     for name, weight in tower.state_dict().items():
         torch.testing.assert_close(model.model.vision_model.state_dict()[name], weight)
@@ -136,4 +138,41 @@ def test_the_sim_policy_base_is_smollm2_behind_the_tiny_bases_tower(tmp_path):
         assert model(**inputs).logits.shape == (1, len(ids), 49_280)
     card = json.loads((tmp_path / "base" / CARD_FILE).read_text())
     assert card["label"] == SIM_LABEL and card["language_model"] == WEIGHTS_NOTE
-    assert str(tiny) in card["vision_tower"]
+    assert str(tiny) in card["vision_tower"] and "centred on 2 training frames" in card["connector"]
+
+
+def test_the_centred_connector_tells_a_frame_from_its_mirror_image(tmp_path):
+    """A tower whose tokens are almost one common vector (as the caption-pretrained tiny
+    tower's are) hides which side a target is on from a random connector; centring shows it."""
+    from transformers import AutoProcessor, Idefics3ForConditionalGeneration
+
+    from litevla.model.smolvlm import centre_connector
+    from litevla.training.tiny_base import init_tiny
+
+    folder = init_tiny(tmp_path / "tiny")
+    model = Idefics3ForConditionalGeneration.from_pretrained(folder).eval()
+    processor = AutoProcessor.from_pretrained(folder)
+    with torch.no_grad():  # collapse the tower: every patch nearly the same embedding
+        patches = model.model.vision_model.embeddings.patch_embedding
+        patches.weight *= 0.02
+        patches.bias.copy_(torch.linspace(-3.0, 3.0, len(patches.bias)))
+    frame = np.full((224, 224, 3), 90, dtype=np.uint8)
+    frame[60:160, 20:80] = (200, 30, 30)  # a red cylinder left of centre
+    frames = [frame, frame[:, ::-1].copy(), np.full_like(frame, 160)]
+    pixels = processor.image_processor([[f] for f in frames], return_tensors="pt")["pixel_values"]
+
+    def image_tokens():
+        with torch.no_grad():
+            features = model.model.vision_model(pixel_values=pixels[:, 0]).last_hidden_state
+            return model.model.connector(features)
+
+    def mirror_difference(tokens):
+        return float((tokens[0] - tokens[1]).norm() / tokens[0].norm())
+
+    before = image_tokens()
+    shared = centre_connector(model, pixels[:, 0])
+    after = image_tokens()
+    assert shared > 0.95, "the collapsed tower's tokens share most of their energy"
+    assert mirror_difference(before) < 0.01 and mirror_difference(after) > 0.1
+    word_norm = model.model.text_model.embed_tokens.weight.norm(dim=1).median()
+    torch.testing.assert_close(after.norm(dim=-1).median(), word_norm, rtol=0.05, atol=0)
