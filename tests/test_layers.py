@@ -7,8 +7,8 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "litevla"
 LAYERS = (
     ("actions", "cache", "config", "figures", "hardware", "runs"),
-    ("data", "model", "policy", "shipped"),
-    ("control",),
+    ("data", "model", "policy"),
+    ("control", "shipped"),
     ("policy_spec",),
     ("edge",),
     ("runtime",),
@@ -18,9 +18,9 @@ LAYERS = (
     ("demo",),
     ("cli",),
 )
-"""Bottom up: the action language and plain helpers, then data and models, control, the
-policy's own facts, export, backends, simulation, the robot and training, recipes, the demo
-and the command line."""
+"""Bottom up: the action language and plain helpers, then data and models, control and the
+shipped checkpoints (which assemble a model), the policy's own facts, export, backends,
+simulation, the robot and training, recipes, the demo and the command line."""
 
 
 def imports() -> dict[str, set[str]]:

@@ -75,3 +75,59 @@ def test_folders_outside_the_shipped_ones_are_not_checked(tmp_path, shipped):
     other = tmp_path / "mine"
     other.mkdir()
     verify(other)
+
+
+@pytest.mark.slow
+def test_a_policy_shipped_without_smollm2_is_assembled_to_the_merged_weights(tmp_path, monkeypatch):
+    """The SmolLM2 policy ships as its adapter; on the wheel's weights it merges back to the
+    run's merged model, and a changed byte of the adapter is refused before any assembly."""
+    import numpy as np
+    import torch
+    from safetensors.torch import load_file
+
+    from litevla.model.loading import load_model
+    from litevla.model.smolvlm import init_smollm2_sim
+    from litevla.training.config import LoraConfig
+    from litevla.training.tiny_base import init_tiny
+    from litevla.training.train import add_lora
+
+    monkeypatch.chdir(tmp_path)
+    frame = np.zeros((224, 224, 3), dtype=np.uint8)
+    base = init_smollm2_sim(tmp_path / "base", init_tiny(tmp_path / "tiny"), [frame, frame + 90])
+    model, processor = load_model(base)
+    peft = add_lora(model, LoraConfig(train_added_tokens=True), processor.tokenizer)
+    torch.manual_seed(1)
+    with torch.no_grad():  # as if trained: LoRA's B starts at zero, which merges to nothing
+        for parameter in peft.parameters():
+            if parameter.requires_grad:
+                parameter.add_(0.01 * torch.randn_like(parameter))
+    run = tmp_path / "runs/train/smollm2"
+    peft.save_pretrained(run / "adapter")
+    peft.merge_and_unload().save_pretrained(run / "merged")
+    processor.save_pretrained(run / "merged")
+    metadata = {
+        "config": {"out": str(run)},
+        "dataset_samples_sha256": "cd" * 32,
+        "git_revision": "c0ffee",
+        "torch_threads": 2,
+        "train_seconds": 60.0,
+    }
+    (run / "metadata.json").write_text(json.dumps(metadata))
+    entry = ship("smollm2", run / "merged", "make train-smollm2", without_smollm2=True)
+    assert (
+        "model.safetensors" not in entry["files"] and "adapter_model.safetensors" in entry["files"]
+    )
+
+    assembled = checkpoint_path("smollm2")
+    assert (
+        assembled.parent == Path("runs/models/shipped") and checkpoint_path("smollm2") == assembled
+    )
+    expected = load_file(run / "merged" / "model.safetensors")
+    weights = load_file(assembled / "model.safetensors")
+    assert weights.keys() == expected.keys()
+    for name, tensor in expected.items():
+        torch.testing.assert_close(weights[name], tensor, msg=name)
+    adapter = SHIPPED / "smollm2" / "adapter_model.safetensors"
+    adapter.write_bytes(adapter.read_bytes()[:-1] + b"\0")
+    with pytest.raises(ShippedCheckpointError, match=r"adapter_model\.safetensors"):
+        checkpoint_path("smollm2")
