@@ -86,9 +86,9 @@ def _size_mb(folder: Path) -> float:
 
 def _agreement(reference: Any, other: Any, dataset: Path) -> float:
     """Share of validation frames on which two policies give the same answer text."""
-    from litevla.data.split import validation_frames
+    from litevla.data.split import split_frames
 
-    frames = validation_frames(dataset, AGREEMENT_FRAMES)
+    frames = split_frames(dataset, "val", AGREEMENT_FRAMES)
     return float(np.mean([reference.predict(*f).text == other.predict(*f).text for f in frames]))
 
 

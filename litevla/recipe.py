@@ -198,19 +198,10 @@ CENTRING_FRAMES = 64
 
 
 def training_frames(dataset: Path, count: int) -> list[Any]:
-    """``count`` RGB frames spread evenly over the training split of a prepared dataset."""
-    import numpy as np
-    import pandas as pd
-    from PIL import Image
+    """``count`` RGB frames of a prepared dataset's training split (seeded)."""
+    from litevla.data.split import split_frames
 
-    samples = pd.read_parquet(dataset / "samples.parquet")
-    images = samples.loc[samples["split"] == "train", "image"].to_numpy()
-    picks = images[np.linspace(0, len(images) - 1, count).astype(int)]
-    frames = []
-    for image in picks:
-        with Image.open(dataset / image) as file:
-            frames.append(np.asarray(file.convert("RGB")))
-    return frames
+    return [frame for frame, _ in split_frames(dataset, "train", count)]
 
 
 def ensure_smollm2_sim_base(config: TrainConfig, accelerator: Any) -> Path:

@@ -1,4 +1,4 @@
-"""Algorithm 1 step 4: the seeded train/val split, by episode, and reading its val frames.
+"""Algorithm 1 step 4: the seeded train/val split, by episode, and reading frames of a split.
 
 Neighbouring frames of one episode are near-duplicates, so splitting by frame would leak the
 validation set into training; whole episodes go to one side.
@@ -35,13 +35,14 @@ def split_episodes(
     }
 
 
-def validation_frames(dataset: Path, count: int) -> list[tuple[np.ndarray, str]]:
-    """``count`` validation frames of a prepared dataset with their instructions (seeded)."""
+def split_frames(dataset: Path, split: str, count: int) -> list[tuple[np.ndarray, str]]:
+    """``count`` frames of a prepared dataset's ``split`` ("train" or "val") with their
+    instructions (seeded)."""
     import pandas as pd
     from PIL import Image
 
     table = pd.read_parquet(dataset / "samples.parquet")
-    rows = table[table["split"] == "val"]
+    rows = table[table["split"] == split]
     picks = np.random.default_rng(0).permutation(len(rows))[:count]
     return [
         (

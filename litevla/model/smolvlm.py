@@ -131,12 +131,10 @@ def assemble_on_smollm2(parts: Path, out: Path) -> Path:
     """
     import shutil
 
-    import torch
     from peft import PeftModel
     from transformers import Idefics3Config, Idefics3ForConditionalGeneration
 
     parts, out = Path(parts), Path(out)
-    torch.manual_seed(0)
     model = Idefics3ForConditionalGeneration(Idefics3Config.from_pretrained(parts))
     _load_smollm2_text(model, load_smollm2()[0])
     merged = PeftModel.from_pretrained(model, parts).merge_and_unload()

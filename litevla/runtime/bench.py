@@ -34,7 +34,7 @@ import numpy as np
 
 from litevla.actions import check_max_actions
 from litevla.config import ConfigError, add_config_arguments, check_choices, load_config
-from litevla.data.split import validation_frames
+from litevla.data.split import split_frames
 from litevla.edge.export import ExportConfig, QuantType, export_gguf, gguf_bytes
 from litevla.hardware import cpu_flags, openvino_kernels, torch_kernels
 from litevla.model.loading import load_model, saved_image_side, set_image_side
@@ -87,7 +87,7 @@ def _inputs(
     if frames_file is not None:
         return load_frames(frames_file, count)
     if dataset is not None:
-        return validation_frames(dataset, count)
+        return split_frames(dataset, "val", count)
     frame = np.random.default_rng(0).integers(0, 256, (side, side, 3), dtype=np.uint8)
     return [(frame, DEFAULT_INSTRUCTION)]
 

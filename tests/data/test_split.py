@@ -31,17 +31,19 @@ def test_validation_frames_are_val_rows_only_and_the_same_every_call(tmp_path) -
     import pandas as pd
     from PIL import Image
 
-    from litevla.data.split import validation_frames
+    from litevla.data.split import split_frames
 
     rows = []
     for index, split in enumerate(["train", "val", "val", "train", "val"]):
         Image.fromarray(np.full((4, 4, 3), index, np.uint8)).save(tmp_path / f"{index}.png")
         rows.append({"image": f"{index}.png", "split": split, "instruction": f"task {index}"})
     pd.DataFrame(rows).to_parquet(tmp_path / "samples.parquet")
-    frames = validation_frames(tmp_path, 2)
+    frames = split_frames(tmp_path, "val", 2)
     assert len(frames) == 2
     assert {instruction for _, instruction in frames} <= {"task 1", "task 2", "task 4"}
     for image, instruction in frames:
         assert image.shape == (4, 4, 3) and image[0, 0, 0] == int(instruction.split()[1])
-    again = validation_frames(tmp_path, 2)
+    again = split_frames(tmp_path, "val", 2)
     assert [i for _, i in again] == [i for _, i in frames]
+    train = split_frames(tmp_path, "train", 5)
+    assert sorted(instruction for _, instruction in train) == ["task 0", "task 3"]
