@@ -36,6 +36,7 @@ from litevla.training.config import (
     TINY_BASE,
     LoraConfig,
     OptimConfig,
+    PretrainStageConfig,
     TrainConfig,
 )
 
@@ -350,8 +351,16 @@ episodes there run about three times as long as the default arenas', and frames 
 add little but training time. The operator turns the shorter way to a target out of view;
 searching to the left (``OperatorConfig.search_turn``) without flips did worse on ``dev``
 (docs/notes.md)."""
+SMOLLM2_TOWER = PretrainStageConfig(
+    vision_steps=600, out=RUNS / "models" / "tiny-sim-pretrained-vision"
+)
+"""The tiny base whose tower the SmolLM2 policy starts from: its tower first learns where each
+colour is through the linear probe, which the caption stage alone does not teach it (a fresh
+probe on the frozen caption-only tower places 11% of visible cylinders, on this one 67%:
+docs/notes.md). Its own folder, so the default policy's tiny base stays as it is."""
 SMOLLM2_TRAIN = TrainConfig(
     base=SMOLLM2_SIM_BASE,
+    pretrain=SMOLLM2_TOWER,
     lora=LoraConfig(train_added_tokens=True),
     optim=OptimConfig(
         epochs=2.0,

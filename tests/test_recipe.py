@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 import litevla.recipe as recipe
+from litevla.config import to_json
 from litevla.recipe import MADE_FROM, RECIPES, DatasetRecipe, Recipe, built
 
 
@@ -113,6 +114,16 @@ def test_every_recipe_names_its_thread_count_and_its_own_run():
     shared = RECIPES["instruction"].dataset
     assert RECIPES["instruction-smollm2"].dataset == shared, "the same data for both"
     assert shared.source == "suite"
+
+
+def test_tiny_bases_that_differ_live_in_their_own_folders():
+    """Two recipes that pre-train the tiny base differently would otherwise rebuild one
+    folder back and forth, each invalidating the other's base."""
+    by_folder: dict[Path, set[str]] = {}
+    for r in RECIPES.values():
+        by_folder.setdefault(r.train.pretrain.out, set()).add(json.dumps(to_json(r.train.pretrain)))
+    assert all(len(configs) == 1 for configs in by_folder.values())
+    assert RECIPES["instruction-smollm2"].train.pretrain.vision_steps > 0
 
 
 @pytest.mark.slow  # records and prepares one episode three times

@@ -214,8 +214,9 @@ def init_smollm2_sim(out: Path, tiny_base: Path, frames: Sequence[Any], seed: in
 
     SmolVLM-256M's own SigLIP tower (93 M parameters at 512 px) cannot be pretrained on this
     CPU, and random it gives the language model nothing to read. The tiny base's tower
-    (:mod:`litevla.training.tiny_base`) was pre-trained on simulator captions that name where
-    each of the four colours is, which is what an instruction-conditioned policy must see;
+    (:mod:`litevla.training.tiny_base`) was pre-trained in simulation on where each of the four
+    colours is, which is what an instruction-conditioned policy must see (the recipe's base
+    has it learn that through a linear probe first: :data:`litevla.recipe.SMOLLM2_TOWER`);
     at 224 px it costs 49 image tokens. The connector is new (random, centred on ``frames``,
     RGB training frames: :func:`centre_connector`), trained in full with the tower while LoRA
     adapts the language model. :data:`SIM_LABEL` says so wherever used.
