@@ -96,7 +96,8 @@ class PretrainConfig:
 
 @dataclass(frozen=True)
 class PretrainStageConfig:
-    """The tiny base's simulator captioning stage (only used when ``base`` is ``tiny``)."""
+    """The tiny base's simulator pre-training (used when ``base`` is ``tiny``, and for the
+    tower behind ``smollm2-sim``: :data:`litevla.recipe.SMOLLM2_TOWER`)."""
 
     captions: PretrainConfig = field(default_factory=PretrainConfig)
     vision_steps: int = 0

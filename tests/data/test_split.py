@@ -26,7 +26,7 @@ def test_small_datasets_keep_both_sides() -> None:
         split_episodes(EPISODES, val_fraction=1.0)
 
 
-def test_validation_frames_are_val_rows_only_and_the_same_every_call(tmp_path) -> None:
+def test_split_frames_are_that_splits_rows_only_and_the_same_every_call(tmp_path) -> None:
     import numpy as np
     import pandas as pd
     from PIL import Image
