@@ -34,6 +34,7 @@ from litevla.sim.suite import SuiteConfig
 from litevla.training.config import (
     SMOLLM2_SIM_BASE,
     TINY_BASE,
+    GroundingConfig,
     LoraConfig,
     OptimConfig,
     PretrainStageConfig,
@@ -198,6 +199,11 @@ CENTRING_FRAMES = 64
 (:func:`~litevla.model.smolvlm.centre_connector`)."""
 
 
+SMOLLM2_GROUNDING = GroundingConfig()
+"""The SmolLM2 base's image-token grounding after centring
+(:func:`~litevla.training.tiny_base.ground_image_tokens`)."""
+
+
 def training_frames(dataset: Path, count: int) -> list[Any]:
     """``count`` RGB frames of a prepared dataset's training split (seeded)."""
     from litevla.data.split import split_frames
@@ -208,20 +214,29 @@ def training_frames(dataset: Path, count: int) -> list[Any]:
 def ensure_smollm2_sim_base(config: TrainConfig, accelerator: Any) -> Path:
     """The SmolLM2 policy's base in :data:`SMOLLM2_SIM_BASE_DIR`, built from the tiny base
     (made first unless current) with its connector centred on ``config.dataset``'s training
-    frames, unless it was built from today's tiny base and dataset."""
+    frames and its image tokens grounded on the tiny base's caption views, unless it was built
+    from today's tiny base and dataset with today's grounding."""
+    import torch
+
     from litevla.model.smolvlm import init_smollm2_sim
+    from litevla.training.tiny_base import caption_views, ground_saved_base
 
     tiny_base = ensure_tiny_base(config, accelerator)
     inputs = {
         "tiny_base": made_from(tiny_base),
         "centred_on": dataset_sha256(config.dataset),
         "seed": config.seed,
+        "grounding": to_json(SMOLLM2_GROUNDING),
     }
     _single_process(accelerator, SMOLLM2_SIM_BASE_DIR, inputs)
 
     def build() -> None:
+        if config.threads:
+            torch.set_num_threads(config.threads)
         frames = training_frames(config.dataset, CENTRING_FRAMES)
         init_smollm2_sim(SMOLLM2_SIM_BASE_DIR, tiny_base, frames, config.seed)
+        captions = caption_views(tiny_base)
+        ground_saved_base(SMOLLM2_SIM_BASE_DIR, captions, SMOLLM2_GROUNDING, config.seed)
 
     return built(SMOLLM2_SIM_BASE_DIR, inputs, build, "the SmolLM2 base")
 

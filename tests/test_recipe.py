@@ -139,17 +139,20 @@ def test_a_dataset_is_recorded_again_only_when_its_recipe_changes(tmp_path):
     assert json.loads((dataset.out / MADE_FROM).read_text())["first_seed"] == 7
 
 
-def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_or_dataset_changes(
+def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_dataset_or_grounding_changes(
     tmp_path, monkeypatch
 ):
-    from litevla.training.config import PretrainStageConfig, TrainConfig
+    from litevla.training.config import GroundingConfig, PretrainStageConfig, TrainConfig
 
     monkeypatch.chdir(tmp_path)
-    built_bases = []
+    built_bases, grounded = [], []
 
     def build(out, tiny_base, frames, seed):
         built_bases.append((out, tiny_base, frames, seed))
         out.mkdir(parents=True, exist_ok=True)
+
+    def ground(base, captions, config, seed):
+        grounded.append((base, captions, config))
 
     def tiny(config, accelerator):
         folder = tmp_path / "tiny"
@@ -158,6 +161,7 @@ def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_or_dataset_changes(
         return folder
 
     monkeypatch.setattr("litevla.model.smolvlm.init_smollm2_sim", build)
+    monkeypatch.setattr("litevla.training.tiny_base.ground_saved_base", ground)
     monkeypatch.setattr(recipe, "ensure_tiny_base", tiny)
     monkeypatch.setattr(recipe, "dataset_sha256", lambda dataset: f"sha of {dataset.name}")
     monkeypatch.setattr(recipe, "training_frames", lambda dataset, count: (dataset.name, count))
@@ -167,12 +171,18 @@ def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_or_dataset_changes(
     recipe.ensure_smollm2_sim_base(config, accelerator)
     frames = ("suite", recipe.CENTRING_FRAMES)
     assert built_bases == [(recipe.SMOLLM2_SIM_BASE_DIR, tmp_path / "tiny", frames, 0)]
+    grounding = recipe.SMOLLM2_GROUNDING
+    assert grounded == [(recipe.SMOLLM2_SIM_BASE_DIR, tmp_path / "tiny-captions", grounding)]
     other = replace(config, pretrain=replace(PretrainStageConfig(), vision_steps=10))
     recipe.ensure_smollm2_sim_base(other, accelerator)
     assert len(built_bases) == 2
     recipe.ensure_smollm2_sim_base(replace(other, dataset=Path("other")), accelerator)
     assert built_bases[-1][2] == ("other", recipe.CENTRING_FRAMES) and len(built_bases) == 3
     recipe.ensure_smollm2_sim_base(other, accelerator)
+    assert len(built_bases) == len(grounded) == 4
+    monkeypatch.setattr(recipe, "SMOLLM2_GROUNDING", GroundingConfig(steps=5))
+    recipe.ensure_smollm2_sim_base(other, accelerator)
+    assert len(built_bases) == 5 and grounded[-1][2].steps == 5
     two = type("Two", (), {"num_processes": 2})()
     recipe.ensure_smollm2_sim_base(other, two)  # current: every process may reuse it
     with pytest.raises(RuntimeError, match="single process"):

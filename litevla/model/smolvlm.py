@@ -218,8 +218,9 @@ def init_smollm2_sim(out: Path, tiny_base: Path, frames: Sequence[Any], seed: in
     colours is, which is what an instruction-conditioned policy must see (the recipe's base
     has it learn that through a linear probe first: :data:`litevla.recipe.SMOLLM2_TOWER`);
     at 224 px it costs 49 image tokens. The connector is new (random, centred on ``frames``,
-    RGB training frames: :func:`centre_connector`), trained in full with the tower while LoRA
-    adapts the language model. :data:`SIM_LABEL` says so wherever used.
+    RGB training frames: :func:`centre_connector`); the recipe then grounds the image tokens
+    for attention (:func:`litevla.training.tiny_base.ground_image_tokens`), and both train in
+    full while LoRA adapts the language model. :data:`SIM_LABEL` says so wherever used.
     """
     from transformers import Idefics3ForConditionalGeneration
 

@@ -119,6 +119,18 @@ class PretrainStageConfig:
 
 
 @dataclass(frozen=True)
+class GroundingConfig:
+    """Grounding of the image tokens behind a new connector (the ``smollm2-sim`` base:
+    :func:`litevla.training.tiny_base.ground_image_tokens`) on the tiny base's caption views."""
+
+    steps: int = 1200
+    lr: float = 1e-3
+    batch_size: int = 32
+    heads: int = 4
+    head_dim: int = 32
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     """Algorithm 1 steps 5-6: LoRA fine-tuning of a SmolVLM base on a prepared dataset."""
 

@@ -35,7 +35,12 @@ from litevla.model.build import (
 from litevla.model.loading import load_model
 from litevla.model.prompt import answer_text
 from litevla.sim.world import TARGET_COLOURS, SimConfig, obstacle_distance, wrap_angle
-from litevla.training.config import PretrainConfig, PretrainStageConfig, TrainConfig
+from litevla.training.config import (
+    GroundingConfig,
+    PretrainConfig,
+    PretrainStageConfig,
+    TrainConfig,
+)
 from litevla.training.data import caption_samples
 from litevla.training.train import fit, score
 
@@ -44,6 +49,7 @@ NOT_IN_VIEW = "not in view"
 WHERE_QUESTION = "Where is the {colour} cylinder?"
 CLEAR_QUESTION = "Is the way ahead clear?"
 REPEAT_QUESTION = "Repeat after me: {text}"
+GROUNDING_METRICS = "grounding_metrics.json"
 
 
 def tokenizer_corpus() -> list[str]:
@@ -178,6 +184,40 @@ def render_captions(out: Path, config: PretrainConfig, sim_config: SimConfig) ->
     return table
 
 
+def where_labels(table: pd.DataFrame) -> tuple[dict[str, list[int]], list[str]]:
+    """Per caption view, the index of each colour's "Where" answer (in :data:`TARGET_COLOURS`
+    order; "not in view" for a colour the view has no caption of), and the answers."""
+    where = table[table["question"].str.startswith("Where")]
+    answers = sorted(set(caption_corpus()) & set(where["answer"]) | {NOT_IN_VIEW})
+    colours = list(TARGET_COLOURS)
+    labels: dict[str, list[int]] = {}
+    rows = zip(where["image"], where["question"], where["answer"], strict=True)
+    for image, question, answer in rows:
+        row = labels.setdefault(image, [answers.index(NOT_IN_VIEW)] * len(colours))
+        row[colours.index(question.split()[3])] = answers.index(answer)
+    return labels, answers
+
+
+def _view_batch(
+    processor: Any, root: Path, labels: dict[str, list[int]], names: list[str]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Pixel values of the caption views ``names`` and their per-colour answer indices."""
+    from PIL import Image
+
+    frames = [[np.asarray(Image.open(root / name).convert("RGB"))] for name in names]
+    pixels = processor.image_processor(frames, return_tensors="pt")["pixel_values"][:, 0]
+    return pixels, torch.tensor([labels[name] for name in names])
+
+
+def _probe_accuracy(logits: torch.Tensor, target: torch.Tensor, unseen: int) -> dict[str, float]:
+    predicted = logits.argmax(-1)
+    seen = target != unseen
+    return {
+        "probe_accuracy": float((predicted == target).float().mean()),
+        "probe_accuracy_visible": float((predicted[seen] == target[seen]).float().mean()),
+    }
+
+
 def train_vision_tower(
     vision: Any,
     processor: Any,
@@ -196,47 +236,152 @@ def train_vision_tower(
     for a random tower to learn grounding in minutes, while a linear read-out of the patch
     features learns it quickly. The probe is discarded afterwards. Returns held-out accuracy.
     """
-    from PIL import Image
-
-    where = table[table["question"].str.startswith("Where")]
-    answers = sorted(set(caption_corpus()) & set(where["answer"]) | {NOT_IN_VIEW})
-    colours = list(TARGET_COLOURS)
-    labels: dict[str, list[int]] = {}
-    rows = zip(where["image"], where["question"], where["answer"], strict=True)
-    for image, question, answer in rows:
-        row = labels.setdefault(image, [answers.index(NOT_IN_VIEW)] * len(colours))
-        row[colours.index(question.split()[3])] = answers.index(answer)
+    labels, answers = where_labels(table)
     images = sorted(labels)
     train = [image for image in images if image not in held_out]
     val = [image for image in images if image in held_out][:256]
-
-    def batch(names: list[str]) -> tuple[torch.Tensor, torch.Tensor]:
-        frames = [[np.asarray(Image.open(root / name).convert("RGB"))] for name in names]
-        pixels = processor.image_processor(frames, return_tensors="pt")["pixel_values"][:, 0]
-        return pixels, torch.tensor([labels[name] for name in names])
-
-    probe_inputs = vision(pixel_values=batch(train[:1])[0]).last_hidden_state.flatten(1).shape[1]
-    probe = torch.nn.Linear(probe_inputs, len(colours) * len(answers))
+    colours = len(TARGET_COLOURS)
+    first = _view_batch(processor, root, labels, train[:1])[0]
+    probe_inputs = vision(pixel_values=first).last_hidden_state.flatten(1).shape[1]
+    probe = torch.nn.Linear(probe_inputs, colours * len(answers))
     optimizer = torch.optim.AdamW([*vision.parameters(), *probe.parameters()], lr=lr)
     rng = np.random.default_rng(seed)
     vision.train()
     for _ in tqdm(range(steps), desc="pre-train vision tower", unit="step"):
-        pixels, target = batch([train[i] for i in rng.integers(0, len(train), batch_size)])
+        names = [train[i] for i in rng.integers(0, len(train), batch_size)]
+        pixels, target = _view_batch(processor, root, labels, names)
         logits = probe(vision(pixel_values=pixels).last_hidden_state.flatten(1))
         loss = torch.nn.functional.cross_entropy(logits.view(-1, len(answers)), target.view(-1))
         loss.backward()
         optimizer.step()
         optimizer.zero_grad(set_to_none=True)
     vision.eval()
-    pixels, target = batch(val)
+    pixels, target = _view_batch(processor, root, labels, val)
     with torch.no_grad():
         logits = probe(vision(pixel_values=pixels).last_hidden_state.flatten(1))
-    predicted = logits.view(-1, len(colours), len(answers)).argmax(-1)
-    seen = target != answers.index(NOT_IN_VIEW)
-    return {
-        "probe_accuracy": float((predicted == target).float().mean()),
-        "probe_accuracy_visible": float((predicted[seen] == target[seen]).float().mean()),
-    }
+    return _probe_accuracy(
+        logits.view(-1, colours, len(answers)), target, answers.index(NOT_IN_VIEW)
+    )
+
+
+class ColourReadout(torch.nn.Module):
+    """Attention from a learned query per colour over image tokens, to that colour's answer.
+
+    The shape of what a language model can do with image tokens: a query (from the named
+    colour) weighs the tokens by their keys, and it gets the weighted sum of their values.
+    Keys and values see only each token's content, as an attention layer's do.
+    """
+
+    def __init__(self, width: int, colours: int, answers: int, heads: int, head_dim: int) -> None:
+        super().__init__()
+        self.heads, self.head_dim = heads, head_dim
+        # unit-scale queries: drawn at 0.1 the attention stays near uniform and learns little
+        self.queries = torch.nn.Parameter(torch.randn(colours, heads, head_dim))
+        self.keys = torch.nn.Linear(width, heads * head_dim, bias=False)
+        self.values = torch.nn.Linear(width, heads * head_dim, bias=False)
+        self.out = torch.nn.Linear(heads * head_dim, answers)
+
+    def forward(self, tokens: torch.Tensor) -> torch.Tensor:
+        """``tokens`` (batch, tokens, width) to logits (batch, colours, answers)."""
+        batch, count, _ = tokens.shape
+        keys = self.keys(tokens).view(batch, count, self.heads, self.head_dim)
+        values = self.values(tokens).view(batch, count, self.heads, self.head_dim)
+        weights = torch.einsum("chd,bthd->bcht", self.queries, keys) / math.sqrt(self.head_dim)
+        read = torch.einsum("bcht,bthd->bchd", weights.softmax(-1), values)
+        return self.out(read.flatten(2))
+
+
+def ground_image_tokens(
+    model: Any,
+    processor: Any,
+    root: Path,
+    table: pd.DataFrame,
+    held_out: set[str],
+    config: GroundingConfig,
+    seed: int,
+) -> dict[str, float]:
+    """Train ``model``'s tower and connector until attention on its image tokens finds each
+    colour and reads where it is: the form in which the language model must read them.
+
+    Tokens that a linear probe with a weight per token slot can place need not say where they
+    are, since the slot says it; attention's values carry only what a token holds. So the
+    read-out here is :class:`ColourReadout` on the tokens as the language model's first layer
+    normalises them, and a head shared by all tokens also learns each token's row and column
+    from its content. Behind the new connector of a base on SmolLM2 this is what let its
+    adapters pick the side of the colour an instruction names (docs/notes.md). The read-out
+    and position head are discarded. Returns the read-out's held-out accuracy.
+    """
+    labels, answers = where_labels(table)
+    images = sorted(labels)
+    train = [image for image in images if image not in held_out]
+    val = [image for image in images if image in held_out][:256]
+    vision, connector = model.model.vision_model, model.model.connector
+    norm = model.model.text_model.layers[0].input_layernorm
+    width = model.config.text_config.hidden_size
+    readout = ColourReadout(width, len(TARGET_COLOURS), len(answers), config.heads, config.head_dim)
+
+    def tokens(pixels: torch.Tensor) -> torch.Tensor:
+        return norm(connector(vision(pixel_values=pixels).last_hidden_state))
+
+    first = tokens(_view_batch(processor, root, labels, train[:1])[0])
+    side = math.isqrt(first.shape[1])
+    if side * side != first.shape[1]:
+        raise ValueError(f"{first.shape[1]} image tokens are not a square grid")
+    position = torch.nn.Linear(width, 2 * side)
+    cells = torch.arange(side * side)
+    trained = [*vision.parameters(), *connector.parameters()]
+    probes = [*readout.parameters(), *position.parameters()]
+    optimizer = torch.optim.AdamW([*trained, *probes], lr=config.lr)
+    rng = np.random.default_rng(seed)
+    norm.requires_grad_(False)
+    vision.train()
+    for _ in tqdm(range(config.steps), desc="ground image tokens", unit="step"):
+        names = [train[i] for i in rng.integers(0, len(train), config.batch_size)]
+        pixels, target = _view_batch(processor, root, labels, names)
+        grid = tokens(pixels)
+        where = readout(grid).reshape(-1, len(answers))
+        place = position(grid).reshape(-1, 2, side)
+        loss = (
+            torch.nn.functional.cross_entropy(where, target.view(-1))
+            + torch.nn.functional.cross_entropy(place[:, 0], (cells % side).repeat(len(names)))
+            + torch.nn.functional.cross_entropy(place[:, 1], (cells // side).repeat(len(names)))
+        )
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_([*trained, *probes], 1.0)
+        optimizer.step()
+        optimizer.zero_grad(set_to_none=True)
+    vision.eval()
+    norm.requires_grad_(True)
+    pixels, target = _view_batch(processor, root, labels, val)
+    with torch.no_grad():
+        logits = readout(tokens(pixels))
+    return _probe_accuracy(logits, target, answers.index(NOT_IN_VIEW))
+
+
+def caption_views(base: Path) -> Path:
+    """Where the tiny base saved in ``base`` keeps the caption views it was trained on."""
+    return base.with_name(base.name + "-captions")
+
+
+def held_out_views(table: pd.DataFrame) -> set[str]:
+    """The last tenth of the caption views, by name: never trained on by a caption or probe."""
+    images = sorted(table["image"].unique())
+    return set(images[-len(images) // 10 :])
+
+
+def ground_saved_base(base: Path, captions: Path, config: GroundingConfig, seed: int) -> dict:
+    """:func:`ground_image_tokens` on the base saved in ``base``, with the tiny base's caption
+    views in ``captions``; saves the base again and the read-out's accuracy beside it."""
+    torch.manual_seed(seed)
+    model, processor = load_model(base)
+    table = pd.read_parquet(captions / "captions.parquet")
+    metrics = ground_image_tokens(
+        model, processor, captions, table, held_out_views(table), config, seed
+    )
+    print(f"image-token read-out on held-out views: {json.dumps(metrics)}")
+    model.save_pretrained(base)
+    (base / GROUNDING_METRICS).write_text(json.dumps(metrics, indent=2) + "\n")
+    return metrics
 
 
 def pretrain_tiny_base(config: TrainConfig, accelerator: Any = None) -> dict[str, Any]:
@@ -252,11 +397,10 @@ def pretrain_tiny_base(config: TrainConfig, accelerator: Any = None) -> dict[str
         stage.out.with_name(stage.out.name + "-random"),
         word_embedding_std=stage.word_embedding_std,
     )
-    captions_dir = stage.out.with_name(stage.out.name + "-captions")
+    captions_dir = caption_views(stage.out)
     print(f"rendering {stage.captions.arenas * stage.captions.views_per_arena} caption views")
     table = render_captions(captions_dir, stage.captions, SimConfig())
-    images = sorted(table["image"].unique())
-    held_out = table["image"].isin(images[-len(images) // 10 :])
+    held_out = table["image"].isin(held_out_views(table))
     is_caption = ~table["question"].str.startswith("Repeat")
     train = caption_samples(table[~(held_out & is_caption)], captions_dir)
     val = caption_samples(table[held_out & is_caption], captions_dir)[:512]
@@ -269,7 +413,7 @@ def pretrain_tiny_base(config: TrainConfig, accelerator: Any = None) -> dict[str
             processor,
             captions_dir,
             table,
-            set(images[-len(images) // 10 :]),
+            held_out_views(table),
             stage.vision_steps,
             stage.vision_lr,
             stage.vision_batch_size,

@@ -76,6 +76,51 @@ def test_vision_tower_supervision_updates_the_tower_and_reports_held_out_accurac
     assert set(metrics) == {"probe_accuracy", "probe_accuracy_visible"}
 
 
+def test_grounding_trains_tower_and_connector_and_leaves_the_language_model(tmp_path):
+    import torch
+    from transformers import AutoProcessor, Idefics3ForConditionalGeneration
+
+    from litevla.training.config import GroundingConfig
+    from litevla.training.tiny_base import ground_image_tokens, held_out_views, init_tiny
+
+    base = init_tiny(tmp_path / "base")
+    model = Idefics3ForConditionalGeneration.from_pretrained(base)
+    processor = AutoProcessor.from_pretrained(base)
+    table = render_captions(
+        tmp_path / "views", PretrainConfig(arenas=2, views_per_arena=5), SimConfig()
+    )
+    before = {name: p.detach().clone() for name, p in model.named_parameters()}
+    config = GroundingConfig(steps=3, batch_size=4)
+    metrics = ground_image_tokens(
+        model, processor, tmp_path / "views", table, held_out_views(table), config, 0
+    )
+    changed = {n for n, p in model.named_parameters() if not torch.equal(before[n], p)}
+    assert any(n.startswith("model.vision_model.") for n in changed)
+    assert any(n.startswith("model.connector.") for n in changed)
+    assert all(n.startswith(("model.vision_model.", "model.connector.")) for n in changed)
+    assert set(metrics) == {"probe_accuracy", "probe_accuracy_visible"}
+    assert all(p.requires_grad for p in model.parameters())
+
+
+def test_the_colour_readout_reads_each_colour_from_the_tokens_of_that_colour():
+    """Two tokens, one per colour: each colour's answer follows its own token's content."""
+    import torch
+
+    from litevla.training.tiny_base import ColourReadout
+
+    torch.manual_seed(0)
+    readout = ColourReadout(width=4, colours=2, answers=2, heads=1, head_dim=4)
+    with torch.no_grad():
+        readout.queries.copy_(torch.tensor([[[20.0, 0, 0, 0]], [[0, 20.0, 0, 0]]]))
+        readout.keys.weight.copy_(torch.eye(4))
+        readout.values.weight.copy_(torch.eye(4))
+        readout.out.weight.copy_(torch.tensor([[0, 0, 1.0, 0], [0, 0, 0, 1.0]]))
+        readout.out.bias.zero_()
+    # token 0 is colour 0 with answer 0, token 1 colour 1 with answer 1, and swapped
+    tokens = torch.tensor([[[1.0, 0, 1, 0], [0, 1.0, 0, 1]], [[1.0, 0, 0, 1], [0, 1.0, 1, 0]]])
+    assert readout(tokens).argmax(-1).tolist() == [[0, 1], [1, 0]]
+
+
 @pytest.mark.parametrize("std", [1.0, 0.3])
 def test_the_random_base_draws_its_word_embeddings_at_the_configured_scale(tmp_path, std):
     """Only the word embeddings: the head and the connector keep transformers' init."""
