@@ -378,7 +378,7 @@ SMOLLM2_TRAIN = TrainConfig(
     pretrain=SMOLLM2_TOWER,
     lora=LoraConfig(train_added_tokens=True),
     optim=OptimConfig(
-        epochs=2.0,
+        epochs=1.0,
         batch_size=8,
         lr=5e-4,
         warmup_steps=50,
@@ -387,7 +387,9 @@ SMOLLM2_TRAIN = TrainConfig(
     eval_batch_size=16,
 )
 """SmolLM2-135M-Instruct's released weights behind the tiny base's tower: the paper's adapters
-on the language model, the tower, connector and SmolVLM's added token rows in full. Under bf16
+on the language model, the tower, connector and SmolVLM's added token rows in full. One epoch,
+not the paper's two: two take about 2 h of 2 cores on this dataset, the recipe's limit, before
+any validation. Under bf16
 autocast where the CPU has bf16 dot products (half the fp32 step there, docs/notes.md), in
 fp32 where bf16 would be emulated; the choice is in the run's config, so a run stopped on one
 kind of CPU starts again, not resumes, on the other."""
