@@ -53,18 +53,30 @@ def test_repeat_task_covers_valid_actions_only():
     assert not any(text.startswith("forward_0.35") for text in actions), "beyond 0.3 m/s"
 
 
-def test_vision_tower_supervision_updates_the_tower_and_reports_held_out_accuracy(tmp_path):
-    import torch
+@pytest.fixture
+def captioned_base(tmp_path):
+    """A random tiny base, its processor and ten caption views rendered into tmp_path/views."""
     from transformers import AutoProcessor, Idefics3ForConditionalGeneration
 
-    from litevla.training.tiny_base import init_tiny, train_vision_tower
+    from litevla.training.tiny_base import init_tiny
 
     base = init_tiny(tmp_path / "base")
     model = Idefics3ForConditionalGeneration.from_pretrained(base)
     processor = AutoProcessor.from_pretrained(base)
     table = render_captions(
-        tmp_path / "views", PretrainConfig(arenas=2, views_per_arena=4), SimConfig()
+        tmp_path / "views", PretrainConfig(arenas=2, views_per_arena=5), SimConfig()
     )
+    return model, processor, table
+
+
+def test_vision_tower_supervision_updates_the_tower_and_reports_held_out_accuracy(
+    tmp_path, captioned_base
+):
+    import torch
+
+    from litevla.training.tiny_base import train_vision_tower
+
+    model, processor, table = captioned_base
     images = sorted(table["image"].unique())
     vision = model.model.vision_model
     before = vision.embeddings.patch_embedding.weight.detach().clone()
@@ -76,19 +88,15 @@ def test_vision_tower_supervision_updates_the_tower_and_reports_held_out_accurac
     assert set(metrics) == {"probe_accuracy", "probe_accuracy_visible"}
 
 
-def test_grounding_trains_tower_and_connector_and_leaves_the_language_model(tmp_path):
+def test_grounding_trains_tower_and_connector_and_leaves_the_language_model(
+    tmp_path, captioned_base
+):
     import torch
-    from transformers import AutoProcessor, Idefics3ForConditionalGeneration
 
     from litevla.training.config import GroundingConfig
-    from litevla.training.tiny_base import ground_image_tokens, held_out_views, init_tiny
+    from litevla.training.tiny_base import ground_image_tokens, held_out_views
 
-    base = init_tiny(tmp_path / "base")
-    model = Idefics3ForConditionalGeneration.from_pretrained(base)
-    processor = AutoProcessor.from_pretrained(base)
-    table = render_captions(
-        tmp_path / "views", PretrainConfig(arenas=2, views_per_arena=5), SimConfig()
-    )
+    model, processor, table = captioned_base
     before = {name: p.detach().clone() for name, p in model.named_parameters()}
     config = GroundingConfig(steps=3, batch_size=4)
     metrics = ground_image_tokens(
