@@ -209,6 +209,13 @@ def _view_batch(
     return pixels, torch.tensor([labels[name] for name in names])
 
 
+def _probe_views(labels: dict[str, list[int]], held_out: set[str]) -> tuple[list[str], list[str]]:
+    """A probe's training views and up to 256 of the ``held_out`` ones to score it on."""
+    images = sorted(labels)
+    train = [image for image in images if image not in held_out]
+    return train, [image for image in images if image in held_out][:256]
+
+
 def _probe_accuracy(logits: torch.Tensor, target: torch.Tensor, unseen: int) -> dict[str, float]:
     predicted = logits.argmax(-1)
     seen = target != unseen
@@ -237,9 +244,7 @@ def train_vision_tower(
     features learns it quickly. The probe is discarded afterwards. Returns held-out accuracy.
     """
     labels, answers = where_labels(table)
-    images = sorted(labels)
-    train = [image for image in images if image not in held_out]
-    val = [image for image in images if image in held_out][:256]
+    train, val = _probe_views(labels, held_out)
     colours = len(TARGET_COLOURS)
     first = _view_batch(processor, root, labels, train[:1])[0]
     probe_inputs = vision(pixel_values=first).last_hidden_state.flatten(1).shape[1]
@@ -312,9 +317,7 @@ def ground_image_tokens(
     and position head are discarded. Returns the read-out's held-out accuracy.
     """
     labels, answers = where_labels(table)
-    images = sorted(labels)
-    train = [image for image in images if image not in held_out]
-    val = [image for image in images if image in held_out][:256]
+    train, val = _probe_views(labels, held_out)
     vision, connector = model.model.vision_model, model.model.connector
     norm = model.model.text_model.layers[0].input_layernorm
     width = model.config.text_config.hidden_size
@@ -323,7 +326,8 @@ def ground_image_tokens(
     def tokens(pixels: torch.Tensor) -> torch.Tensor:
         return norm(connector(vision(pixel_values=pixels).last_hidden_state))
 
-    first = tokens(_view_batch(processor, root, labels, train[:1])[0])
+    with torch.no_grad():
+        first = tokens(_view_batch(processor, root, labels, train[:1])[0])
     side = math.isqrt(first.shape[1])
     if side * side != first.shape[1]:
         raise ValueError(f"{first.shape[1]} image tokens are not a square grid")
@@ -333,6 +337,7 @@ def ground_image_tokens(
     probes = [*readout.parameters(), *position.parameters()]
     optimizer = torch.optim.AdamW([*trained, *probes], lr=config.lr)
     rng = np.random.default_rng(seed)
+    norm_trains = norm.weight.requires_grad
     norm.requires_grad_(False)
     vision.train()
     for _ in tqdm(range(config.steps), desc="ground image tokens", unit="step"):
@@ -351,7 +356,7 @@ def ground_image_tokens(
         optimizer.step()
         optimizer.zero_grad(set_to_none=True)
     vision.eval()
-    norm.requires_grad_(True)
+    norm.requires_grad_(norm_trains)
     pixels, target = _view_batch(processor, root, labels, val)
     with torch.no_grad():
         logits = readout(tokens(pixels))
@@ -400,7 +405,8 @@ def pretrain_tiny_base(config: TrainConfig, accelerator: Any = None) -> dict[str
     captions_dir = caption_views(stage.out)
     print(f"rendering {stage.captions.arenas * stage.captions.views_per_arena} caption views")
     table = render_captions(captions_dir, stage.captions, SimConfig())
-    held_out = table["image"].isin(held_out_views(table))
+    held_out_names = held_out_views(table)
+    held_out = table["image"].isin(held_out_names)
     is_caption = ~table["question"].str.startswith("Repeat")
     train = caption_samples(table[~(held_out & is_caption)], captions_dir)
     val = caption_samples(table[held_out & is_caption], captions_dir)[:512]
@@ -413,7 +419,7 @@ def pretrain_tiny_base(config: TrainConfig, accelerator: Any = None) -> dict[str
             processor,
             captions_dir,
             table,
-            held_out_views(table),
+            held_out_names,
             stage.vision_steps,
             stage.vision_lr,
             stage.vision_batch_size,
