@@ -25,10 +25,11 @@ from litevla.config import check_choices
 from litevla.model.loading import saved_image_side
 from litevla.policy_spec import POLICY_FILE
 
-QuantType = Literal["Q4_0", "IQ4_NL", "Q4_K_M", "Q8_0", "F16", "F32"]
+QuantType = Literal["Q4_0", "Q4_1", "IQ4_NL", "Q4_K_M", "Q8_0", "F16", "F32"]
 MmprojType = Literal["f16", "bf16", "f32", "q8_0"]
 QUANT_TYPES: dict[QuantType, tuple[int, int]] = {
     "Q4_0": (2, 2),
+    "Q4_1": (3, 3),
     "IQ4_NL": (25, 20),
     "Q4_K_M": (15, 12),
     "Q8_0": (7, 8),
@@ -60,6 +61,11 @@ class ExportConfig:
     """Keep the output tensor (lm_head) at F32; False quantizes it too ("full")."""
     mmproj_type: MmprojType = "f16"
     """Vision tower + connector precision: ``f16``, ``bf16``, ``f32`` or ``q8_0`` (8-bit)."""
+    embeddings_q8_0: bool = False
+    """Write the word embeddings (``token_embd``) at Q8_0, and the output tensor too unless
+    ``hybrid`` keeps it at F32. With ``quant="Q4_1"`` this is the layout of the released
+    SmolLM2 file (Q4_1 layers, a Q8_0 embedding), which holds the weights it was made from
+    exactly; False writes the embeddings at ``quant``, as llama.cpp does."""
     threads: int = 0
 
     def __post_init__(self) -> None:
@@ -119,6 +125,8 @@ def _quantize(source: Path, target: Path, config: ExportConfig) -> None:
     params = llama_cpp.llama_model_quantize_default_params()
     params.ftype = ftype
     params.nthread = config.threads
+    if config.embeddings_q8_0:
+        full_output_type = params.token_embedding_type = llama_cpp.GGML_TYPE_Q8_0
     if config.hybrid:
         params.quantize_output_tensor = False
     else:

@@ -217,7 +217,7 @@ def _prepare(checkpoint: Path, backends: list[str], work: Path, export: Any) -> 
                 quantize(checkpoint, mode, target)
             folders[backend] = target
         if backend == "gguf":
-            output = "" if export.hybrid else "-full"
+            output = ("" if export.hybrid else "-full") + ("-emb-q8_0" * export.embeddings_q8_0)
             target = work / f"gguf-{export.quant}{output}-mmproj-{export.mmproj_type}"
             if _older_than(target / "export.json", checkpoint):
                 print(f"exporting {checkpoint} -> GGUF {export.quant}", flush=True)
@@ -285,6 +285,9 @@ class BenchConfig:
     gguf_quant: QuantType = "Q4_0"
     gguf_hybrid: bool = True
     """Keep the GGUF's output tensor at F32 (the hybrid); False quantizes it too (full)."""
+    gguf_embeddings_q8_0: bool = False
+    """The GGUF's word embeddings (and a quantized output tensor) at Q8_0
+    (:attr:`~litevla.edge.export.ExportConfig.embeddings_q8_0`)."""
     mmproj_type: Literal["auto", "f16", "bf16", "f32", "q8_0"] = "auto"
     """The GGUF vision tower's precision; ``auto`` takes the one chosen for this CPU
     (:func:`~litevla.runtime.config.recommended_backend`: bf16 with bf16 dot products, else
@@ -369,7 +372,10 @@ def measure(config: BenchConfig) -> dict[str, Any]:
     choice = recommended_backend(flags)
     mmproj_type = choice.mmproj_type if config.mmproj_type == "auto" else config.mmproj_type
     export = ExportConfig(
-        quant=config.gguf_quant, hybrid=config.gguf_hybrid, mmproj_type=mmproj_type
+        quant=config.gguf_quant,
+        hybrid=config.gguf_hybrid,
+        mmproj_type=mmproj_type,
+        embeddings_q8_0=config.gguf_embeddings_q8_0,
     )
     folders = _prepare(checkpoint, backends, work, export)
     side = saved_image_side(checkpoint)
@@ -421,6 +427,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         "word_embeddings_fp32_mb": word_embedding_mb(checkpoint),
         "mmproj_type": mmproj_type,
         "gguf": f"{config.gguf_quant} {'hybrid' if config.gguf_hybrid else 'full'}, "
+        f"{'Q8_0' if config.gguf_embeddings_q8_0 else config.gguf_quant} embeddings, "
         f"mmproj {mmproj_type}",
         "recommended": asdict(choice),
         "bnb_bf16_repack": config.bnb_bf16_repack,

@@ -23,11 +23,13 @@ def exports(tiny_policy, tmp_path_factory):
     root = tmp_path_factory.mktemp("gguf")
     made = {}
 
-    def get(quant: str, hybrid: bool = True, mmproj: str = ""):
+    def get(quant: str, hybrid: bool = True, mmproj: str = "", embeddings_q8_0: bool = False):
         mmproj = mmproj or ("f32" if quant == "F32" else "f16")
-        name = f"{quant}-{'hybrid' if hybrid else 'full'}-{mmproj}"
+        name = f"{quant}-{'hybrid' if hybrid else 'full'}-{mmproj}-{embeddings_q8_0}"
         if name not in made:
-            config = ExportConfig(quant=quant, hybrid=hybrid, mmproj_type=mmproj)
+            config = ExportConfig(
+                quant=quant, hybrid=hybrid, mmproj_type=mmproj, embeddings_q8_0=embeddings_q8_0
+            )
             made[name] = export_gguf(tiny_policy, root / name, config)
         return made[name]
 
@@ -117,6 +119,15 @@ def test_hybrid_keeps_the_output_tensor_and_full_quantizes_it(exports):
         assert policy.predict(scene("green", 3), DEFAULT_INSTRUCTION).parsed
 
 
+@pytest.mark.parametrize("hybrid", [True, False])
+def test_q8_0_embeddings_leave_the_layers_at_the_quant_type(exports, hybrid):
+    types = tensor_types(exports("Q4_1", hybrid=hybrid, embeddings_q8_0=True) / TEXT_FILE)
+    assert types["token_embd.weight"] == "Q8_0"
+    assert types["output.weight"] == ("F32" if hybrid else "Q8_0")
+    assert types["blk.0.attn_q.weight"] == types["blk.0.ffn_down.weight"] == "Q4_1"
+    assert tensor_types(exports("Q4_1", hybrid=False) / TEXT_FILE)["token_embd.weight"] == "Q4_1"
+
+
 @pytest.mark.parametrize(("mmproj", "stored"), [("q8_0", "Q8_0"), ("bf16", "BF16")])
 def test_an_8_bit_or_bf16_vision_tower_answers_as_the_f16_one(exports, mmproj, stored):
     other, f16 = exports("Q4_0", mmproj=mmproj), exports("Q4_0")
@@ -138,7 +149,7 @@ def test_max_actions_reaches_the_grammar(tmp_path):
     assert_max_actions_hold(config)
 
 
-@pytest.mark.parametrize("quant", ["Q8_0", "IQ4_NL", "Q4_K_M"])
+@pytest.mark.parametrize("quant", ["Q4_1", "Q8_0", "IQ4_NL", "Q4_K_M"])
 def test_other_quant_types_load_and_answer(exports, quant):
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports(quant)))
     for name in SCENES:

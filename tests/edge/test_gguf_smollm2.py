@@ -24,12 +24,13 @@ def exports(smolvlm_smollm2, tmp_path_factory):
     root = tmp_path_factory.mktemp("gguf_smollm2")
     made = {}
 
-    def get(quant: str):
-        if quant not in made:
+    def get(quant: str, **fields):
+        name = f"{quant}-{sorted(fields.items())}"
+        if name not in made:
             mmproj = "f32" if quant == "F32" else "f16"
-            config = ExportConfig(quant=quant, mmproj_type=mmproj)
-            made[quant] = export_gguf(smolvlm_smollm2, root / quant, config)
-        return made[quant]
+            config = ExportConfig(quant=quant, mmproj_type=mmproj, **fields)
+            made[name] = export_gguf(smolvlm_smollm2, root / str(len(made)), config)
+        return made[name]
 
     return get
 
@@ -84,3 +85,20 @@ def test_f32_greedy_answers_match_transformers_with_and_without_the_grammar(
         for seed, instruction in enumerate(INSTRUCTIONS):
             text = f32.predict(frame(seed), instruction).text
             assert text == hf.predict(frame(seed), instruction).text, (constrained, seed)
+
+
+def test_the_released_layout_holds_the_wheels_weights_byte_for_byte(exports):
+    """The released file is Q4_1 layers and a Q8_0 embedding; its dequantized weights written
+    back in that layout are its own bytes, the embedding grown by SmolVLM's added rows."""
+    from litevla.model.smollm2 import smollm2_gguf
+
+    released = {t.name: t for t in gguf.GGUFReader(smollm2_gguf()).tensors}
+    folder = exports("Q4_1", hybrid=False, embeddings_q8_0=True)
+    exported = {t.name: t for t in gguf.GGUFReader(folder / TEXT_FILE).tensors}
+    for name, tensor in released.items():
+        ours = exported[name]
+        assert ours.tensor_type == tensor.tensor_type, name
+        theirs = np.asarray(tensor.data).view(np.uint8)
+        mine = np.asarray(ours.data).view(np.uint8)[: len(theirs)]
+        np.testing.assert_array_equal(mine, theirs, err_msg=name)
+    assert exported["output.weight"].tensor_type.name == "Q8_0"
