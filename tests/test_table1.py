@@ -63,6 +63,16 @@ def test_a_claim_on_both_models_holds_only_where_both_show_it():
     }
     both = verdicts(results(1.1, 0.9, 0.25, (0.99, 0.80)), real)
     assert both["nf4-unstable"] == "not reproduced", "a 1-point GGUF gap"
+    real["rows"][-1]["agreement"] = 0.80
+    assert verdicts(results(1.1, 0.9, 0.25, (0.99, 0.80)), real)["nf4-unstable"] == "reproduced"
+    actions = [("bnb-hybrid", 0.97), ("bnb-nf4", 0.96), ("gguf", 0.95), ("gguf-full", 0.80)]
+    closed_loop = {
+        "policies": {"smollm2": {"rows": [{"backend": b, "agreement": a} for b, a in actions]}}
+    }
+    measured = {"results": results(1.1, 0.9, 0.25, (0.99, 0.80)), "real_weights": real}
+    rows = table1.claims(measured | {"closed_loop": closed_loop})
+    verdict = {c.id: c.verdict for c in rows}["nf4-unstable"]
+    assert verdict == "not reproduced", "a 1-point bnb gap on the SmolLM2 policy's actions"
 
 
 def test_results_md_regenerates_unchanged_from_the_committed_runs(tmp_path):
@@ -87,7 +97,7 @@ def test_table1_names_every_claim_it_bears_on_even_before_it_ran():
 def test_the_deployment_bars_judge_the_backend_recommended_for_the_cpu():
     bars = yaml.safe_load((TABLE1 / "expected.yaml").read_text())["deployment"]
 
-    def run(speedup, size, agreement, gguf_s, small_s=0.15, rss=300.0, real=0.99):
+    def run(speedup, size, agreement, gguf_s, small_s=0.15, rss=300.0, real=0.99, actions=0.99):
         recommended = {"backend": "gguf", "why": "no bf16"}
         latency = [
             {"backend": "torch", "median_s": 2.0, "peak_rss_mb": 1000.0},
@@ -98,6 +108,9 @@ def test_the_deployment_bars_judge_the_backend_recommended_for_the_cpu():
         stability = [{"backend": "gguf", "agreement": agreement}]
         small = [{"backend": "gguf", "median_s": small_s, "min_s": small_s}]
         text_rows = {"rows": [{"backend": "gguf", "agreement": real}]}
+        closed_loop = {
+            "policies": {"smollm2": {"rows": [{"backend": "gguf", "agreement": actions}]}}
+        }
         verdicts = table1.deployment_verdicts(
             {
                 "latency": {"rows": latency, "meta": {"recommended": recommended}},
@@ -106,6 +119,7 @@ def test_the_deployment_bars_judge_the_backend_recommended_for_the_cpu():
             },
             bars,
             text_rows if real is not None else None,
+            closed_loop if actions is not None else None,
         )
         return [v[-1] for v in verdicts]
 
@@ -118,6 +132,8 @@ def test_the_deployment_bars_judge_the_backend_recommended_for_the_cpu():
     assert run(2.5, 0.24, 0.99, 1.1, rss=450.0)[0] == "not met", "peak RSS 45% of fp32's"
     assert run(2.5, 0.24, 0.99, 1.1, real=0.95)[0] == "not met", "real weights' next tokens"
     assert run(2.5, 0.24, 0.99, 1.1, real=None)[0] == "not met", "real weights not scored"
+    assert run(2.5, 0.24, 0.99, 1.1, actions=0.97)[0] == "not met", "the SmolLM2 policy's actions"
+    assert run(2.5, 0.24, 0.99, 1.1, actions=None)[0] == "not met", "the policy not driven"
 
 
 def test_verify_holds_a_stability_row_only_within_tolerance(tmp_path, monkeypatch, capsys):

@@ -3,19 +3,21 @@
 A policy that agrees with fp32 on validation frames can still drive worse: each answer moves the
 robot to the next frame, so the frames it meets are its own making, and one different answer
 leads to frames no dataset holds. ``python -m experiments.table1.closed_loop`` (``make
-reproduce-table1``) drives the shipped default policy under torch fp32 on the first
-:data:`EPISODES_PER_FAMILY` episodes of each family of the benchmark's ``test`` split (logged
-in its test log), keeps every frame it queried with its instruction, and scores each backend of
-Table 1's stability section on :data:`FRAMES` of them, spread evenly over the run, with
-``litevla bench latency``'s agreement pass. Writes ``results/closed_loop.json`` (committed) and
-renders ``RESULTS.md`` again with it.
+reproduce-table1``) drives each policy of :data:`DRIVES` under torch fp32 on the first episodes
+of each family of the benchmark's ``test`` split (logged in its test log), keeps every frame it
+queried with its instruction, and scores each backend of Table 1's stability section, and the
+GGUF export with its head quantized too (``gguf-full``), on frames spread evenly over the run,
+with ``litevla bench latency``'s agreement pass. Writes ``results/closed_loop.json``
+(committed) and renders ``RESULTS.md`` again with it; ``--policies`` drives only the named
+ones and keeps the others' committed entries.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,10 +28,31 @@ from experiments.table1.run import HERE, PACKAGES, RESULTS, bench_config, render
 from litevla.hardware import environment, git_revision, host_id
 from litevla.runs import RUNS
 
-EPISODES_PER_FAMILY = 10
-FRAMES = 400
 CLOSED_LOOP = RESULTS.with_name("closed_loop.json")
-FRAMES_FILE = RUNS / "table1" / "closed_loop_frames.npz"
+
+
+@dataclass(frozen=True)
+class Drive:
+    """A shipped policy driven in closed loop, and how many of its frames are scored."""
+
+    checkpoint: str
+    """A shipped checkpoint's short name (:mod:`litevla.shipped`)."""
+    episodes_per_family: int
+    frames: int
+    what: str
+
+
+DRIVES = {
+    "default": Drive("default", 10, 400, "the shipped default policy (tiny)"),
+    "smollm2": Drive(
+        "smollm2",
+        5,
+        200,
+        "the shipped SmolLM2 policy (SmolLM2-135M-Instruct's released weights)",
+    ),
+}
+"""The policies whose closed-loop frames are scored: the SmolLM2 policy on fewer episodes and
+frames, since each of its queries costs about ten of the tiny policy's."""
 
 
 class _Recorder:
@@ -43,7 +66,9 @@ class _Recorder:
         return self.policy.predict(image, instruction)
 
 
-def drive(checkpoint: Path, execution: str) -> tuple[list[tuple[np.ndarray, str]], list[bool]]:
+def drive(
+    checkpoint: Path, execution: str, episodes_per_family: int
+) -> tuple[list[tuple[np.ndarray, str]], list[bool]]:
     """The frames ``checkpoint`` queried under torch fp32 with the executor ``execution``, and
     whether each episode succeeded."""
     from litevla.runtime import PolicyConfig, load_policy
@@ -57,34 +82,39 @@ def drive(checkpoint: Path, execution: str) -> tuple[list[tuple[np.ndarray, str]
     eval_config = config.eval_config((0.0,))
     successes = []
     for family in FAMILIES:
-        for seed in family_seeds("test", family, EPISODES_PER_FAMILY):
+        for seed in family_seeds("test", family, episodes_per_family):
             arena = make_episode(family, seed).arena
             successes.append(evaluate_episode(lambda sim: recorder, arena, eval_config).success)
     return recorder.frames, successes
 
 
-def run() -> dict[str, Any]:
+def run_drive(name: str, spec: Drive) -> dict[str, Any]:
+    """Drive ``spec``'s policy, score its frames under every backend, log the run on test."""
     from litevla.policy_spec import default_execution
-    from litevla.recipe import RECIPES, ensure_dataset
     from litevla.runtime.bench import measure, save_frames
-    from litevla.shipped import folder_sha256
+    from litevla.shipped import SHIPPED, checkpoint_path, folder_sha256
     from litevla.sim.benchmark import SUITE_VERSION, log_test_run
 
     section = yaml.safe_load((HERE / "config.yaml").read_text())["stability"]
-    config = bench_config(section)
-    ensure_dataset(RECIPES["default"].dataset)
+    checkpoint = checkpoint_path(spec.checkpoint)
+    config = replace(bench_config(section), checkpoint=checkpoint, dataset=None)
     commit, started = git_revision(), time.perf_counter()
-    execution = default_execution(config.checkpoint)
-    frames, successes = drive(config.checkpoint, execution)
-    spread = np.linspace(0, len(frames) - 1, min(FRAMES, len(frames)))
+    execution = default_execution(checkpoint)
+    frames, successes = drive(checkpoint, execution, spec.episodes_per_family)
+    spread = np.linspace(0, len(frames) - 1, min(spec.frames, len(frames)))
     picks = np.unique(spread.round().astype(int))
-    save_frames(FRAMES_FILE, [frames[i] for i in picks])
-    scoring = replace(config, dataset=None, frames_file=FRAMES_FILE, frames=len(picks))
-    measured = measure(replace(scoring, warmup=0, repeats=1))
+    frames_file = RUNS / "table1" / f"closed_loop_frames_{name}.npz"
+    save_frames(frames_file, [frames[i] for i in picks])
+    scoring = replace(config, frames_file=frames_file, frames=len(picks), warmup=0, repeats=1)
+    rows = measure(scoring)["rows"]
+    full = measure(replace(scoring, backends=("torch", "gguf"), gguf_hybrid=False))["rows"]
+    rows += [{**row, "backend": "gguf-full"} for row in full if row["backend"] == "gguf"]
+    label = f"first {spec.episodes_per_family} per family of test"
     results = {
-        "policy": str(config.checkpoint),
-        "policy_sha256": folder_sha256(config.checkpoint),
-        "episodes_label": f"first {EPISODES_PER_FAMILY} per family of test",
+        "policy": str(SHIPPED / spec.checkpoint),
+        "what": spec.what,
+        "policy_sha256": folder_sha256(SHIPPED / spec.checkpoint),
+        "episodes_label": label,
         "execution": execution,
         "episodes": len(successes),
         "successes": sum(successes),
@@ -92,7 +122,7 @@ def run() -> dict[str, Any]:
         "frames_scored": len(picks),
         "rows": [
             {key: row.get(key) for key in ("backend", "agreement", "raw_parse_failures")}
-            for row in measured["rows"]
+            for row in rows
         ],
         "commit": commit,
         "minutes": round((time.perf_counter() - started) / 60, 1),
@@ -104,19 +134,32 @@ def run() -> dict[str, Any]:
             "date": time.strftime("%Y-%m-%dT%H:%M:%S+00:00", time.gmtime()),
             "backend": "torch",
             "latency_label": "0 s",
-            "episodes_label": f"table1 closed-loop frames: {results['episodes_label']}",
+            "episodes_label": f"table1 closed-loop frames: {label}",
             "host": host_id(),
             "suite_version": SUITE_VERSION,
         }
     )
+    return results
+
+
+def run(names: list[str]) -> dict[str, Any]:
+    """Drive the policies ``names``; the others keep their committed entries."""
+    committed = json.loads(CLOSED_LOOP.read_text()) if CLOSED_LOOP.exists() else {}
+    policies = dict(committed.get("policies", {}))
+    for name in names:
+        policies[name] = run_drive(name, DRIVES[name])
+    results = {"policies": {name: policies[name] for name in DRIVES if name in policies}}
     CLOSED_LOOP.write_text(json.dumps(results, indent=2) + "\n")
     return results
 
 
 def main() -> None:
-    results = run()
-    rows = ", ".join(f"{r['backend']} {r['agreement']:.1%}" for r in results["rows"])
-    print(f"agreement with fp32 on {results['frames_scored']} closed-loop frames: {rows}")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policies", nargs="+", choices=list(DRIVES), default=list(DRIVES))
+    args = parser.parse_args()
+    for name, result in run(args.policies)["policies"].items():
+        rows = ", ".join(f"{r['backend']} {r['agreement']:.1%}" for r in result["rows"])
+        print(f"{name}: agreement with fp32 on {result['frames_scored']} frames: {rows}")
     print(f"wrote {render(json.loads(RESULTS.read_text()))}")
 
 

@@ -78,6 +78,7 @@ def claims(results: dict[str, Any]) -> list[Claim]:
     if "results" not in results:
         return not_run(CLAIM_IDS, "make reproduce-table1")
     measured, real = results["results"], results.get("real_weights")
+    actions = smollm2_actions(results.get("closed_loop"))
     expected = yaml.safe_load(EXPECTED.read_text())["claims"]
     evidence = hardware(measured)
     latency, stability = by_backend(measured, "latency"), by_backend(measured, "stability")
@@ -91,7 +92,7 @@ def claims(results: dict[str, Any]) -> list[Claim]:
     out.append(Claim("nf4-fastest", text, fastest == "bnb-nf4", evidence))
     claim = expected["hybrid_memory_saving"]
     out.append(_memory_saving(latency, measured["latency"]["meta"], claim, evidence))
-    out.append(_nf4_unstable(stability, real, expected["nf4_unstable"], evidence))
+    out.append(_nf4_unstable(stability, real, actions, expected["nf4_unstable"], evidence))
     peaks = {b: latency[b]["peak_rss_mb"] for b in ("gguf", "bnb-hybrid", "torch") if b in latency}
     text = "peak RSS " + ", ".join(f"{b} {mb:.0f} MB" for b, mb in peaks.items())
     under = [b for b, mb in peaks.items() if mb < 1024]
@@ -122,11 +123,23 @@ def _memory_saving(
     return Claim("memory-saving", text, holds, evidence)
 
 
+def smollm2_actions(closed_loop: dict[str, Any] | None) -> dict[str, Any]:
+    """The SmolLM2 policy's closed-loop rows by backend (``closed_loop.json``), empty where
+    it was not driven."""
+    entry = (closed_loop or {}).get("policies", {}).get("smollm2")
+    return {row["backend"]: row for row in entry["rows"]} if entry else {}
+
+
 def _nf4_unstable(
-    stability: dict[str, Any], real: dict[str, Any] | None, claim: dict[str, Any], evidence: str
+    stability: dict[str, Any],
+    real: dict[str, Any] | None,
+    actions: dict[str, Any],
+    claim: dict[str, Any],
+    evidence: str,
 ) -> Claim:
     """Full NF4 less stable than the hybrid: on the tiny policy's actions and, where run, on
-    the real weights' next tokens and the SmolLM2 policy's actions; every pair must show it."""
+    the real weights' next tokens and the SmolLM2 policy's actions on the frames it met in
+    closed loop; every pair must show it."""
     hybrid, full = stability["bnb-hybrid"], stability["bnb-nf4"]
     failures = [hybrid.get("raw_parse_failures", 0), full.get("raw_parse_failures", 0)]
     text = (
@@ -136,9 +149,9 @@ def _nf4_unstable(
     gaps = [hybrid["agreement"] - full["agreement"]]
     tiny_holds = gaps[0] >= claim["min_gap"] or failures[1] > failures[0]
     real_gaps = []
+    pairs = [("bnb-hybrid", "bnb-nf4"), ("gguf", "gguf-full")]
     if real is not None:
         rows = {row["backend"]: row for row in real["rows"]}
-        pairs = [("bnb-hybrid", "bnb-nf4"), ("gguf", "gguf-full")]
         text += "; real SmolLM2 weights: " + "; ".join(
             f"{h} {rows[h]['agreement']:.1%} / {f} {rows[f]['agreement']:.1%} next-token "
             f"agreement, perplexity {rows[h]['perplexity']:.2f} / {rows[f]['perplexity']:.2f} "
@@ -146,13 +159,12 @@ def _nf4_unstable(
             for h, f in pairs
         )
         real_gaps = [rows[h]["agreement"] - rows[f]["agreement"] for h, f in pairs]
-        if real.get("policy"):
-            actions = {row["backend"]: row for row in real["policy"]["rows"]}
-            text += "; the SmolLM2 policy's actions: " + ", ".join(
-                f"{h} {actions[h]['agreement']:.1%} / {f} {actions[f]['agreement']:.1%}"
-                for h, f in pairs
-            )
-            real_gaps += [actions[h]["agreement"] - actions[f]["agreement"] for h, f in pairs]
+    if actions:
+        text += "; the SmolLM2 policy's actions in closed loop: " + ", ".join(
+            f"{h} {actions[h]['agreement']:.1%} / {f} {actions[f]['agreement']:.1%}"
+            for h, f in pairs
+        )
+        real_gaps += [actions[h]["agreement"] - actions[f]["agreement"] for h, f in pairs]
     holds = tiny_holds and all(gap >= claim["min_gap"] for gap in real_gaps)
     return Claim("nf4-unstable", text, holds, evidence)
 
@@ -195,11 +207,15 @@ text path."""
 
 
 def deployment_verdicts(
-    results: dict[str, Any], bars: dict[str, Any], real: dict[str, Any] | None = None
+    results: dict[str, Any],
+    bars: dict[str, Any],
+    real: dict[str, Any] | None = None,
+    closed_loop: dict[str, Any] | None = None,
 ) -> list[tuple[str, ...]]:
     """(bar, expected, measured, met?) for the backend recommended for this CPU and for GGUF.
-    ``real`` (``real_weights.json``) adds the next-token agreement on the released weights;
-    without it that part of the first bar is not met."""
+    ``real`` (``real_weights.json``) adds the next-token agreement on the released weights and
+    ``closed_loop`` (``closed_loop.json``) the SmolLM2 policy's actions on the frames it met;
+    without either, that part of the first bar is not met."""
     latency = by_backend(results, "latency")
     stability = by_backend(results, "stability")
     backend = results["latency"]["meta"]["recommended"]["backend"]
@@ -207,14 +223,16 @@ def deployment_verdicts(
     rss_ratio = chosen["peak_rss_mb"] / latency["torch"]["peak_rss_mb"]
     real_rows = {row["backend"]: row for row in real["rows"]} if real else {}
     real_agreement = real_rows.get(TEXT_PATH.get(backend, backend), {}).get("agreement")
+    action_agreement = smollm2_actions(closed_loop).get(backend, {}).get("agreement")
+    faithful = [stable["agreement"], real_agreement, action_agreement]
     holds = (
         chosen["speedup"] >= bars["min_speedup"]
         and chosen["size_ratio"] <= bars["max_size_ratio"]
         and rss_ratio <= bars["max_peak_rss_ratio"]
-        and real_agreement is not None
-        and min(stable["agreement"], real_agreement) >= bars["min_agreement"]
+        and None not in faithful
+        and min(faithful) >= bars["min_agreement"]
     )
-    real_text = f"{real_agreement:.1%}" if real_agreement is not None else "not run"
+    real_text = "; ".join(f"{a:.1%}" if a is not None else "not run" for a in faithful[1:])
     torch_paths = [b for b in latency if b != "gguf"]
     fastest = min(torch_paths, key=lambda b: latency[b]["median_s"])
     gguf_vs_fastest = latency["gguf"]["median_s"] / latency[fastest]["median_s"]
@@ -227,7 +245,8 @@ def deployment_verdicts(
             "(project bar)",
             f">= {bars['min_speedup']:g}x, weights <= {bars['max_size_ratio']:.0%}, peak RSS "
             f"<= {bars['max_peak_rss_ratio']:.0%}, agreement >= {bars['min_agreement']:.0%} "
-            "(tiny policy's actions; real weights' next tokens)",
+            "(tiny policy's actions; real weights' next tokens; SmolLM2 policy's actions in "
+            "closed loop)",
             f"{chosen['speedup']:.2f}x, {chosen['size_ratio']:.1%}, {rss_ratio:.1%}, "
             f"{stable['agreement']:.1%}; {real_text}",
             "met" if holds else "not met",
@@ -287,15 +306,18 @@ def _spread(row: dict[str, Any], digits: int = 2) -> str:
 
 
 def other_cpu_lines(
-    results: dict[str, Any], bars: dict[str, Any], real: dict[str, Any] | None
+    results: dict[str, Any],
+    bars: dict[str, Any],
+    real: dict[str, Any] | None,
+    closed_loop: dict[str, Any] | None,
 ) -> list[str]:
     """A run on another kind of CPU (:data:`OTHER_CPUS`): every backend's row, the backend
     recommended there and the project's bars on it. The real weights' next-token agreement
-    in the first bar is ``real``'s (``real_weights.json``), named with its host."""
+    and the closed-loop actions in the first bar are ``real``'s and ``closed_loop``'s, scored
+    on the hosts they name."""
     env, meta = results["environment"], results["latency"]["meta"]
     stability = by_backend(results, "stability")
     choice = meta["recommended"]
-    real_host = f" (next tokens scored on {real['environment']['host']})" if real else ""
     lines = [
         f"## On {env['host']}",
         "",
@@ -325,33 +347,53 @@ def other_cpu_lines(
         )
         + ".",
         "",
-        f"The project's bars on this CPU{real_host}:",
+        f"The project's bars on this CPU{scored_on(real, closed_loop)}:",
         "",
         "| bar | expected | measured here | verdict |",
         "| --- | --- | --- | --- |",
-        *(f"| {c} | {e} | {m} | {v} |" for c, e, m, v in deployment_verdicts(results, bars, real)),
+        *(
+            f"| {c} | {e} | {m} | {v} |"
+            for c, e, m, v in deployment_verdicts(results, bars, real, closed_loop)
+        ),
         "",
     ]
     return lines
 
 
-def closed_loop_line(results: dict[str, Any]) -> str:
-    """Agreement on the frames the default policy met in closed loop
-    (:mod:`experiments.table1.closed_loop`)."""
-    rows = [r for r in results["rows"] if r["backend"] != "torch"]
-    return (
-        f"On the frames the robot sees: the shipped default policy drove the benchmark's "
-        f"`test` episodes ({results['episodes_label']}) under torch fp32 and "
-        f"`{results['execution']}`, reaching the target in {results['successes']} of "
-        f"{results['episodes']}, and each backend answered {results['frames_scored']} of the "
-        f"{results['frames_seen']} frames it queried, spread evenly "
-        f"({results['environment']['host']}, {results['environment']['date']}). Agreement with "
-        "fp32 (raw parse failures): "
-        + ", ".join(
-            f"`{r['backend']}` {r['agreement']:.1%} ({r['raw_parse_failures']:.1%})" for r in rows
-        )
-        + "."
-    )
+def scored_on(real: dict[str, Any] | None, closed_loop: dict[str, Any] | None) -> str:
+    """Where the bars' agreement on real weights was scored, which need not be the host of
+    the timings beside it (kernels differ between CPUs, so agreement can move a little)."""
+    where = []
+    if real:
+        where.append(f"next tokens on {real['environment']['host']}")
+    entry = (closed_loop or {}).get("policies", {}).get("smollm2")
+    if entry:
+        where.append(f"the SmolLM2 policy's actions on {entry['environment']['host']}")
+    return f" ({', '.join(where)})" if where else ""
+
+
+def closed_loop_lines(closed_loop: dict[str, Any]) -> list[str]:
+    """Agreement on the frames each policy met in closed loop
+    (:mod:`experiments.table1.closed_loop`), one paragraph per policy."""
+    lines = []
+    for result in closed_loop["policies"].values():
+        rows = [r for r in result["rows"] if r["backend"] != "torch"]
+        lines += [
+            "",
+            f"On the frames the robot sees: {result['what']} drove the benchmark's `test` "
+            f"episodes ({result['episodes_label']}) under torch fp32 and "
+            f"`{result['execution']}`, reaching the target in {result['successes']} of "
+            f"{result['episodes']}, and each backend answered {result['frames_scored']} of the "
+            f"{result['frames_seen']} frames it queried, spread evenly "
+            f"({result['environment']['host']}, {result['environment']['date']}). Agreement "
+            "with fp32 (raw parse failures): "
+            + ", ".join(
+                f"`{r['backend']}` {r['agreement']:.1%} ({r['raw_parse_failures']:.1%})"
+                for r in rows
+            )
+            + ".",
+        ]
+    return lines
 
 
 def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
@@ -413,7 +455,7 @@ def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
         )
     lines += ["", *precision_lines(meta, list(latency))]
     if closed_loop := committed.get("closed_loop"):
-        lines += ["", closed_loop_line(closed_loop)]
+        lines += closed_loop_lines(closed_loop)
     small, chosen = results["small_image"], meta["recommended"]["backend"]
     split = by_backend(results, "small_image")[chosen]
     lines += [
@@ -433,7 +475,8 @@ def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
         "shape unchanged, so `torch` fp32 measures both. The paper gives them 11 s and 18 min "
         "(a 98x gap) for one forward pass of the same network.",
         "",
-        "The paper's claims (`paper/CLAIMS.md` gives each in full), then the project's bars:",
+        "The paper's claims (`paper/CLAIMS.md` gives each in full), then the project's bars"
+        f"{scored_on(real, committed.get('closed_loop'))}:",
         "",
         "| claim | measured here | verdict |",
         "| --- | --- | --- |",
@@ -443,14 +486,16 @@ def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
         "| --- | --- | --- | --- |",
         *(
             f"| {c} | {e} | {m} | {v} |"
-            for c, e, m, v in deployment_verdicts(results, expected["deployment"], real)
+            for c, e, m, v in deployment_verdicts(
+                results, expected["deployment"], real, committed.get("closed_loop")
+            )
         ),
         "",
         "![Table 1 latency and weights](table1.png)",
         "",
     ]
     for other in other_cpu_results():
-        lines += other_cpu_lines(other, expected["deployment"], real)
+        lines += other_cpu_lines(other, expected["deployment"], real, committed.get("closed_loop"))
     plot(results, out.with_name("table1.png"))
     out.write_text("\n".join(lines))
     return out
