@@ -38,8 +38,11 @@ class Drive:
     checkpoint: str
     """A shipped checkpoint's short name (:mod:`litevla.shipped`)."""
     episodes_per_family: int
+    """The first this many ``test`` episodes of each family."""
     frames: int
+    """Frames scored, spread evenly over those the policy queried."""
     what: str
+    """The policy in words, for ``RESULTS.md``."""
 
 
 DRIVES = {
@@ -52,7 +55,7 @@ DRIVES = {
     ),
 }
 """The policies whose closed-loop frames are scored: the SmolLM2 policy on fewer episodes and
-frames, since each of its queries costs about ten of the tiny policy's."""
+frames, since each of its queries costs many of the tiny policy's."""
 
 
 class _Recorder:
