@@ -1,14 +1,15 @@
 # The benchmark's reported figures: each policy on the test split, beside the baselines of the
-# same episodes (run once, shared by every row). Each entry is `litevla eval suite`'s settings.
+# same episodes (run once, shared by every row). Each entry is `litevla eval suite`'s settings,
+# on a shipped checkpoint: a retraining gives other bytes on another kind of CPU.
 split: test
 workers: 2
 policies:
-  default-torch:            # the default policy (make train), merged fp32 checkpoint
-    policy: runs/train/tiny_sim/merged
+  default-torch:            # the shipped default policy, merged fp32 (make train rebuilds it)
+    policy: experiments/checkpoints/default
     backend: torch
-  default-gguf:             # its GGUF export (make demo, or litevla export-gguf)
-    policy: runs/edge/tiny_sim
+  default-gguf:             # its shipped GGUF export (litevla export-gguf)
+    policy: experiments/checkpoints/default-gguf
     backend: gguf
-  instruction-torch:        # the tiny policy on the benchmark's families (litevla train --recipe instruction)
-    policy: runs/train/tiny_suite/merged
+  instruction-torch:        # the shipped tiny policy on the families (litevla train --recipe instruction)
+    policy: experiments/checkpoints/instruction
     backend: torch
