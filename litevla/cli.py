@@ -190,7 +190,9 @@ def _eval_suite(args: argparse.Namespace) -> None:
         check_policy_spec,
         default_backend,
         episodes_path,
+        mean_query_s,
         run_cost,
+        run_ros_suite,
         run_suite,
         write_results,
     )
@@ -243,10 +245,21 @@ def _eval_suite(args: argparse.Namespace) -> None:
         config = replace(config, executor=replace(config.executor, execution=args.execution))
     backend = args.backend or default_backend(args.policy)
     latency: tuple[float, ...] = (args.latency_s,)
+    latency_source = str(args.latency_from) if args.latency_from else None
     if args.latency_from:
         latency = measured_latency_s(args.latency_from, backend)
+    if args.ros:
+        if baseline is not None:
+            refuse("--ros drives a policy folder through the nodes; baselines run without it")
+        if args.workers != 1 or args.latency_from or args.latency_s:
+            refuse("--ros runs in real time, one episode at a time: no --workers, no latency")
+        config = replace(config, swap_control=False)
     started, commit = time.perf_counter(), git_revision()
-    rows = run_suite(args.policy, episodes, config, latency, backend, args.workers)
+    if args.ros:
+        rows = run_ros_suite(args.policy, episodes, config, backend, args.domain_id)
+        latency, latency_source = (mean_query_s(rows),), "measured through ROS 2, real time"
+    else:
+        rows = run_suite(args.policy, episodes, config, latency, backend, args.workers)
     cost = run_cost(rows, time.perf_counter() - started, args.workers, commit)
     out = args.json or EVAL_OUT / "suite" / "results.json"
     write_results(
@@ -258,7 +271,7 @@ def _eval_suite(args: argparse.Namespace) -> None:
         split=split,
         config=config,
         latency_s=latency,
-        latency_source=str(args.latency_from) if args.latency_from else None,
+        latency_source=latency_source,
         cost=cost,
     )
     print(out.with_suffix(".md").read_text())
@@ -472,6 +485,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--execution", default=None, help="stop_and_wait, replace_on_arrival or latency_aware"
     )
     suite.add_argument("--workers", type=int, default=1, help="processes running episodes")
+    suite.add_argument(
+        "--ros",
+        action="store_true",
+        help="drive the policy through the ROS 2 nodes (sim bridge + litevla-infer), real time",
+    )
+    suite.add_argument("--domain-id", type=int, default=61, help="with --ros: ROS_DOMAIN_ID")
     suite.add_argument("--json", type=Path, default=None, help="results.json to write")
     add_config_arguments(suite, "BenchmarkConfig")
 

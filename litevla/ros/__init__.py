@@ -51,6 +51,6 @@ def loopback_environment(domain_id: int, base: Mapping[str, str] = os.environ) -
 
 def sim_instruction(seed: int) -> str:
     """The instruction of simulated arena ``seed`` (its target colour), for nodes beside it."""
-    from litevla.sim.world import SimConfig, make_arena
+    from litevla.sim.suite import seed_arena
 
-    return make_arena(seed, SimConfig()).instruction
+    return seed_arena(seed).instruction

@@ -201,10 +201,12 @@ class InferNode(Node):
     def on_control_tick(self) -> None:
         enabled = self.worker.enabled
         command = self.executor_.command() if enabled else Command(0.0, 0.0, "disabled")
-        self.last_reason = command.reason
+        changed, self.last_reason = command.reason != self.last_reason, command.reason
         stamp = self.get_clock().now().to_msg()
         msg = velocity_message(command.linear_x, command.angular_z, self.p.stamped, stamp)
         self.cmd_pub.publish(msg)
+        if changed:  # why the robot does what it does, as it changes (a judge reads the stops)
+            self.on_diagnostics()
 
     def on_diagnostics(self) -> None:
         diagnostics = {

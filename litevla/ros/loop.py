@@ -1,5 +1,7 @@
 """The ROS 2 loop on the simulated robot, as separate processes, and what it did.
 
+:func:`run_episode` drives one benchmark episode through the nodes, judged by the bridge by
+the simulator harness's success rule, in real time: the policy's latency is its own.
 :func:`run_loop` starts ``litevla-sim-bridge`` and ``litevla-infer`` (TwistStamped, so every
 command carries its publish time) on loopback, listens to ``/cmd_vel``, ``/litevla/timing`` and
 the bridge's status, and reads the CPU time of each thread of the inference process: its main
@@ -23,6 +25,7 @@ from litevla.control import ExecutorConfig
 from litevla.ros import loopback_environment, sim_instruction
 from litevla.ros.parameters import STATUS_TOPIC, TIMING_TOPIC
 from litevla.ros.up import node_command, stop_process
+from litevla.sim.evaluate import EpisodeEval, EvalConfig
 
 
 def thread_cpu_s(pid: int) -> dict[int, float]:
@@ -109,6 +112,101 @@ def run_loop(
         "main_thread_cpu_s": used.get(infer.pid, 0.0),
         "other_threads_cpu_s": sum(v for k, v in used.items() if k != infer.pid),
     }
+
+
+STARTUP_LIMIT_S = 300.0
+"""Wall seconds an episode may take beyond its time limit: loading a model and warming it up."""
+
+
+def run_episode(
+    seed: int,
+    backend: str,
+    checkpoint: Path,
+    config: EvalConfig,
+    domain_id: int = 61,
+    threads: int = 0,
+    image_side_px: int = 0,
+) -> EpisodeEval:
+    """Benchmark episode ``seed`` driven by ``litevla-infer`` through ``litevla-sim-bridge``.
+
+    The bridge judges it (``time_limit_s``, ``success_hold_s`` and ``stall_s`` of ``config``)
+    from the first command; ``config``'s executor gives the execution policy (the node derives
+    its limits from its warm-up query, as on the robot). Times are the episode's sim seconds.
+    """
+    import rclpy
+    from std_msgs.msg import String
+
+    from litevla.ros.parameters import InferParameters
+
+    env = loopback_environment(domain_id)
+    os.environ.update(env)
+    bridge_parameters = {
+        "seed": seed,
+        "stamped": True,
+        "time_limit_s": config.time_limit_s,
+        "success_hold_s": config.success_hold_s,
+        "stall_s": config.stall_s,
+    }
+    instruction = sim_instruction(seed)
+    infer_parameters = {
+        "instruction": instruction,
+        "backend": backend,
+        "checkpoint": checkpoint,
+        "stamped": True,
+        "threads": threads,
+        "image_side_px": image_side_px,
+        "execution": config.executor.execution,
+    }
+    bridge = subprocess.Popen(node_command("sim_bridge", bridge_parameters), env=env)
+    infer = subprocess.Popen(node_command("infer_node", infer_parameters), env=env)
+    rclpy.init(domain_id=domain_id)
+    node = rclpy.create_node("litevla_ros_episode")
+    actions: list[str] = []
+    timings: list[dict] = []
+    statuses: list[dict] = []
+    node.create_subscription(
+        String, InferParameters.action_topic, lambda m: actions.append(m.data), 50
+    )
+    for topic, log in ((TIMING_TOPIC, timings), (STATUS_TOPIC, statuses)):
+        append = log.append
+        node.create_subscription(String, topic, lambda m, add=append: add(json.loads(m.data)), 50)
+    limit_s = config.time_limit_s + STARTUP_LIMIT_S
+    deadline = time.monotonic() + limit_s
+    try:
+        while infer.poll() is None and bridge.poll() is None and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            episode = statuses[-1].get("episode") if statuses else None
+            if episode is not None and episode["outcome"] is not None:
+                break
+        else:
+            if infer.poll() is None and bridge.poll() is None:
+                raise RuntimeError(f"episode {seed} did not end within {limit_s:.0f} wall s")
+            died = "litevla-infer" if infer.poll() is not None else "litevla-sim-bridge"
+            raise RuntimeError(f"{died} exited during episode {seed}")
+    finally:
+        for process in (infer, bridge):
+            stop_process(process)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    status = statuses[-1]
+    success = episode["outcome"] == "success"
+    return EpisodeEval(
+        seed=seed,
+        instruction=instruction,
+        success=success,
+        time_to_target_s=episode["time_s"] if success else None,
+        sim_time_s=episode["time_s"],
+        collision_ticks=episode["collision_ticks"],
+        queries=len(timings),
+        parse_failures=sum(not t["parsed"] for t in timings),
+        discarded=sum(not t["executed"] for t in timings),
+        actions=tuple(actions),
+        trajectory=tuple(tuple(pose) for pose in episode["trajectory"]),
+        final_distance_m=status["distance_to_target_m"],
+        stopped_at=episode["stopped_at"],
+        policy_wall_s=sum(t["latency_s"] for t in timings),
+        stalled=episode["outcome"] == "stalled",
+    )
 
 
 def _percentile(values: list[float] | np.ndarray, q: float) -> float:

@@ -30,8 +30,9 @@ TIMING_TOPIC = "/litevla/timing"
 """JSON per query: frame stamp and age, when the action was decided, latency, parsed, whether
 the executor took it, and the execution policy in use."""
 DIAGNOSTICS_TOPIC = "/litevla/diagnostics"
-"""JSON once a second: counters of rejected frames, refused stamps and discarded predictions,
-the operator's enable state, the execution policy and the last command's reason."""
+"""JSON once a second and whenever the command's reason changes: counters of rejected frames,
+refused stamps and discarded predictions, the operator's enable state, the execution policy and
+the last command's reason."""
 ENABLE_TOPIC = "/litevla/enable"
 """``std_msgs/Bool``, transient local: the operator's override (false: zero velocity)."""
 INSTRUCTION_TOPIC = "/litevla/instruction"
@@ -41,7 +42,8 @@ MAX_INSTRUCTION_CHARS = 200
 """Longest instruction accepted: a prompt that long already crowds the image out of a small
 model's context."""
 STATUS_TOPIC = "/litevla/sim_status"
-"""JSON from the sim bridge: pose, distance to the target, reached, collisions."""
+"""JSON from the sim bridge: pose, distance to the target, reached, collisions, and the judged
+episode's state (its trajectory too, once it has ended)."""
 
 
 def check_instruction(text: str) -> str:
@@ -193,6 +195,8 @@ class SimBridgeParameters:
     """``litevla-sim-bridge``: arena, topics and rates of the simulated TurtleBot."""
 
     seed: int = 1000
+    """The room: a benchmark episode's seed (its room, start and named cylinder), or a smaller
+    seed for a single-task arena (:func:`~litevla.sim.suite.seed_arena`)."""
     image_topic: str = "/camera/image_raw"
     odom_topic: str = "/odom"
     cmd_topic: str = "/cmd_vel"
@@ -206,6 +210,17 @@ class SimBridgeParameters:
     publish_clock: bool = False
     """Publish sim time on ``/clock`` and stamp everything with it, so that nodes started
     with ``use_sim_time:=true`` run on the simulator's clock."""
+    time_limit_s: float = 0.0
+    """Run one judged episode: from the first command on ``cmd_topic``, the benchmark's success
+    rule is applied each control tick, and the episode ends (the base stops and ignores
+    commands) at success, at a stall or after this many sim seconds. 0: no episode, the robot
+    runs until the bridge stops."""
+    success_hold_s: float = 0.5
+    """The success rule: a predicted ``stop`` (the inference node's command reason) held this
+    long with the robot in the target's success zone."""
+    stall_s: float = 0.0
+    """End the episode as stalled after standing still this long under a stop outside the
+    target's zone; 0 never does."""
 
     RUNTIME: ClassVar[frozenset[str]] = frozenset()
 
@@ -213,6 +228,9 @@ class SimBridgeParameters:
         for name in ("camera_rate_hz", "odom_rate_hz", "physics_rate_hz", "operator_rate_hz"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
+        for name in ("time_limit_s", "success_hold_s", "stall_s"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0")
 
 
 P = TypeVar("P", InferParameters, CaptureParameters, SimBridgeParameters)

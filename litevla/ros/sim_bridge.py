@@ -9,6 +9,13 @@ With ``operator:=true`` it also runs the scripted operator as a teleop publisher
 topic, so ``litevla-capture`` records exactly as it would on a robot. ``/litevla/sim_status``
 carries JSON (pose, distance to the target, reached, collisions) for tests and scripts.
 
+With ``time_limit_s`` > 0 it runs one judged benchmark episode (``litevla eval suite --ros``):
+from the first command, the success rule of the simulator's harness
+(:class:`~litevla.sim.evaluate.EpisodeJudge`) is applied each control tick to the inference
+node's command reason (read from ``/litevla/diagnostics``) and the robot's zone, and the
+episode ends at success, at a stall or at the limit: the base then stands still, and the
+status carries the outcome and the trajectory.
+
 With ``publish_clock:=true`` it publishes sim time on ``/clock`` (from 0, as Gazebo does) and
 stamps everything with it: nodes started with
 ``use_sim_time:=true`` then run their timers, executors and stamps on the simulator's clock.
@@ -34,10 +41,15 @@ from std_msgs.msg import String
 
 from litevla.ros.convert import rgb_to_image, velocity_message, velocity_of
 from litevla.ros.node import declare_parameters, run_node, twist_type, watch_parameters
-from litevla.ros.parameters import STATUS_TOPIC, SimBridgeParameters
+from litevla.ros.parameters import DIAGNOSTICS_TOPIC, STATUS_TOPIC, SimBridgeParameters
+from litevla.sim.evaluate import EpisodeJudge
 from litevla.sim.operator import Operator, OperatorConfig
 from litevla.sim.robot import TurtleBotSim
+from litevla.sim.suite import seed_arena
 from litevla.sim.world import SimConfig
+
+JUDGE_RATE_HZ = 20.0
+"""Ticks per second of the episode judge: the inference node's default control rate."""
 
 
 class SimBridge(Node):
@@ -45,13 +57,21 @@ class SimBridge(Node):
         super().__init__("litevla_sim_bridge")
         self.p = declare_parameters(self, SimBridgeParameters)
         watch_parameters(self, lambda: self.p, lambda updated: "")
-        self.sim = TurtleBotSim(self.p.seed, SimConfig())
+        self.sim = TurtleBotSim(seed_arena(self.p.seed), SimConfig())
         self.command = (0.0, 0.0)
         self.command_at = -math.inf
         self.collisions = 0
         self.started = time.monotonic()
+        self.command_reason = ""
+        self.episode: dict[str, Any] | None = None  # the judged episode, from its first command
         twist = twist_type(self.p.stamped)
         self.create_subscription(twist, self.p.cmd_topic, self.on_cmd, 10)
+        if self.p.time_limit_s > 0:
+            ticks = max(1, round(self.p.success_hold_s * JUDGE_RATE_HZ))
+            stall = round(self.p.stall_s * JUDGE_RATE_HZ) if self.p.stall_s > 0 else None
+            self.judge = EpisodeJudge(ticks, stall)
+            self.create_subscription(String, DIAGNOSTICS_TOPIC, self.on_diagnostics, 10)
+            self.create_timer(1.0 / JUDGE_RATE_HZ, self.on_judge)
         self.image_pub = self.create_publisher(Image, self.p.image_topic, qos_profile_sensor_data)
         self.odom_pub = self.create_publisher(Odometry, self.p.odom_topic, 10)
         self.status_pub = self.create_publisher(String, STATUS_TOPIC, 10)
@@ -82,10 +102,49 @@ class SimBridge(Node):
             self.get_logger().error(f"ignoring a non-finite command ({linear}, {angular})")
             return
         self.command, self.command_at = (linear, angular), time.monotonic()
+        if self.episode is None and self.p.time_limit_s > 0:
+            pose = self.sim.pose()
+            self.episode = {
+                "started_s": self.sim.time_s,
+                "time_s": 0.0,
+                "outcome": None,
+                "stopped_at": None,
+                "collision_ticks": 0,
+                "trajectory": [[pose.x, pose.y, pose.yaw]],
+            }
+
+    def on_diagnostics(self, msg: String) -> None:
+        try:
+            self.command_reason = json.loads(msg.data).get("command_reason", "")
+        except (ValueError, AttributeError):
+            self.get_logger().error(f"{DIAGNOSTICS_TOPIC}: not a JSON object: {msg.data[:80]!r}")
+
+    def on_judge(self) -> None:
+        """One control tick of the episode: the success rule, collisions, the time limit."""
+        episode = self.episode
+        if episode is None or episode["outcome"] is not None:
+            return
+        pose = self.sim.pose()
+        previous = episode["trajectory"][-1]
+        episode["trajectory"].append([pose.x, pose.y, pose.yaw])
+        episode["time_s"] = self.sim.time_s - episode["started_s"]
+        episode["collision_ticks"] += self.sim.in_collision()
+        stopped = self.command_reason == "stop"
+        moved = max(abs(a - b) for a, b in zip((pose.x, pose.y, pose.yaw), previous, strict=True))
+        zone = self.sim.zone_colour() if stopped else None
+        outcome = self.judge.tick(stopped, zone, self.sim.reached_target(), moved)
+        episode["stopped_at"] = self.judge.stopped_at
+        if outcome is None and episode["time_s"] >= self.p.time_limit_s:
+            outcome = "timeout"
+        if outcome is not None:
+            episode["outcome"] = outcome
+            self.get_logger().info(f"episode over: {outcome} after {episode['time_s']:.1f} s")
+            self.on_status()
 
     def on_physics(self) -> None:
         stale = time.monotonic() - self.command_at > self.p.cmd_timeout_s
-        linear, angular = (0.0, 0.0) if stale else self.command
+        over = self.episode is not None and self.episode["outcome"] is not None
+        linear, angular = (0.0, 0.0) if stale or over else self.command
         behind = (time.monotonic() - self.started) - self.sim.time_s
         timestep = self.sim.config.timestep_s
         if behind >= timestep:
@@ -122,6 +181,13 @@ class SimBridge(Node):
             "collision_steps": self.collisions,
             "instruction": self.sim.instruction,
         }
+        if self.episode is not None:
+            over = self.episode["outcome"] is not None
+            status["episode"] = {
+                key: value
+                for key, value in self.episode.items()
+                if key != "trajectory" or over  # the whole trajectory once, at the end
+            }
         self.status_pub.publish(String(data=json.dumps(status)))
 
     def on_operator(self) -> None:

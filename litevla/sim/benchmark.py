@@ -54,7 +54,7 @@ from litevla.sim.suite import (
     Episode,
     SuiteConfig,
 )
-from litevla.sim.world import visible, zone_gaps
+from litevla.sim.world import SimConfig, visible, zone_gaps
 
 BASELINES = ("stop", "nearest", "operator")
 BASELINE_PREFIX = "baseline:"
@@ -183,6 +183,11 @@ def _run(run: Run, policy_config: EvalConfig, baseline_config: EvalConfig) -> di
         result = evaluate_episode(_worker_factory, run.episode.arena, policy_config)
     else:
         result = evaluate_episode(baseline_factory(run.driver), run.episode.arena, baseline_config)
+    return episode_row(run, result, policy_config.sim)
+
+
+def episode_row(run: Run, result: EpisodeEval, sim: SimConfig) -> dict[str, Any]:
+    """The JSONL row of ``run`` that gave ``result`` (in this harness or through ROS 2)."""
     arena = run.episode.arena
     x, y, _ = arena.start_pose
     return {
@@ -194,7 +199,7 @@ def _run(run: Run, policy_config: EvalConfig, baseline_config: EvalConfig) -> di
         "swapped_from": run.swapped_from,
         "room_seed": arena.seed,
         "start_pose": [round(v, 4) for v in arena.start_pose],
-        "starts_in_success_zone": bool(zone_gaps(arena, x, y, policy_config.sim).min() < 0),
+        "starts_in_success_zone": bool(zone_gaps(arena, x, y, sim).min() < 0),
         "success": result.success,
         "outcome": result.outcome,
         "collided": result.collided,
@@ -393,6 +398,37 @@ def run_suite(
     return rows
 
 
+def run_ros_suite(
+    spec: str,
+    episodes: list[Episode],
+    config: BenchmarkConfig,
+    backend: str,
+    domain_id: int,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """The policy folder ``spec`` driving every episode through the ROS 2 nodes, one at a time
+    in real time (:func:`~litevla.ros.loop.run_episode`), then the baselines in this harness.
+
+    No instruction-swap runs: the bridge names the episode's own cylinder.
+    """
+    from litevla.ros.loop import run_episode
+
+    policy_config = config.eval_config((0.0,))
+    rows = []
+    for episode in tqdm(episodes, unit="episode", desc="ROS 2 episodes", disable=not progress):
+        result = run_episode(episode.seed, backend, Path(spec), policy_config, domain_id)
+        rows.append(episode_row(Run("policy", episode), result, policy_config.sim))
+    baselines = run_suite(BASELINE_PREFIX + BASELINES[0], episodes, config, progress=progress)
+    return rows + baselines
+
+
+def mean_query_s(rows: list[dict[str, Any]]) -> float:
+    """Mean wall seconds per query of the policy's rows (its latency through ROS 2)."""
+    own = [r for r in rows if r["driver"] == "policy"]
+    queries = sum(r["queries"] for r in own)
+    return sum(r["policy_wall_s"] for r in own) / queries if queries else 0.0
+
+
 def run_cost(
     rows: list[dict[str, Any]], wall_s: float, workers: int, commit: str
 ) -> dict[str, Any]:
@@ -414,7 +450,7 @@ def run_cost(
 
 def latency_label(latency_s: tuple[float, ...], source: str | None) -> str:
     if len(latency_s) == 1:
-        return f"{latency_s[0]:g} s"
+        return f"{latency_s[0]:.3g} s ({source})" if source else f"{latency_s[0]:g} s"
     return f"{np.mean(latency_s):.3g} s mean of {len(latency_s)} measured ({source})"
 
 

@@ -238,6 +238,38 @@ class OraclePolicy:
         return prediction_from_text(format_action(action), {})
 
 
+class EpisodeJudge:
+    """The success rule, tick by tick: one home for it, run by this harness and by the ROS
+    sim bridge (``litevla-sim-bridge``) alike.
+
+    Each control tick it is told whether the command is a predicted ``stop``, which cylinder's
+    success zone holds the robot (None: none), whether that is the target's, and how far the
+    robot moved. It answers ``success`` once a stop has been held in the target's zone for
+    ``hold_ticks``, ``stalled`` once the robot has stood still under a stop outside it for
+    ``stall_ticks`` (None: never), else None.
+    """
+
+    def __init__(self, hold_ticks: int, stall_ticks: int | None = None) -> None:
+        self.hold_ticks, self.stall_ticks = hold_ticks, stall_ticks
+        self.holding: str | None = None  # the colour whose zone the robot stands in under a stop
+        self.held = self.still = 0
+        self.stopped_at: str | None = None
+        """Colour of the zone where a stop was last held for ``hold_ticks``."""
+
+    def tick(self, stopped: bool, zone: str | None, at_target: bool, moved: float) -> str | None:
+        zone = zone if stopped else None
+        self.held = self.held + 1 if zone is not None and zone == self.holding else int(bool(zone))
+        self.holding = zone
+        if self.held >= self.hold_ticks:
+            self.stopped_at = zone
+            if at_target:
+                return "success"
+        self.still = self.still + 1 if stopped and not at_target and moved < 1e-4 else 0
+        if self.stall_ticks is not None and self.still >= self.stall_ticks:
+            return "stalled"
+        return None
+
+
 def evaluate_episode(
     make_policy: PolicyFactory, arena: Arena | int, config: EvalConfig
 ) -> EpisodeEval:
@@ -245,7 +277,6 @@ def evaluate_episode(
     passes."""
     period_s = 1.0 / config.executor.control_rate_hz
     limit_ticks = config.ticks(config.time_limit_s)
-    success_ticks = config.ticks(config.success_hold_s)
     with TurtleBotSim(arena, config.sim) as sim:
         latencies = np.random.default_rng([sim.arena.seed, LATENCY_STREAM])
         policy = make_policy(sim)
@@ -254,12 +285,11 @@ def evaluate_episode(
         trajectory = [(start.x, start.y, start.yaw)]
         texts: list[str] = []
         in_flight: tuple[float, float, Prediction] | None = None  # arrival, frame time, answer
-        collision_ticks = parse_failures = held_ticks = still_ticks = 0
-        holding: str | None = None  # the colour whose zone the robot stands in under a stop
-        stopped_at: str | None = None
+        collision_ticks = parse_failures = 0
         stall_ticks = config.ticks(config.stall_s) if config.stall_s > 0 else None
+        judge = EpisodeJudge(config.ticks(config.success_hold_s), stall_ticks)
         policy_wall_s = 0.0
-        success = stalled = False
+        outcome: str | None = None
         for _ in range(limit_ticks):
             now = sim.time_s
             if in_flight is not None and in_flight[0] <= now + 1e-9:
@@ -284,19 +314,11 @@ def evaluate_episode(
             trajectory.append((pose.x, pose.y, pose.yaw))
             collision_ticks += sim.in_collision()
             stopped = command.reason == "stop"
-            at_target = sim.reached_target()
             zone = sim.zone_colour() if stopped else None
-            held_ticks = held_ticks + 1 if zone is not None and zone == holding else int(bool(zone))
-            holding = zone
-            if held_ticks >= success_ticks:
-                stopped_at = zone
-                if at_target:
-                    success = True
-                    break
-            still_ticks = still_ticks + 1 if stopped and not at_target and moved < 1e-4 else 0
-            if stall_ticks is not None and still_ticks >= stall_ticks:
-                stalled = True
+            outcome = judge.tick(stopped, zone, sim.reached_target(), moved)
+            if outcome is not None:
                 break
+        success = outcome == "success"
         return EpisodeEval(
             seed=sim.arena.seed,
             instruction=sim.instruction,
@@ -310,9 +332,9 @@ def evaluate_episode(
             actions=tuple(texts),
             trajectory=tuple(trajectory),
             final_distance_m=sim.distance_to_target(),
-            stopped_at=stopped_at,
+            stopped_at=judge.stopped_at,
             policy_wall_s=policy_wall_s,
-            stalled=stalled,
+            stalled=outcome == "stalled",
         )
 
 

@@ -31,6 +31,7 @@ from litevla.sim.world import (
     half_view_rad,
     in_field_of_view,
     in_view,
+    make_arena,
     make_room,
     obstacle_distance,
     sight,
@@ -266,3 +267,13 @@ def split_of(seed: int) -> Split | None:
         if first <= seed < first + len(FAMILIES) * FAMILY_SEED_STRIDE:
             return split
     return None
+
+
+def seed_arena(seed: int, config: SuiteConfig = SuiteConfig()) -> Arena:
+    """The room a seed names wherever a seed is all that is given (the ROS sim bridge): the
+    benchmark episode where a family's seeds hold ``seed`` (the splits, training), else the
+    single-task arena :func:`~litevla.sim.world.make_arena` draws (the seeds below them)."""
+    family = family_of(seed)
+    if family is None:
+        return make_arena(seed, SimConfig())
+    return make_episode(family, seed, config).arena

@@ -40,6 +40,10 @@ def garbage(config):
     return Scripted("forward_0.2_3.0s now!")
 
 
+def stop(config):
+    return Scripted("stop")
+
+
 def forward(config):
     return Scripted("forward_0.1_1.0s")
 

@@ -118,6 +118,7 @@ def test_a_policy_hash_changes_with_one_byte(tmp_path):
         (["--family", "dance", "--first-seed", "1"], "no family 'dance'"),
         (["--split", "dev", "--execution", "sprint"], "no execution 'sprint'"),
         ([], "give --split dev|test"),
+        (["--split", "dev", "--ros"], "--ros drives a policy folder"),
     ],
 )
 def test_a_bad_request_is_one_line_and_exit_2(capsys, argv, message):
@@ -126,6 +127,15 @@ def test_a_bad_request_is_one_line_and_exit_2(capsys, argv, message):
     assert exit_.value.code == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("extra", [["--workers", "2"], ["--latency-s", "0.5"]])
+def test_ros_episodes_run_in_real_time_one_at_a_time(capsys, extra):
+    argv = ["eval", "suite", "--policy", "default-gguf", "--split", "dev", "--ros", *extra]
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    assert "--ros runs in real time" in capsys.readouterr().err
 
 
 def test_a_folder_that_is_not_a_policy_is_one_line_and_exit_2(capsys, tmp_path):

@@ -12,6 +12,7 @@ from litevla.policy import Prediction, prediction_from_text
 from litevla.sim.evaluate import (
     ConstantPolicy,
     EpisodeEval,
+    EpisodeJudge,
     EvalConfig,
     OraclePolicy,
     PolicyFactory,
@@ -107,6 +108,21 @@ def test_a_stop_that_did_not_parse_is_not_a_success() -> None:
     assert not episode.success
     assert episode.final_distance_m <= SMALL.success_radius_m
     assert episode.parse_failures > 0
+
+
+def test_the_judge_needs_a_stop_held_in_the_target_zone_and_ends_a_stall() -> None:
+    judge = EpisodeJudge(hold_ticks=3, stall_ticks=4)
+    assert [judge.tick(True, "red", True, 0.0) for _ in range(3)] == [None, None, "success"]
+    judge = EpisodeJudge(hold_ticks=3, stall_ticks=4)
+    for stopped, zone in ((True, "red"), (True, "red"), (False, "red"), (True, "red")):
+        assert judge.tick(stopped, zone, True, 0.0) is None, "a break in the stop restarts it"
+    judge = EpisodeJudge(hold_ticks=3, stall_ticks=4)
+    ticks = [judge.tick(True, "blue", False, 0.0) for _ in range(4)]
+    assert ticks == [None, None, None, "stalled"], "a stop held at another cylinder stalls"
+    assert judge.stopped_at == "blue"
+    judge = EpisodeJudge(hold_ticks=3)
+    assert all(judge.tick(True, None, False, 0.0) is None for _ in range(50)), "no stall limit"
+    assert judge.stopped_at is None
 
 
 def test_driving_into_a_wall_registers_collisions() -> None:

@@ -18,12 +18,15 @@ from litevla.sim.suite import (
     family_seeds,
     make_episode,
     room_seed,
+    seed_arena,
     split_of,
     training_episodes,
 )
 from litevla.sim.world import (
+    SimConfig,
     box_distance,
     half_view_rad,
+    make_arena,
     obstacle_distance,
     sight,
     visible,
@@ -110,6 +113,16 @@ def test_an_episode_is_drawn_the_same_way_every_time():
     for family in FAMILIES:
         seed = family_seeds("test", family).start + 7
         assert make_episode(family, seed) == make_episode(family, seed)
+
+
+def test_a_seed_alone_names_its_benchmark_episode_or_else_a_single_task_arena():
+    for family in FAMILIES:
+        seed = family_seeds("test", family).start + 3
+        assert seed_arena(seed) == make_episode(family, seed).arena
+    seed = training_episodes(1)[0].seed
+    assert seed_arena(seed) == make_episode("reach", seed).arena
+    assert seed_arena(1000) == make_arena(1000, SimConfig())
+    assert seed_arena(1000).instruction == "drive to the red cylinder"
 
 
 def test_splits_and_families_use_disjoint_seeds_and_rooms():
