@@ -282,16 +282,19 @@ def _eval_suite(args: argparse.Namespace) -> None:
 
 def _quantize(args: argparse.Namespace) -> None:
     from litevla.runtime.quantize import quantize
+    from litevla.shipped import checkpoint_path
 
-    out = quantize(args.checkpoint, args.mode, args.out)
+    out = quantize(checkpoint_path(args.checkpoint), args.mode, args.out)
     print(f"wrote the {args.mode} NF4 checkpoint to {out}")
 
 
 def _export_gguf(args: argparse.Namespace) -> None:
     from litevla.edge.export import ExportConfig, export_gguf
+    from litevla.shipped import checkpoint_path
 
     config = load_config(ExportConfig(), args.config, args.set)
-    print(f"wrote model.gguf and mmproj.gguf to {export_gguf(args.checkpoint, args.out, config)}")
+    out = export_gguf(checkpoint_path(args.checkpoint), args.out, config)
+    print(f"wrote model.gguf and mmproj.gguf to {out}")
 
 
 def _bench_latency(args: argparse.Namespace) -> None:
@@ -425,11 +428,15 @@ def build_parser() -> argparse.ArgumentParser:
     from litevla.runtime.quantize import QUANT_MODES
 
     quantize = add(commands, "quantize", _quantize, "save a bitsandbytes NF4 variant")
-    quantize.add_argument("checkpoint", type=Path, help="merged FP32 checkpoint folder")
+    quantize.add_argument(
+        "checkpoint", type=Path, help="merged FP32 checkpoint folder or shipped name"
+    )
     quantize.add_argument("--mode", choices=QUANT_MODES, default="hybrid")
     quantize.add_argument("--out", type=Path, required=True)
     export = add(commands, "export-gguf", _export_gguf, "export to GGUF for llama-cpp-python")
-    export.add_argument("checkpoint", type=Path, help="merged FP32 checkpoint folder")
+    export.add_argument(
+        "checkpoint", type=Path, help="merged FP32 checkpoint folder or shipped name"
+    )
     export.add_argument("--out", type=Path, required=True)
     add_config_arguments(export, "ExportConfig")
 

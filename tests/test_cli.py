@@ -31,6 +31,18 @@ def test_a_bad_set_is_a_usage_error_that_names_the_field(capsys):
     assert "ExportConfig.quant must be one of Q4_0" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("command", [["export-gguf"], ["quantize", "--mode", "hybrid"]])
+def test_export_and_quantize_take_a_shipped_checkpoint_by_its_short_name(monkeypatch, command):
+    from litevla.shipped import checkpoint_path
+
+    received = {}
+    record = lambda checkpoint, *rest: received.setdefault("checkpoint", checkpoint)  # noqa: E731
+    monkeypatch.setattr("litevla.edge.export.export_gguf", record)
+    monkeypatch.setattr("litevla.runtime.quantize.quantize", record)
+    main([command[0], "default", "--out", "out", *command[1:]])
+    assert received["checkpoint"] == checkpoint_path("default") != Path("default")
+
+
 def test_bench_latency_reads_every_field_from_config_and_set(tmp_path, monkeypatch):
     import litevla.runtime.bench as bench
 
