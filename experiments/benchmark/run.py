@@ -36,6 +36,9 @@ from litevla.sim.suite import EPISODES_PER_FAMILY, FAMILIES, split_episodes
 HERE = Path(__file__).resolve().parent
 RESULTS_DIR = HERE.parent.parent / REPORTED_RESULTS
 BASELINES = RESULTS_DIR / "baselines.json"
+ROS_RESULTS_DIR = RESULTS_DIR.with_name("results_ros")
+"""Runs of ``litevla eval suite --ros`` (the nodes, real time) and their in-process twins, each
+on a few ``test`` episodes per family with the baselines of the same episodes."""
 PLAN_ENTRY = "plan"
 """The moving-while-reasoning claim's policy: config entries ``plan-<latency>s``."""
 CLAIM_LATENCIES_S = (1.0, 2.5, 11.0)
@@ -212,6 +215,7 @@ def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> 
             f"{source['backend']} | {source['latency_label']} | {source['execution']} | "
             f"{source['commit'][:12]} |"
         )
+    lines += ros_section(results_dir.with_name(ROS_RESULTS_DIR.name))
     lines += [
         "",
         "What each run cost (wall time on the host named, `workers` processes):",
@@ -228,6 +232,45 @@ def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> 
         )
     out.write_text("\n".join(lines) + "\n")
     return out
+
+
+def ros_section(ros_dir: Path) -> list[str]:
+    """RESULTS.md's lines on the runs in ``ros_dir``: each policy and the baselines of its
+    episodes, per family, with the query latency it drove at."""
+    results = {p.stem: json.loads(p.read_text()) for p in sorted(ros_dir.glob("*.json"))}
+    if not results:
+        return []
+    lines = [
+        "",
+        f"## Through the ROS 2 nodes (`{ros_dir.name}/`)",
+        "",
+        "`litevla eval suite --ros`: the sim bridge and `litevla-infer` as processes, in real",
+        "time, judged by the same rule; `in-process` rows drove the same episodes in this",
+        "harness at 0 s, to tell the nodes' cost from the backend's.",
+        "",
+        "| row | driver | " + " | ".join(FAMILIES) + " | overall | collisions | latency |",
+        "| --- " * (len(FAMILIES) + 5) + "|",
+    ]
+    for name, result in results.items():
+        for driver, m in result["drivers"].items():
+            latency = result["latency_label"] if driver == "policy" else "0 s"
+            lines.append(
+                f"| {name} | {driver} | "
+                + " | ".join(success_text(m["families"][f]) for f in FAMILIES)
+                + f" | {success_text(m['overall'])} | {m['overall']['collisions']}/"
+                + f"{m['overall']['episodes']} | {latency} |"
+            )
+    lines += [
+        "",
+        "| row | policy | sha256 | backend | split | executor | commit | host |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, r in results.items():
+        lines.append(
+            f"| {name} | `{r['policy']}` | {r['policy_sha256'][:12]} | {r['backend']} | "
+            f"{r['episodes_label']} | {r['execution']} | {r['commit'][:12]} | {r['host']} |"
+        )
+    return lines
 
 
 README = HERE.parent.parent / "README.md"
