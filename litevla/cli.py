@@ -192,7 +192,6 @@ def _eval_suite(args: argparse.Namespace) -> None:
         episodes_path,
         mean_query_s,
         run_cost,
-        run_ros_suite,
         run_suite,
         write_results,
     )
@@ -256,6 +255,8 @@ def _eval_suite(args: argparse.Namespace) -> None:
         config = replace(config, swap_control=False)
     started, commit = time.perf_counter(), git_revision()
     if args.ros:
+        from litevla.ros.loop import run_ros_suite
+
         rows = run_ros_suite(args.policy, episodes, config, backend, args.domain_id)
         latency, latency_source = (mean_query_s(rows),), "measured through ROS 2, real time"
     else:

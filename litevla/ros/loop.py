@@ -1,7 +1,8 @@
 """The ROS 2 loop on the simulated robot, as separate processes, and what it did.
 
 :func:`run_episode` drives one benchmark episode through the nodes, judged by the bridge by
-the simulator harness's success rule, in real time: the policy's latency is its own.
+the simulator harness's success rule, in real time: the policy's latency is its own;
+:func:`run_ros_suite` drives many (``litevla eval suite --ros``).
 :func:`run_loop` starts ``litevla-sim-bridge`` and ``litevla-infer`` (TwistStamped, so every
 command carries its publish time) on loopback, listens to ``/cmd_vel``, ``/litevla/timing`` and
 the bridge's status, and reads the CPU time of each thread of the inference process: its main
@@ -20,12 +21,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from litevla.control import ExecutorConfig
 from litevla.ros import loopback_environment, sim_instruction
 from litevla.ros.parameters import STATUS_TOPIC, TIMING_TOPIC
 from litevla.ros.up import node_command, stop_process
+from litevla.sim.benchmark import (
+    BASELINE_PREFIX,
+    BASELINES,
+    BenchmarkConfig,
+    Run,
+    episode_row,
+    run_suite,
+)
 from litevla.sim.evaluate import EpisodeEval, EvalConfig
+from litevla.sim.suite import Episode
 
 
 def thread_cpu_s(pid: int) -> dict[int, float]:
@@ -207,6 +218,28 @@ def run_episode(
         policy_wall_s=sum(t["latency_s"] for t in timings),
         stalled=episode["outcome"] == "stalled",
     )
+
+
+def run_ros_suite(
+    spec: str,
+    episodes: list[Episode],
+    config: BenchmarkConfig,
+    backend: str,
+    domain_id: int,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """The policy folder ``spec`` driving every episode through the ROS 2 nodes, one at a time
+    in real time (:func:`run_episode`), then the baselines in this harness.
+
+    No instruction-swap runs: the bridge names the episode's own cylinder.
+    """
+    policy_config = config.eval_config((0.0,))
+    rows = []
+    for episode in tqdm(episodes, unit="episode", desc="ROS 2 episodes", disable=not progress):
+        result = run_episode(episode.seed, backend, Path(spec), policy_config, domain_id)
+        rows.append(episode_row(Run("policy", episode), result, policy_config.sim))
+    baselines = run_suite(BASELINE_PREFIX + BASELINES[0], episodes, config, progress=progress)
+    return rows + baselines
 
 
 def _percentile(values: list[float] | np.ndarray, q: float) -> float:

@@ -398,30 +398,6 @@ def run_suite(
     return rows
 
 
-def run_ros_suite(
-    spec: str,
-    episodes: list[Episode],
-    config: BenchmarkConfig,
-    backend: str,
-    domain_id: int,
-    progress: bool = True,
-) -> list[dict[str, Any]]:
-    """The policy folder ``spec`` driving every episode through the ROS 2 nodes, one at a time
-    in real time (:func:`~litevla.ros.loop.run_episode`), then the baselines in this harness.
-
-    No instruction-swap runs: the bridge names the episode's own cylinder.
-    """
-    from litevla.ros.loop import run_episode
-
-    policy_config = config.eval_config((0.0,))
-    rows = []
-    for episode in tqdm(episodes, unit="episode", desc="ROS 2 episodes", disable=not progress):
-        result = run_episode(episode.seed, backend, Path(spec), policy_config, domain_id)
-        rows.append(episode_row(Run("policy", episode), result, policy_config.sim))
-    baselines = run_suite(BASELINE_PREFIX + BASELINES[0], episodes, config, progress=progress)
-    return rows + baselines
-
-
 def mean_query_s(rows: list[dict[str, Any]]) -> float:
     """Mean wall seconds per query of the policy's rows (its latency through ROS 2)."""
     own = [r for r in rows if r["driver"] == "policy"]
