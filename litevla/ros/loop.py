@@ -49,6 +49,43 @@ def thread_cpu_s(pid: int) -> dict[int, float]:
     return times
 
 
+def _start_nodes(
+    bridge_parameters: dict[str, Any], infer_parameters: dict[str, Any], domain_id: int, name: str
+) -> tuple[subprocess.Popen, subprocess.Popen, Any]:
+    """The sim bridge and ``litevla-infer`` (both ``TwistStamped``) as processes on loopback,
+    and a listener node ``name`` in this process."""
+    import rclpy
+
+    env = loopback_environment(domain_id)
+    os.environ.update(env)
+    stamped = {"stamped": True}
+    bridge = subprocess.Popen(node_command("sim_bridge", bridge_parameters | stamped), env=env)
+    infer = subprocess.Popen(node_command("infer_node", infer_parameters | stamped), env=env)
+    rclpy.init(domain_id=domain_id)
+    return bridge, infer, rclpy.create_node(name)
+
+
+def _json_messages(node: Any, topics: tuple[str, ...]) -> list[list[dict]]:
+    """One list per topic, filled with its JSON ``String`` messages as they arrive."""
+    from std_msgs.msg import String
+
+    logs: list[list[dict]] = []
+    for topic in topics:
+        logs.append([])
+        append = logs[-1].append
+        node.create_subscription(String, topic, lambda m, add=append: add(json.loads(m.data)), 50)
+    return logs
+
+
+def _stop_nodes(processes: tuple[subprocess.Popen, ...], node: Any) -> None:
+    import rclpy
+
+    for process in processes:
+        stop_process(process)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
 def run_loop(
     backend: str,
     checkpoint: Path,
@@ -65,34 +102,25 @@ def run_loop(
     """
     import rclpy
     from geometry_msgs.msg import TwistStamped
-    from std_msgs.msg import String
 
     from litevla.ros.convert import stamp_ns
 
-    env = loopback_environment(domain_id)
-    os.environ.update(env)
-    bridge = subprocess.Popen(node_command("sim_bridge", {"seed": seed, "stamped": True}), env=env)
     infer_parameters = {
         "instruction": sim_instruction(seed),
         "backend": backend,
         "checkpoint": checkpoint,
-        "stamped": True,
         "threads": threads,
         "image_side_px": image_side_px,
         "execution": execution,
     }
-    infer = subprocess.Popen(node_command("infer_node", infer_parameters), env=env)
-    rclpy.init(domain_id=domain_id)
-    node = rclpy.create_node("litevla_ros_bench")
+    bridge, infer, node = _start_nodes(
+        {"seed": seed}, infer_parameters, domain_id, "litevla_ros_bench"
+    )
     commands: list[int] = []
-    timings: list[dict] = []
-    statuses: list[dict] = []
     node.create_subscription(
         TwistStamped, "/cmd_vel", lambda m: commands.append(stamp_ns(m.header.stamp)), 50
     )
-    for topic, log in ((TIMING_TOPIC, timings), (STATUS_TOPIC, statuses)):
-        append = log.append
-        node.create_subscription(String, topic, lambda m, add=append: add(json.loads(m.data)), 10)
+    timings, statuses = _json_messages(node, (TIMING_TOPIC, STATUS_TOPIC))
     try:
         while not timings and infer.poll() is None:  # model loading and warm-up
             rclpy.spin_once(node, timeout_sec=0.1)
@@ -110,10 +138,7 @@ def run_loop(
             raise RuntimeError(f"litevla-infer exited with {infer.returncode} during the run")
         cpu_after, wall = thread_cpu_s(infer.pid), time.monotonic() - wall_before
     finally:
-        for process in (infer, bridge):
-            stop_process(process)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _stop_nodes((infer, bridge), node)
     used = {tid: cpu_after.get(tid, 0.0) - cpu_before.get(tid, 0.0) for tid in cpu_after}
     return {
         "commands": sorted(commands),
@@ -149,11 +174,8 @@ def run_episode(
 
     from litevla.ros.parameters import InferParameters
 
-    env = loopback_environment(domain_id)
-    os.environ.update(env)
     bridge_parameters = {
         "seed": seed,
-        "stamped": True,
         "time_limit_s": config.time_limit_s,
         "success_hold_s": config.success_hold_s,
         "stall_s": config.stall_s,
@@ -163,24 +185,18 @@ def run_episode(
         "instruction": instruction,
         "backend": backend,
         "checkpoint": checkpoint,
-        "stamped": True,
         "threads": threads,
         "image_side_px": image_side_px,
         "execution": config.executor.execution,
     }
-    bridge = subprocess.Popen(node_command("sim_bridge", bridge_parameters), env=env)
-    infer = subprocess.Popen(node_command("infer_node", infer_parameters), env=env)
-    rclpy.init(domain_id=domain_id)
-    node = rclpy.create_node("litevla_ros_episode")
+    bridge, infer, node = _start_nodes(
+        bridge_parameters, infer_parameters, domain_id, "litevla_ros_episode"
+    )
     actions: list[str] = []
-    timings: list[dict] = []
-    statuses: list[dict] = []
     node.create_subscription(
         String, InferParameters.action_topic, lambda m: actions.append(m.data), 50
     )
-    for topic, log in ((TIMING_TOPIC, timings), (STATUS_TOPIC, statuses)):
-        append = log.append
-        node.create_subscription(String, topic, lambda m, add=append: add(json.loads(m.data)), 50)
+    timings, statuses = _json_messages(node, (TIMING_TOPIC, STATUS_TOPIC))
     limit_s = config.time_limit_s + STARTUP_LIMIT_S
     deadline = time.monotonic() + limit_s
     try:
@@ -195,10 +211,7 @@ def run_episode(
             died = "litevla-infer" if infer.poll() is not None else "litevla-sim-bridge"
             raise RuntimeError(f"{died} exited during episode {seed}")
     finally:
-        for process in (infer, bridge):
-            stop_process(process)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _stop_nodes((infer, bridge), node)
     status = statuses[-1]
     success = episode["outcome"] == "success"
     return EpisodeEval(
