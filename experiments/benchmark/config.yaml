@@ -13,3 +13,6 @@ policies:
   instruction-torch:        # the shipped tiny policy on the families (litevla train --recipe instruction)
     policy: experiments/checkpoints/instruction
     backend: torch
+  default-int8-openvino:    # the default policy on the backend recommended for this CPU (Table 1)
+    policy: experiments/checkpoints/default
+    backend: torch-int8-openvino

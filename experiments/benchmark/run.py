@@ -279,6 +279,7 @@ README_END = "<!-- results:end -->"
 ROW_NAMES = {
     "default-torch": "default policy, torch fp32",
     "default-gguf": "its GGUF export",
+    "default-int8-openvino": "it on `torch-int8-openvino`",
     "instruction-torch": "tiny policy on the families, torch fp32",
 }
 
