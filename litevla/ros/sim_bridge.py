@@ -186,7 +186,7 @@ class SimBridge(Node):
             status["episode"] = {
                 key: value
                 for key, value in self.episode.items()
-                if key != "trajectory" or over  # the whole trajectory once, at the end
+                if key != "trajectory" or over  # the trajectory only once the episode is over
             }
         self.status_pub.publish(String(data=json.dumps(status)))
 
