@@ -70,10 +70,11 @@ class _Recorder:
 
 
 def drive(
-    checkpoint: Path, execution: str, episodes_per_family: int
+    checkpoint: Path, execution: str, episodes_per_family: int, split: str = "test"
 ) -> tuple[list[tuple[np.ndarray, str]], list[bool]]:
-    """The frames ``checkpoint`` queried under torch fp32 with the executor ``execution``, and
-    whether each episode succeeded."""
+    """The frames ``checkpoint`` queried under torch fp32 with the executor ``execution`` on the
+    first ``episodes_per_family`` episodes of each family of ``split``, and whether each
+    episode succeeded."""
     from litevla.runtime import PolicyConfig, load_policy
     from litevla.sim.benchmark import BenchmarkConfig
     from litevla.sim.evaluate import evaluate_episode
@@ -85,7 +86,7 @@ def drive(
     eval_config = config.eval_config((0.0,))
     successes = []
     for family in FAMILIES:
-        for seed in family_seeds("test", family, episodes_per_family):
+        for seed in family_seeds(split, family, episodes_per_family):
             arena = make_episode(family, seed).arena
             successes.append(evaluate_episode(lambda sim: recorder, arena, eval_config).success)
     return recorder.frames, successes

@@ -396,6 +396,31 @@ def closed_loop_lines(closed_loop: dict[str, Any]) -> list[str]:
     return lines
 
 
+def gguf_parts_lines(parts: dict[str, Any]) -> list[str]:
+    """The GGUF variants' agreement (:mod:`experiments.table1.gguf_parts`), one table per
+    policy."""
+    out = []
+    for name, result in parts["policies"].items():
+        out += [
+            "",
+            f"Which part's precision costs the GGUF export (`{name}` policy,"
+            f" `python -m experiments.table1.gguf_parts`): it drove {result['episodes_label']}"
+            f" under torch fp32 and `{result['execution']}` ({result['successes']} of"
+            f" {result['episodes']} reached), and each export answered {result['frames_scored']}"
+            f" of the {result['frames_seen']} frames it queried ({result['environment']['host']},"
+            f" {result['environment']['date']}). Output tensor F32 in every row.",
+            "",
+            "| export | decoder | tower | weights | agreement with fp32 | raw parse failures |",
+            "| --- | --- | --- | --- | --- | --- |",
+            *(
+                f"| {r['what']} | {r['quant']} | {r['mmproj_type']} | {r['weight_mb']:.1f} MB "
+                f"| {r['agreement']:.1%} | {r['raw_parse_failures']:.1%} |"
+                for r in result["rows"]
+            ),
+        ]
+    return out
+
+
 def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
     """``out`` (``RESULTS.md``) and the figure beside it, from the reference run ``results``
     and the committed runs on other CPUs."""
@@ -456,6 +481,8 @@ def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
     lines += ["", *precision_lines(meta, list(latency))]
     if closed_loop := committed.get("closed_loop"):
         lines += closed_loop_lines(closed_loop)
+    if gguf_parts := committed.get("gguf_parts"):
+        lines += gguf_parts_lines(gguf_parts)
     small, chosen = results["small_image"], meta["recommended"]["backend"]
     split = by_backend(results, "small_image")[chosen]
     lines += [

@@ -1,0 +1,139 @@
+"""Which part's precision costs the GGUF export its agreement with torch fp32.
+
+The shipped GGUF export drives worse than the checkpoint it came from, and it disagrees with
+fp32 on about one closed-loop frame in eight (``closed_loop.json``). Its parts differ from fp32
+in three ways at once: the decoder's weights at Q4_0 (and llama.cpp's 8-bit activations in
+their dot products), the vision tower at f16, and llama.cpp's own arithmetic and image
+preprocessing. ``python -m experiments.table1.gguf_parts`` drives a policy on the first
+episodes of each family of the benchmark's ``dev`` split (design, never reporting, so an
+export chosen from this is not chosen on ``test``), keeps the frames it queried, and scores
+exports that each change one part (:data:`VARIANTS`) on the same frames with ``litevla bench
+latency``'s agreement pass. An export with every part at F32 isolates llama.cpp from the
+precision. Writes ``results/gguf_parts.json`` (committed) and renders ``RESULTS.md`` again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass, replace
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+
+from experiments.table1.closed_loop import drive
+from experiments.table1.run import HERE, PACKAGES, RESULTS, bench_config, render
+from litevla.hardware import environment, git_revision
+from litevla.runs import RUNS
+
+GGUF_PARTS = RESULTS.with_name("gguf_parts.json")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One GGUF export: its decoder's and its tower's precision."""
+
+    quant: Literal["Q4_0", "Q8_0", "F16", "F32"]
+    """The decoder layers' and word embeddings' type; the output tensor stays F32 (hybrid)."""
+    mmproj_type: Literal["f16", "bf16", "f32"]
+    """The vision tower and connector."""
+    what: str
+
+
+VARIANTS = (
+    Variant("Q4_0", "f16", "the shipped export"),
+    Variant("Q4_0", "bf16", "tower at bf16 (this CPU's choice)"),
+    Variant("Q4_0", "f32", "tower at F32"),
+    Variant("Q8_0", "f16", "decoder at Q8_0"),
+    Variant("F32", "f16", "decoder at F32"),
+    Variant("F32", "f32", "every part at F32: llama.cpp itself"),
+)
+
+
+@dataclass(frozen=True)
+class Drive:
+    """The policy whose closed-loop frames are scored."""
+
+    checkpoint: str
+    """A shipped merged checkpoint's short name (:mod:`litevla.shipped`)."""
+    episodes_per_family: int
+    frames: int
+    """Frames scored, spread evenly over those the policy queried."""
+
+
+DRIVES = {"default": Drive("default", 10, 400)}
+
+
+def run(name: str, spec: Drive) -> dict[str, Any]:
+    """Drive ``spec``'s policy on ``dev`` under torch fp32 and score every variant."""
+    from litevla.policy_spec import default_execution
+    from litevla.runtime.bench import measure, save_frames
+    from litevla.shipped import SHIPPED, checkpoint_path, folder_sha256
+
+    section = yaml.safe_load((HERE / "config.yaml").read_text())["stability"]
+    checkpoint = checkpoint_path(spec.checkpoint)
+    commit, started = git_revision(), time.perf_counter()
+    execution = default_execution(checkpoint)
+    frames, successes = drive(checkpoint, execution, spec.episodes_per_family, split="dev")
+    picks = np.unique(np.linspace(0, len(frames) - 1, min(spec.frames, len(frames))).round())
+    frames_file = save_frames(
+        RUNS / "table1" / f"gguf_parts_frames_{name}.npz", [frames[int(i)] for i in picks]
+    )
+    config = replace(
+        bench_config(section),
+        checkpoint=checkpoint,
+        dataset=None,
+        frames_file=frames_file,
+        frames=len(picks),
+        warmup=0,
+        repeats=1,
+        backends=("torch", "gguf"),
+        gguf_hybrid=True,
+    )
+    rows = []
+    for variant in VARIANTS:
+        scored = measure(replace(config, gguf_quant=variant.quant, mmproj_type=variant.mmproj_type))
+        gguf = next(row for row in scored["rows"] if row["backend"] == "gguf")
+        rows.append(
+            {
+                "quant": variant.quant,
+                "mmproj_type": variant.mmproj_type,
+                "what": variant.what,
+                "agreement": gguf["agreement"],
+                "raw_parse_failures": gguf["raw_parse_failures"],
+                "weight_mb": gguf["weight_mb"],
+            }
+        )
+        print(f"{variant.what}: agreement {gguf['agreement']:.1%}", flush=True)
+    return {
+        "policy": str(SHIPPED / spec.checkpoint),
+        "policy_sha256": folder_sha256(SHIPPED / spec.checkpoint),
+        "episodes_label": f"first {spec.episodes_per_family} per family of dev",
+        "execution": execution,
+        "episodes": len(successes),
+        "successes": sum(successes),
+        "frames_seen": len(frames),
+        "frames_scored": len(picks),
+        "rows": rows,
+        "commit": commit,
+        "minutes": round((time.perf_counter() - started) / 60, 1),
+        "environment": environment(PACKAGES),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policies", nargs="+", choices=list(DRIVES), default=list(DRIVES))
+    args = parser.parse_args()
+    committed = json.loads(GGUF_PARTS.read_text()) if GGUF_PARTS.exists() else {}
+    policies = dict(committed.get("policies", {}))
+    for name in args.policies:
+        policies[name] = run(name, DRIVES[name])
+    GGUF_PARTS.write_text(json.dumps({"policies": policies}, indent=2) + "\n")
+    print(f"wrote {GGUF_PARTS} and {render(json.loads(RESULTS.read_text()))}")
+
+
+if __name__ == "__main__":
+    main()
