@@ -93,10 +93,26 @@ def verify(folder: Path, shipped: Path = SHIPPED) -> None:
             )
 
 
-def _training_facts(source: Path) -> dict[str, Any]:
-    """What the training run behind ``source`` (a merged folder or a GGUF export) recorded."""
+TRAINING_FACTS = (
+    "trained_from",
+    "config",
+    "dataset_samples_sha256",
+    "commit",
+    "torch_threads",
+    "train_minutes",
+)
+
+
+def _training_facts(source: Path, shipped: Path = SHIPPED) -> dict[str, Any]:
+    """What the training run behind ``source`` (a merged folder or a GGUF export) recorded; an
+    export of a shipped checkpoint takes that checkpoint's manifest entry, since a shipped
+    folder keeps no training metadata."""
     export = source / "export.json"
     merged = Path(json.loads(export.read_text())["checkpoint"]) if export.is_file() else source
+    exported = {"export": json.loads(export.read_text())} if export.is_file() else {}
+    if merged.resolve().parent == shipped.resolve():
+        entry = read_manifest(shipped / MANIFEST.name)[merged.name]
+        return {key: entry[key] for key in TRAINING_FACTS} | exported
     metadata = json.loads((merged.parent / "metadata.json").read_text())
     return {
         "trained_from": str(merged),
@@ -105,7 +121,7 @@ def _training_facts(source: Path) -> dict[str, Any]:
         "commit": metadata["git_revision"],
         "torch_threads": metadata["torch_threads"],
         "train_minutes": round(metadata["train_seconds"] / 60, 1),
-        **({"export": json.loads(export.read_text())} if export.is_file() else {}),
+        **exported,
     }
 
 
@@ -132,7 +148,7 @@ def ship(
         "size_bytes": sum((target / f).stat().st_size for f in files),
         "files": files,
         "rebuild": rebuild,
-        **_training_facts(source),
+        **_training_facts(source, shipped),
     }
     manifest = read_manifest(shipped / MANIFEST.name) | {name: entry}
     (shipped / MANIFEST.name).write_text(

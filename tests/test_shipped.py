@@ -49,6 +49,17 @@ def test_the_manifest_records_hashes_size_provenance_and_the_rebuild_command(shi
     assert entry["rebuild"] == "make train" and entry["dataset_samples_sha256"] == "ab" * 32
 
 
+def test_an_export_of_a_shipped_checkpoint_takes_its_training_facts(shipped, tmp_path):
+    export = tmp_path / "runs/edge/tiny_q8_0"
+    export.mkdir(parents=True)
+    (export / "model.gguf").write_bytes(b"gguf")
+    (export / "export.json").write_text(json.dumps({"quant": "Q8_0", "checkpoint": str(shipped)}))
+    entry = ship("tiny-gguf", export, "litevla export-gguf tiny")
+    trained = read_manifest()["tiny"]
+    assert (entry["commit"], entry["trained_from"]) == ("c0ffee", trained["trained_from"])
+    assert entry["export"]["quant"] == "Q8_0"
+
+
 def test_a_short_name_is_the_shipped_folder_and_a_path_stays_a_path(shipped, tmp_path):
     assert checkpoint_path("tiny") == shipped
     assert checkpoint_path(tmp_path / "elsewhere") == tmp_path / "elsewhere"

@@ -10,6 +10,9 @@ policies:
   default-gguf:             # its shipped GGUF export (litevla export-gguf)
     policy: experiments/checkpoints/default-gguf
     backend: gguf
+  default-gguf-q8_0:        # its decoder at Q8_0 (chosen on dev: experiments/table1/gguf_parts.py)
+    policy: experiments/checkpoints/default-gguf-q8_0
+    backend: gguf
   instruction-torch:        # the shipped tiny policy on the families (litevla train --recipe instruction)
     policy: experiments/checkpoints/instruction
     backend: torch

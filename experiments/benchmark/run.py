@@ -279,6 +279,7 @@ README_END = "<!-- results:end -->"
 ROW_NAMES = {
     "default-torch": "default policy, torch fp32",
     "default-gguf": "its GGUF export",
+    "default-gguf-q8_0": "its GGUF export, decoder at Q8_0",
     "default-int8-openvino": "it on `torch-int8-openvino`",
     "instruction-torch": "tiny policy on the families, torch fp32",
 }
