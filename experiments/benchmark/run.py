@@ -215,6 +215,7 @@ def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> 
             f"{source['backend']} | {source['latency_label']} | {source['execution']} | "
             f"{source['commit'][:12]} |"
         )
+    lines += backend_section(results_dir, results)
     lines += ros_section(results_dir.with_name(ROS_RESULTS_DIR.name))
     lines += [
         "",
@@ -232,6 +233,52 @@ def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> 
         )
     out.write_text("\n".join(lines) + "\n")
     return out
+
+
+BESIDE_TORCH = {
+    "default-gguf": "default-torch",
+    "default-gguf-q8_0": "default-torch",
+    "default-int8-openvino": "default-torch",
+}
+"""Rows that run one checkpoint (or its export) on another backend, and the torch fp32 row of
+the same checkpoint they are compared with, episode by episode."""
+MAX_BACKEND_GAP = 0.05
+"""The project's bar for a deployed backend: its success at most this far from torch fp32's."""
+
+
+def _policy_outcomes(results_dir: Path, name: str) -> dict[str, bool]:
+    rows = read_rows(results_dir / f"{name}.json")
+    policy = [r for r in rows if r["driver"] == "policy" and not r["swapped_from"]]
+    return {r["id"]: r["success"] for r in policy}
+
+
+def backend_section(results_dir: Path, results: dict[str, Any]) -> list[str]:
+    """RESULTS.md's lines on each :data:`BESIDE_TORCH` row against its torch row: the success
+    gap, and how many episodes ended as they did under torch."""
+    pairs = [(row, torch) for row, torch in BESIDE_TORCH.items() if {row, torch} <= set(results)]
+    if not pairs:
+        return []
+    lines = [
+        "",
+        "## Backends beside torch fp32",
+        "",
+        "The same checkpoint (or its export) on the same episodes: the gap in overall success,",
+        "and the episodes that ended as they did under torch (success or not); the bar is a gap",
+        f"of at most {MAX_BACKEND_GAP * 100:.0f} points.",
+        "",
+        "| row | beside | success | torch's | gap (points) | episodes ending as torch's | bar |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for row, torch in pairs:
+        ours, theirs = _policy_outcomes(results_dir, row), _policy_outcomes(results_dir, torch)
+        same = sum(ours[e] == theirs[e] for e in theirs)
+        gap = (sum(ours.values()) - sum(theirs.values())) / len(theirs)
+        lines.append(
+            f"| {row} | {torch} | {sum(ours.values())}/{len(ours)} | "
+            f"{sum(theirs.values())}/{len(theirs)} | {gap * 100:+.1f} | {same}/{len(theirs)} | "
+            f"{'met' if abs(gap) <= MAX_BACKEND_GAP else 'missed'} |"
+        )
+    return lines
 
 
 def ros_section(ros_dir: Path) -> list[str]:

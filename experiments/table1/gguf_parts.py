@@ -1,7 +1,7 @@
 """Which part's precision costs the GGUF export its agreement with torch fp32.
 
-The shipped GGUF export drives worse than the checkpoint it came from, and it disagrees with
-fp32 on about one closed-loop frame in eight (``closed_loop.json``). Its parts differ from fp32
+The GGUF exports drive worse than the checkpoints they came from, and they disagree with fp32
+on one closed-loop frame in six to eight (``closed_loop.json``). Its parts differ from fp32
 in three ways at once: the decoder's weights at Q4_0 (and llama.cpp's 8-bit activations in
 their dot products), the vision tower at f16, and llama.cpp's own arithmetic and image
 preprocessing. ``python -m experiments.table1.gguf_parts`` drives a policy on the first
@@ -43,7 +43,7 @@ class Variant:
 
 
 VARIANTS = (
-    Variant("Q4_0", "f16", "the shipped export"),
+    Variant("Q4_0", "f16", "the export's defaults"),
     Variant("Q4_0", "bf16", "tower at bf16 (this CPU's choice)"),
     Variant("Q4_0", "f32", "tower at F32"),
     Variant("Q8_0", "f16", "decoder at Q8_0"),
@@ -63,7 +63,12 @@ class Drive:
     """Frames scored, spread evenly over those the policy queried."""
 
 
-DRIVES = {"default": Drive("default", 10, 400)}
+DRIVES = {
+    "default": Drive("default", 10, 400),
+    "smollm2": Drive("smollm2", 2, 100),
+}
+"""The SmolLM2 policy on fewer episodes and frames: each of its torch queries costs about a
+second, and each variant is a fresh export of SmolVLM-256M."""
 
 
 def run(name: str, spec: Drive) -> dict[str, Any]:
