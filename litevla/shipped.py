@@ -107,9 +107,10 @@ def _training_facts(source: Path, shipped: Path = SHIPPED) -> dict[str, Any]:
     """What the training run behind ``source`` (a merged folder or a GGUF export) recorded; an
     export of a shipped checkpoint takes that checkpoint's manifest entry, since a shipped
     folder keeps no training metadata."""
-    export = source / "export.json"
-    merged = Path(json.loads(export.read_text())["checkpoint"]) if export.is_file() else source
-    exported = {"export": json.loads(export.read_text())} if export.is_file() else {}
+    export_file = source / "export.json"
+    export = json.loads(export_file.read_text()) if export_file.is_file() else None
+    merged = Path(export["checkpoint"]) if export else source
+    exported = {"export": export} if export else {}
     if merged.resolve().parent == shipped.resolve():
         entry = read_manifest(shipped / MANIFEST.name)[merged.name]
         return {key: entry[key] for key in TRAINING_FACTS} | exported

@@ -25,6 +25,7 @@ from litevla.sim.benchmark import (
     REPORTED_RESULTS,
     BenchmarkConfig,
     check_policy_spec,
+    outcomes,
     read_rows,
     run_cost,
     run_suite,
@@ -246,12 +247,6 @@ MAX_BACKEND_GAP = 0.05
 """The project's bar for a deployed backend: its success at most this far from torch fp32's."""
 
 
-def _policy_outcomes(results_dir: Path, name: str) -> dict[str, bool]:
-    rows = read_rows(results_dir / f"{name}.json")
-    policy = [r for r in rows if r["driver"] == "policy" and not r["swapped_from"]]
-    return {r["id"]: r["success"] for r in policy}
-
-
 def backend_section(results_dir: Path, results: dict[str, Any]) -> list[str]:
     """RESULTS.md's lines on each :data:`BESIDE_TORCH` row against its torch row: the success
     gap, and how many episodes ended as they did under torch."""
@@ -270,7 +265,9 @@ def backend_section(results_dir: Path, results: dict[str, Any]) -> list[str]:
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for row, torch in pairs:
-        ours, theirs = _policy_outcomes(results_dir, row), _policy_outcomes(results_dir, torch)
+        ours, theirs = (
+            outcomes(read_rows(results_dir / f"{name}.json"), "policy") for name in (row, torch)
+        )
         same = sum(ours[e] == theirs[e] for e in theirs)
         gap = (sum(ours.values()) - sum(theirs.values())) / len(theirs)
         lines.append(

@@ -25,6 +25,7 @@ from litevla.shipped import SHIPPED, read_manifest
 from litevla.sim.benchmark import (
     BenchmarkConfig,
     log_test_run,
+    outcomes,
     policy_sha256,
     read_rows,
     run_cost,
@@ -36,10 +37,6 @@ EPISODES_PER_FAMILY = 10
 MIN_AGREEMENT = 0.9
 TOLERANCE = 0.10
 WORKERS = 2
-
-
-def _outcomes(rows: list[dict[str, Any]], driver: str) -> dict[str, bool]:
-    return {r["id"]: r["success"] for r in rows if r["driver"] == driver and not r["swapped_from"]}
 
 
 def check(name: str, result: dict[str, Any], spec: str, drivers: list[str]) -> list[bool]:
@@ -58,7 +55,7 @@ def check(name: str, result: dict[str, Any], spec: str, drivers: list[str]) -> l
     committed = read_rows(RESULTS_DIR / f"{name}.json")
     held = []
     for driver in drivers:
-        mine, theirs = _outcomes(rows, driver), _outcomes(committed, driver)
+        mine, theirs = outcomes(rows, driver), outcomes(committed, driver)
         same = sum(mine[i] == theirs[i] for i in mine)
         new, old = (sum(o[i] for i in mine) / len(mine) for o in (mine, theirs))
         holds = same / len(mine) >= MIN_AGREEMENT and abs(new - old) <= TOLERANCE

@@ -92,38 +92,61 @@ def drive(
     return recorder.frames, successes
 
 
-def run_drive(name: str, spec: Drive) -> dict[str, Any]:
-    """Drive ``spec``'s policy, score its frames under every backend, log the run on test."""
+def drive_and_keep(
+    frames_name: str, checkpoint_name: str, episodes_per_family: int, frames: int, split: str
+) -> tuple[Any, dict[str, Any]]:
+    """Drive the shipped checkpoint ``checkpoint_name`` under torch fp32 on ``split``
+    (:func:`drive`) and keep ``frames`` of the frames it queried, spread evenly, in
+    ``runs/table1/<frames_name>.npz``. Returns the bench config that scores them (the stability
+    section's settings, one pass each) and what was driven, as fields of a result."""
     from litevla.policy_spec import default_execution
-    from litevla.runtime.bench import measure, save_frames
+    from litevla.runtime.bench import save_frames
     from litevla.shipped import SHIPPED, checkpoint_path, folder_sha256
-    from litevla.sim.benchmark import SUITE_VERSION, log_test_run
 
     section = yaml.safe_load((HERE / "config.yaml").read_text())["stability"]
-    checkpoint = checkpoint_path(spec.checkpoint)
-    config = replace(bench_config(section), checkpoint=checkpoint, dataset=None)
-    commit, started = git_revision(), time.perf_counter()
+    checkpoint = checkpoint_path(checkpoint_name)
     execution = default_execution(checkpoint)
-    frames, successes = drive(checkpoint, execution, spec.episodes_per_family)
-    spread = np.linspace(0, len(frames) - 1, min(spec.frames, len(frames)))
+    seen, successes = drive(checkpoint, execution, episodes_per_family, split)
+    spread = np.linspace(0, len(seen) - 1, min(frames, len(seen)))
     picks = np.unique(spread.round().astype(int))
-    frames_file = RUNS / "table1" / f"closed_loop_frames_{name}.npz"
-    save_frames(frames_file, [frames[i] for i in picks])
-    scoring = replace(config, frames_file=frames_file, frames=len(picks), warmup=0, repeats=1)
-    rows = measure(scoring)["rows"]
-    full = measure(replace(scoring, backends=("torch", "gguf"), gguf_hybrid=False))["rows"]
-    rows += [{**row, "backend": "gguf-full"} for row in full if row["backend"] == "gguf"]
-    label = f"first {spec.episodes_per_family} per family of test"
-    results = {
-        "policy": str(SHIPPED / spec.checkpoint),
-        "what": spec.what,
-        "policy_sha256": folder_sha256(SHIPPED / spec.checkpoint),
-        "episodes_label": label,
+    frames_file = save_frames(RUNS / "table1" / f"{frames_name}.npz", [seen[i] for i in picks])
+    scoring = replace(
+        bench_config(section),
+        checkpoint=checkpoint,
+        dataset=None,
+        frames_file=frames_file,
+        frames=len(picks),
+        warmup=0,
+        repeats=1,
+    )
+    driven = {
+        "policy": str(SHIPPED / checkpoint_name),
+        "policy_sha256": folder_sha256(SHIPPED / checkpoint_name),
+        "episodes_label": f"first {episodes_per_family} per family of {split}",
         "execution": execution,
         "episodes": len(successes),
         "successes": sum(successes),
-        "frames_seen": len(frames),
+        "frames_seen": len(seen),
         "frames_scored": len(picks),
+    }
+    return scoring, driven
+
+
+def run_drive(name: str, spec: Drive) -> dict[str, Any]:
+    """Drive ``spec``'s policy, score its frames under every backend, log the run on test."""
+    from litevla.runtime.bench import measure
+    from litevla.sim.benchmark import SUITE_VERSION, log_test_run
+
+    commit, started = git_revision(), time.perf_counter()
+    scoring, driven = drive_and_keep(
+        f"closed_loop_frames_{name}", spec.checkpoint, spec.episodes_per_family, spec.frames, "test"
+    )
+    rows = measure(scoring)["rows"]
+    full = measure(replace(scoring, backends=("torch", "gguf"), gguf_hybrid=False))["rows"]
+    rows += [{**row, "backend": "gguf-full"} for row in full if row["backend"] == "gguf"]
+    results = {
+        **driven,
+        "what": spec.what,
         "rows": [
             {key: row.get(key) for key in ("backend", "agreement", "raw_parse_failures")}
             for row in rows
@@ -138,7 +161,7 @@ def run_drive(name: str, spec: Drive) -> dict[str, Any]:
             "date": time.strftime("%Y-%m-%dT%H:%M:%S+00:00", time.gmtime()),
             "backend": "torch",
             "latency_label": "0 s",
-            "episodes_label": f"table1 closed-loop frames: {label}",
+            "episodes_label": f"table1 closed-loop frames: {driven['episodes_label']}",
             "host": host_id(),
             "suite_version": SUITE_VERSION,
         }

@@ -20,13 +20,9 @@ import time
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
-import numpy as np
-import yaml
-
-from experiments.table1.closed_loop import drive
-from experiments.table1.run import HERE, PACKAGES, RESULTS, bench_config, render
+from experiments.table1.closed_loop import drive_and_keep
+from experiments.table1.run import PACKAGES, RESULTS, render
 from litevla.hardware import environment, git_revision
-from litevla.runs import RUNS
 
 GGUF_PARTS = RESULTS.with_name("gguf_parts.json")
 
@@ -73,30 +69,13 @@ second, and each variant is a fresh export of SmolVLM-256M."""
 
 def run(name: str, spec: Drive) -> dict[str, Any]:
     """Drive ``spec``'s policy on ``dev`` under torch fp32 and score every variant."""
-    from litevla.policy_spec import default_execution
-    from litevla.runtime.bench import measure, save_frames
-    from litevla.shipped import SHIPPED, checkpoint_path, folder_sha256
+    from litevla.runtime.bench import measure
 
-    section = yaml.safe_load((HERE / "config.yaml").read_text())["stability"]
-    checkpoint = checkpoint_path(spec.checkpoint)
     commit, started = git_revision(), time.perf_counter()
-    execution = default_execution(checkpoint)
-    frames, successes = drive(checkpoint, execution, spec.episodes_per_family, split="dev")
-    picks = np.unique(np.linspace(0, len(frames) - 1, min(spec.frames, len(frames))).round())
-    frames_file = save_frames(
-        RUNS / "table1" / f"gguf_parts_frames_{name}.npz", [frames[int(i)] for i in picks]
+    scoring, driven = drive_and_keep(
+        f"gguf_parts_frames_{name}", spec.checkpoint, spec.episodes_per_family, spec.frames, "dev"
     )
-    config = replace(
-        bench_config(section),
-        checkpoint=checkpoint,
-        dataset=None,
-        frames_file=frames_file,
-        frames=len(picks),
-        warmup=0,
-        repeats=1,
-        backends=("torch", "gguf"),
-        gguf_hybrid=True,
-    )
+    config = replace(scoring, backends=("torch", "gguf"), gguf_hybrid=True)
     rows = []
     for variant in VARIANTS:
         scored = measure(replace(config, gguf_quant=variant.quant, mmproj_type=variant.mmproj_type))
@@ -113,14 +92,7 @@ def run(name: str, spec: Drive) -> dict[str, Any]:
         )
         print(f"{variant.what}: agreement {gguf['agreement']:.1%}", flush=True)
     return {
-        "policy": str(SHIPPED / spec.checkpoint),
-        "policy_sha256": folder_sha256(SHIPPED / spec.checkpoint),
-        "episodes_label": f"first {spec.episodes_per_family} per family of dev",
-        "execution": execution,
-        "episodes": len(successes),
-        "successes": sum(successes),
-        "frames_seen": len(frames),
-        "frames_scored": len(picks),
+        **driven,
         "rows": rows,
         "commit": commit,
         "minutes": round((time.perf_counter() - started) / 60, 1),

@@ -490,6 +490,11 @@ def read_rows(results: Path) -> list[dict[str, Any]]:
         return [json.loads(line) for line in file]
 
 
+def outcomes(rows: list[dict[str, Any]], driver: str) -> dict[str, bool]:
+    """Whether each episode ``driver`` ran succeeded, by episode id; the swap runs left out."""
+    return {r["id"]: r["success"] for r in rows if r["driver"] == driver and not r["swapped_from"]}
+
+
 def log_test_run(results: dict[str, Any], test_log: Path = TEST_LOG) -> None:
     """Append one line (date, commit, policy sha256, settings) for a run on ``test``."""
     line = {
