@@ -29,6 +29,7 @@ from litevla.hardware import cpu_flags
 from litevla.runs import DEFAULT_DATASET, RUNS, SMOLLM2_SIM_BASE_DIR
 from litevla.runtime.config import bf16_flags
 from litevla.sim.dagger import RecoveryConfig
+from litevla.sim.operator import OperatorConfig
 from litevla.sim.record import RecordConfig
 from litevla.sim.suite import SuiteConfig
 from litevla.training.config import (
@@ -359,13 +360,19 @@ SUITE_DATASET = DatasetRecipe(
     out=RUNS / "data" / "sim_suite",
     source="suite",
     episodes=64,
-    record=RecordConfig(sim=SuiteConfig().sim, camera_hz=5.0, show_progress=False),
+    record=RecordConfig(
+        sim=SuiteConfig().sim,
+        operator=OperatorConfig(search_turn="left"),
+        camera_hz=5.0,
+        show_progress=False,
+    ),
 )
 """64 episodes of each benchmark family (16 per colour), frames at 5 Hz: the operator's
 episodes there run about three times as long as the default arenas', and frames 0.1 s apart
-add little but training time. The operator turns the shorter way to a target out of view;
-searching to the left (``OperatorConfig.search_turn``) without flips did worse on ``dev``
-(docs/notes.md)."""
+add little but training time. The operator searches to the left for a target out of view, a
+turn the camera can imitate, and those frames are never flipped (``Sample.mirror_action``);
+the privileged shorter turn labelled an empty view left or right by where the hidden target
+lay (docs/notes.md has both on ``dev``)."""
 SMOLLM2_TOWER = PretrainStageConfig(
     vision_steps=600, out=RUNS / "models" / "tiny-sim-pretrained-vision"
 )

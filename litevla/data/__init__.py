@@ -29,7 +29,8 @@ directory::
       samples.parquet     prepare, one row per labelled frame: episode, frame_index, image
                           (file to train on), source_image (as recorded), stamp_ns,
                           command_stamp_ns, linear, angular, action, verb, speed, duration_s,
-                          split ("train"|"val"), instruction
+                          split ("train"|"val"), instruction, and search (the label is
+                          a simulated operator's search turn, never flipped) where any is
       manifest.json       prepare: format_version, config, split {seed, val_fraction, train,
                           val, fixed_by_source (episodes whose meta set the side)},
                           preprocess {frame_shape, mean, std, online}, counts, per-episode

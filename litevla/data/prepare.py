@@ -392,6 +392,7 @@ def write_episode(
     labels_dir = episode_dir / "labels"
     shutil.rmtree(labels_dir, ignore_errors=True)
     labels_dir.mkdir()
+    searched_until_ns = round(float(result.meta.get("searched_until_s") or 0.0) * 1e9)
     rows = []
     for sample in result.samples.itertuples(index=False):
         name = Path(sample.file).name
@@ -414,6 +415,7 @@ def write_episode(
             "duration_s": float(sample.duration_s),
             "split": split,
             "instruction": str(result.meta.get("instruction", "")),
+            "search": bool(sample.command_stamp_ns < searched_until_ns),
         }
         label = {
             key: row[key]
@@ -460,6 +462,8 @@ def prepare_dataset(
         [write_episode(root, r, side[r.name], config.frame_shape) for r in usable],
         ignore_index=True,
     )
+    if not samples["search"].any():  # the operator never searched: the columns as they were
+        samples = samples.drop(columns="search")
     tmp = root / ".samples.parquet.tmp"
     samples.to_parquet(tmp, index=False)
     os.replace(tmp, root / "samples.parquet")

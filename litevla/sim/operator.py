@@ -255,6 +255,11 @@ class Operator:
         self.sighted = config.search_turn == "shorter"  # whether it has seen the target yet
 
     @property
+    def searching(self) -> bool:
+        """Whether it is still turning to find a target it has not yet seen (``left`` only)."""
+        return not self.sighted
+
+    @property
     def done(self) -> bool:
         """Whether the operator has held its stop at the target for `stop_hold_s`."""
         return self.hold_until_s is not None and self.sim.time_s >= self.hold_until_s

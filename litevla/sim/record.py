@@ -92,6 +92,10 @@ class EpisodeResult:
     """Robot centre to target surface at the end, in metres."""
     trajectory: tuple[tuple[float, float, float], ...] = ()
     """Ground-truth pose (x m, y m, yaw rad) at every camera tick, for plots and evaluation."""
+    searched_until_s: float = 0.0
+    """Sim time (s) halfway between the operator's last command while searching for a target
+    it had not yet seen and its next; 0 if it never searched. A frame labelled from a command
+    stamped before it shows a search turn, which no mirror image of the frame can reverse."""
 
     def final_meta(self) -> dict[str, Any]:
         """The keys added to the episode's meta.json on close (the recorder counts the rest)."""
@@ -101,6 +105,7 @@ class EpisodeResult:
             "sim_time_s": self.sim_time_s,
             "collision_ticks": self.collision_ticks,
             "final_distance_m": self.final_distance_m,
+            "searched_until_s": self.searched_until_s,
             "trajectory": [[round(value, 4) for value in pose] for pose in self.trajectory],
         }
 
@@ -154,6 +159,7 @@ def drive_episode(
         return max(0, sim.time_ns + round(stamps.normal(0.0, jitter_ns)))
 
     tick = frames = collision_ticks = 0
+    searched_until_s = 0.0
     trajectory: list[tuple[float, float, float]] = []
     while not operator.done and sim.time_s < config.time_limit_s:
         if tick % frame_every == 0:
@@ -169,6 +175,8 @@ def drive_episode(
             if on_frame is not None:
                 on_frame()
         linear, angular = operator.command()
+        if operator.searching:
+            searched_until_s = sim.time_s + period_s / 2
         recorder.add_command(linear, angular, stamp())
         sim.step(linear, angular, period_s)
         collision_ticks += sim.in_collision()
@@ -181,6 +189,7 @@ def drive_episode(
         collision_ticks=collision_ticks,
         final_distance_m=sim.distance_to_target(),
         trajectory=tuple(trajectory),
+        searched_until_s=searched_until_s,
     )
 
 

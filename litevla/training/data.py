@@ -26,7 +26,8 @@ IGNORE_INDEX = -100
 
 @dataclass(frozen=True)
 class Sample:
-    """One training example; ``mirror_action`` says whether a flip must mirror the answer."""
+    """One training example; ``mirror_action``: whether it may be flipped, its answer mirrored
+    with it (captions and search turns are never flipped)."""
 
     image: Path
     question: str
@@ -45,10 +46,14 @@ def action_samples(dataset: Path, split: str) -> list[Sample]:
     rows = table[table["split"] == split]
     if rows.empty:
         raise ValueError(f"{table_path} has no {split!r} samples; re-run prepare")
+    # A search turn (the operator turning one way to find a target it has not yet seen) says
+    # nothing about the frame's two sides, so its mirror image keeps it: such frames are not
+    # flipped. Datasets prepared before the column existed flip every frame.
+    search = rows["search"] if "search" in rows else [False] * len(rows)
     return [
-        Sample(Path(dataset) / image, action_question(instruction), action, True)
-        for image, instruction, action in zip(
-            rows["image"], rows["instruction"], rows["action"], strict=True
+        Sample(Path(dataset) / image, action_question(instruction), action, not searching)
+        for image, instruction, action, searching in zip(
+            rows["image"], rows["instruction"], rows["action"], search, strict=True
         )
     ]
 

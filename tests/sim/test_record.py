@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from litevla.sim.record import RecordConfig, drive_episode, record_dataset
@@ -86,3 +87,44 @@ def test_record_dataset_writes_episodes_with_the_real_recorder(tmp_path: Path) -
         frames += meta["num_frames"]
         assert len(list((episode / "frames").glob("*.png"))) == meta["num_frames"]
     assert summary.frames == frames
+
+
+def test_search_turns_are_marked_so_that_no_flip_reverses_them(tmp_path: Path) -> None:
+    # Under `search_turn="left"` the frames before the target is in view are labelled
+    # `turn_left` whatever they show; their mirror image would teach `turn_right` for the same
+    # view, so prepare marks them and training never flips them.
+    from litevla.data.prepare import PrepareConfig, prepare_dataset
+    from litevla.sim.operator import OperatorConfig
+    from litevla.sim.record import record_arenas
+    from litevla.sim.suite import SuiteConfig, family_of, family_seeds, make_episode
+    from litevla.training.data import action_samples
+
+    suite = SuiteConfig()
+    seeds = family_seeds("dev", "search")[:2]
+    arenas = [(seed, make_episode("search", seed, suite).arena) for seed in seeds]
+    for rule, out in (("left", tmp_path / "left"), ("shorter", tmp_path / "shorter")):
+        config = RecordConfig(
+            sim=suite.sim,
+            operator=OperatorConfig(search_turn=rule),
+            camera_hz=5.0,
+            show_progress=False,
+        )
+        record_arenas(out, arenas, config, family_of)
+        metas = [json.loads(p.read_text()) for p in sorted(out.glob("episodes/*/meta.json"))]
+        prepare_dataset(out, PrepareConfig(val_fraction=0.5))
+        samples = pd.read_parquet(out / "samples.parquet")
+        if rule == "shorter":
+            assert all(meta["searched_until_s"] == 0.0 for meta in metas)
+            assert "search" not in samples  # the dataset's columns as before the marking
+            continue
+        assert all(meta["searched_until_s"] > 0.5 for meta in metas)
+        for _, episode in samples.groupby("episode"):
+            marked = episode["search"].to_numpy()
+            assert marked[0] and not marked[-1]  # a search first, then the drive
+            assert not (np.diff(marked.astype(int)) > 0).any()  # one search, at the start
+            assert set(episode["verb"][marked]) == {"turn_left"}
+        flippable = [
+            s.mirror_action for part in ("train", "val") for s in action_samples(out, part)
+        ]
+        by_split = pd.concat([samples[samples["split"] == part] for part in ("train", "val")])
+        assert flippable == (~by_split["search"]).tolist()
