@@ -39,10 +39,11 @@ def _benchmark_section(merged: Path) -> list[str]:
     from litevla.sim.suite import FAMILIES
 
     reported = [json.loads(p.read_text()) for p in sorted(REPORTED_RESULTS.glob("*.json"))]
-    mine = [r for r in reported if r["policy"] == str(merged)]
+    # a result names the run's folder or its shipped copy, whose bytes are the same
+    sha = policy_sha256(str(merged)) if (merged / "config.json").is_file() else None
+    mine = [r for r in reported if r["policy"] == str(merged) or r["policy_sha256"] == sha]
     if not mine:
         return []
-    sha = policy_sha256(str(merged))
     lines = [f"## Closed loop on the benchmark ({REPORTED_RESULTS.parent}/RESULTS.md)", ""]
     for result in mine:
         same = result["policy_sha256"] == sha

@@ -104,3 +104,9 @@ def test_the_benchmark_replaces_the_old_arenas_and_only_for_the_same_weights(tmp
     assert "appear here once" not in card, "no call for results beside the benchmark's"
     (merged / "model.safetensors").write_bytes(b"retrained")
     assert "**measured on other weights**" in write_model_card(run).read_text()
+    (merged / "model.safetensors").write_bytes(b"weights")
+    shipped_copy = result | {"policy": "experiments/checkpoints/mine"}  # the same bytes, shipped
+    (REPORTED_RESULTS / "mine.json").write_text(json.dumps(shipped_copy))
+    assert "  - reach: success 3/10" in write_model_card(run).read_text()
+    (REPORTED_RESULTS / "mine.json").write_text(json.dumps(shipped_copy | {"policy_sha256": "x"}))
+    assert "Closed loop on the benchmark" not in write_model_card(run).read_text()
