@@ -298,8 +298,12 @@ def ensure_round(recipe: Recipe, k: int, previous: Path) -> Path:
 
     earlier, out = recipe.round_dataset(k - 1), recipe.round_dataset(k)
     prepare = recipe.dataset.prepare
+    # recorded as the dataset's own episodes were (sim, camera rate, operator), labelled as
+    # whole as theirs
     recovery = replace(
-        recipe.recovery, label_window_s=prepare.chunk_horizon_s + prepare.lookahead_s
+        recipe.recovery,
+        label_window_s=prepare.chunk_horizon_s + prepare.lookahead_s,
+        record=recipe.dataset.record,
     )
 
     def build() -> None:

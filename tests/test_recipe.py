@@ -187,3 +187,21 @@ def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_dataset_or_groundin
     recipe.ensure_smollm2_sim_base(other, two)  # current: every process may reuse it
     with pytest.raises(RuntimeError, match="single process"):
         recipe.ensure_smollm2_sim_base(config, two)  # stale: each process would build it
+
+
+def test_recovery_episodes_are_recorded_as_the_dataset_was(monkeypatch, tmp_path):
+    """A suite dataset's frames come at 5 Hz from the suite's sim with a left search; its
+    recovery episodes must too, not at RecoveryConfig's defaults."""
+    inputs = {}
+
+    def capture(folder, made, build, what, **kw):
+        inputs.update(made)
+        return folder
+
+    monkeypatch.setattr(recipe, "built", capture)
+    monkeypatch.setattr(recipe, "made_from", lambda folder: {})
+    suite = replace(RECIPES["instruction"], dagger_rounds=1)
+    recipe.ensure_round(suite, 1, tmp_path)
+    assert inputs["recovery"]["record"] == to_json(suite.dataset.record)
+    plan = RECIPES["plan"]
+    assert plan.recovery.record == plan.dataset.record, "the plan recipe's rounds as they were"
