@@ -294,23 +294,20 @@ def ensure_round(recipe: Recipe, k: int, previous: Path) -> Path:
     states that ``previous`` (round k-1's run) visited, prepared."""
     from litevla.data.prepare import prepare_dataset
     from litevla.runtime import PolicyConfig, load_policy
-    from litevla.sim.dagger import record_round, training_arenas
+    from litevla.sim.dagger import record_round
 
     earlier, out = recipe.round_dataset(k - 1), recipe.round_dataset(k)
     prepare = recipe.dataset.prepare
-    # recorded as the dataset's own episodes were (sim, camera rate, operator), labelled as
-    # whole as theirs
+    # labelled as whole as the dataset's own episodes (recorded as they were: record_round)
     recovery = replace(
-        recipe.recovery,
-        label_window_s=prepare.chunk_horizon_s + prepare.lookahead_s,
-        record=recipe.dataset.record,
+        recipe.recovery, label_window_s=prepare.chunk_horizon_s + prepare.lookahead_s
     )
 
     def build() -> None:
         shutil.copytree(earlier / "episodes", out / "episodes")
         policy = load_policy(PolicyConfig(checkpoint=previous / "merged", threads=1))
         # the previous round's training arenas: none of the validation frames' rooms
-        drives, made = record_round(out, policy, recovery, training_arenas(earlier))
+        drives, made = record_round(out, policy, recovery, source=earlier)
         print(f"{previous} driven for recovery starts: {drives.summary()}", flush=True)
         print(f"recorded {made.episodes} recovery episodes, {made.frames} frames", flush=True)
         print(prepare_dataset(out, prepare).summary(), flush=True)

@@ -189,9 +189,10 @@ def test_the_smollm2_base_is_rebuilt_only_when_the_tiny_base_dataset_or_groundin
         recipe.ensure_smollm2_sim_base(config, two)  # stale: each process would build it
 
 
-def test_recovery_episodes_are_recorded_as_the_dataset_was(monkeypatch, tmp_path):
-    """A suite dataset's frames come at 5 Hz from the suite's sim with a left search; its
-    recovery episodes must too, not at RecoveryConfig's defaults."""
+def test_recovery_episodes_are_labelled_as_whole_as_the_datasets(monkeypatch, tmp_path):
+    """A round's recovery episodes carry commands for the chunk horizon and lookahead past
+    their last frame, as the dataset's own labels do (their recording settings come from the
+    dataset's episodes: tests/sim/test_dagger.py)."""
     inputs = {}
 
     def capture(folder, made, build, what, **kw):
@@ -200,8 +201,8 @@ def test_recovery_episodes_are_recorded_as_the_dataset_was(monkeypatch, tmp_path
 
     monkeypatch.setattr(recipe, "built", capture)
     monkeypatch.setattr(recipe, "made_from", lambda folder: {})
-    suite = replace(RECIPES["instruction"], dagger_rounds=1)
-    recipe.ensure_round(suite, 1, tmp_path)
-    assert inputs["recovery"]["record"] == to_json(suite.dataset.record)
     plan = RECIPES["plan"]
-    assert plan.recovery.record == plan.dataset.record, "the plan recipe's rounds as they were"
+    recipe.ensure_round(plan, 1, tmp_path)
+    prepare = plan.dataset.prepare
+    window = prepare.chunk_horizon_s + prepare.lookahead_s
+    assert inputs["recovery"]["label_window_s"] == window != plan.recovery.label_window_s

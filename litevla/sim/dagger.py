@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -31,6 +31,7 @@ from litevla.sim.record import (
     RecordSummary,
     drive_episode,
     episode_meta,
+    recorded_config,
 )
 from litevla.sim.robot import Pose, TurtleBotSim
 from litevla.sim.world import Arena
@@ -58,7 +59,6 @@ class RecoveryConfig:
     horizon plus lookahead (``PrepareConfig``), so that no frame's label is a plan cut short."""
     seed: int = 0
     """Seed of the draw of states."""
-    record: RecordConfig = field(default_factory=lambda: RecordConfig(show_progress=False))
 
     def __post_init__(self) -> None:
         check_choices(self)
@@ -80,15 +80,25 @@ class Origin(NamedTuple):
         return make_episode(self.family, self.seed).arena  # type: ignore[arg-type]
 
 
-def training_arenas(dataset: Path) -> list[Origin]:
-    """Where a prepared dataset's training episodes (its ``manifest.json``) were recorded, each
-    once: recovery episodes are recorded in arenas that are there already."""
+class TrainingArenas(NamedTuple):
+    """Where a prepared dataset's training episodes were recorded, and how."""
+
+    origins: list[Origin]
+    """Each arena once: recovery episodes are recorded in arenas that are there already."""
+    record: RecordConfig
+    """The settings they were recorded with (sim, camera rate, operator): recovery episodes
+    are recorded alike, or their frames would not be the dataset's."""
+
+
+def training_arenas(dataset: Path) -> TrainingArenas:
+    """The arenas and recording settings of a prepared dataset's training episodes (its
+    ``manifest.json``), from their meta.json files."""
     manifest = dataset / "manifest.json"
     if not manifest.exists():
         raise FileNotFoundError(
             f"{manifest} is missing: prepare the dataset first (litevla data prepare {dataset})"
         )
-    origins = set()
+    origins, settings = set(), {}
     for name in json.loads(manifest.read_text())["split"]["train"]:
         meta_path = dataset / "episodes" / name / "meta.json"
         meta = json.loads(meta_path.read_text())
@@ -97,24 +107,40 @@ def training_arenas(dataset: Path) -> list[Origin]:
                 f"{meta_path} names no simulated arena (source {meta.get('source')!r}): "
                 "recovery episodes are recorded in the simulator's arenas only"
             )
+        if "record" not in meta:
+            raise ValueError(
+                f"{meta_path} does not say how it was recorded (no 'record' settings): "
+                "record the dataset again with this version (litevla sim record)"
+            )
         origins.add(Origin(meta["seed"], meta.get("family")))
-    return sorted(origins, key=lambda o: (o.family or "", o.seed))
+        settings.setdefault(json.dumps(meta["record"], sort_keys=True), []).append(name)
+    if len(settings) > 1:
+        groups = "; ".join(", ".join(names[:3]) for names in settings.values())
+        raise ValueError(
+            f"{dataset}'s training episodes were recorded with {len(settings)} different "
+            f"settings ({groups}): recovery episodes could match only one of them"
+        )
+    (recorded,) = settings
+    return TrainingArenas(
+        sorted(origins, key=lambda o: (o.family or "", o.seed)),
+        recorded_config(json.loads(recorded)),
+    )
 
 
-def drive_config(config: RecoveryConfig) -> EvalConfig:
-    """How the policy is driven: each answer arriving after one of ``config.latencies_s``."""
+def drive_config(config: RecoveryConfig, record: RecordConfig) -> EvalConfig:
+    """How the policy is driven, in ``record``'s sim: each answer arriving after one of
+    ``config.latencies_s``."""
     executor = ExecutorConfig(execution=config.execution).covering(max(config.latencies_s))
-    return EvalConfig(sim=config.record.sim, executor=executor, latency_s=config.latencies_s)
+    return EvalConfig(sim=record.sim, executor=executor, latency_s=config.latencies_s)
 
 
 def visited_states(
-    report: EvalReport, origins: Sequence[Origin], config: RecoveryConfig
+    report: EvalReport, origins: Sequence[Origin], every_ticks: int, config: RecoveryConfig
 ) -> list[tuple[Origin, Pose]]:
     """``config.count`` (origin, pose) pairs from the drives of ``report`` in ``origins``
-    (:func:`draw_states`, a candidate every ``config.every_s``)."""
+    (:func:`draw_states`, a candidate every ``every_ticks`` control ticks)."""
     drives = [(o, e.trajectory) for o, e in zip(origins, report.episodes, strict=True)]
-    every = drive_config(config).ticks(config.every_s)
-    return draw_states(drives, every, config.count, config.seed)
+    return draw_states(drives, every_ticks, config.count, config.seed)
 
 
 def draw_states(
@@ -187,19 +213,16 @@ def record_recoveries(
 
 
 def record_round(
-    dataset: Path,
-    policy: Policy,
-    config: RecoveryConfig,
-    origins: Sequence[Origin] | None = None,
+    dataset: Path, policy: Policy, config: RecoveryConfig, source: Path | None = None
 ) -> tuple[EvalReport, RecordSummary]:
-    """One round on ``dataset``: ``policy`` driven in ``origins`` (default: the dataset's
-    training arenas), then ``config.count`` recovery episodes recorded beside its episodes.
+    """One round on ``dataset``: ``policy`` driven in the training arenas of ``source`` (a
+    prepared dataset, default ``dataset`` itself), then ``config.count`` recovery episodes
+    recorded beside ``dataset``'s episodes, with the settings ``source``'s were recorded with.
     The dataset must be prepared again before training on them."""
-    origins = origins or training_arenas(dataset)
+    origins, record = training_arenas(source or dataset)
     rooms = [origin.arena() for origin in origins]
-    report = evaluate(lambda sim: policy, rooms, drive_config(config), progress=False)
-    starts = visited_states(report, origins, config)
-    summary = record_recoveries(
-        dataset, starts, config.duration_s, config.label_window_s, config.record
-    )
+    drive = drive_config(config, record)
+    report = evaluate(lambda sim: policy, rooms, drive, progress=False)
+    starts = visited_states(report, origins, drive.ticks(config.every_s), config)
+    summary = record_recoveries(dataset, starts, config.duration_s, config.label_window_s, record)
     return report, summary

@@ -16,6 +16,7 @@ from typing import Any, Protocol
 import numpy as np
 from tqdm import tqdm
 
+from litevla.config import from_mapping, to_json
 from litevla.data.recorder import EpisodeRecorder
 from litevla.sim.operator import Operator, OperatorConfig
 from litevla.sim.robot import TurtleBotSim
@@ -130,7 +131,21 @@ def episode_meta(sim: TurtleBotSim, seed: int, config: RecordConfig) -> dict[str
         "camera_hz": config.camera_hz,
         "control_rate_hz": config.operator.control_rate_hz,
         "frame_shape": [config.sim.image_height, config.sim.image_width],
+        "record": recording_settings(config),
     }
+
+
+def recording_settings(config: RecordConfig) -> dict[str, Any]:
+    """``config`` as an episode's meta.json keeps it, so that episodes recorded for its dataset
+    later (DAgger's recoveries) are recorded alike; the progress bar is not a setting."""
+    settings = to_json(config)
+    del settings["show_progress"]
+    return settings
+
+
+def recorded_config(settings: dict[str, Any]) -> RecordConfig:
+    """The :class:`RecordConfig` of :func:`recording_settings`' ``settings``, unshown."""
+    return from_mapping(RecordConfig(show_progress=False), settings)
 
 
 def drive_episode(

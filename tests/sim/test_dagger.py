@@ -15,7 +15,7 @@ from litevla.sim.dagger import (
     training_arenas,
 )
 from litevla.sim.evaluate import ConstantPolicy
-from litevla.sim.record import RecordConfig
+from litevla.sim.record import RecordConfig, recording_settings
 from litevla.sim.robot import Pose, TurtleBotSim
 from litevla.sim.world import SimConfig
 
@@ -71,7 +71,7 @@ def _dataset(root: Path, seeds: dict[str, tuple[int, str]]) -> Path:
     split: dict[str, list[str]] = {"train": [], "val": []}
     for name, (seed, part) in seeds.items():
         (root / "episodes" / name).mkdir(parents=True)
-        meta = {"source": "sim", "seed": seed}
+        meta = {"source": "sim", "seed": seed, "record": recording_settings(SMALL)}
         (root / "episodes" / name / "meta.json").write_text(json.dumps(meta))
         split[part].append(name)
     (root / "manifest.json").write_text(json.dumps({"split": split}))
@@ -87,8 +87,8 @@ def test_a_round_drives_the_training_arenas_and_numbers_its_episodes_after_the_l
             "episode_001000": (3, "train"),  # an earlier round's, in the same arena
         },
     )
-    assert training_arenas(dataset) == [Origin(3)]
-    config = RecoveryConfig(count=2, duration_s=0.5, label_window_s=0.5, record=SMALL)
+    assert training_arenas(dataset) == ([Origin(3)], SMALL)
+    config = RecoveryConfig(count=2, duration_s=0.5, label_window_s=0.5)
     drives, made = record_round(dataset, ConstantPolicy("forward_0.2_1.0s"), config)
     assert [episode.seed for episode in drives.episodes] == [3], "not the validation arena"
     assert made.episodes == 2
@@ -99,6 +99,7 @@ def test_a_round_drives_the_training_arenas_and_numbers_its_episodes_after_the_l
         with TurtleBotSim(3, SMALL.sim) as sim:
             start = sim.arena.start_pose
         assert meta["seed"] == 3 and meta["start_pose"] != pytest.approx(list(start))
+        assert meta["frame_shape"] == [48, 64], "recorded as the dataset's episodes were"
 
 
 def test_a_round_needs_a_prepared_simulated_dataset_and_says_so(tmp_path):
@@ -109,6 +110,30 @@ def test_a_round_needs_a_prepared_simulated_dataset_and_says_so(tmp_path):
     meta.write_text(json.dumps({"source": "rosbag", "instruction": "go to the red cylinder"}))
     with pytest.raises(ValueError, match=r"episode_000000/meta.json names no simulated arena"):
         training_arenas(dataset)
+    meta.write_text(json.dumps({"source": "sim", "seed": 3}))
+    with pytest.raises(ValueError, match=r"episode_000000/meta.json does not say how it was"):
+        training_arenas(dataset)
+
+
+def test_a_round_refuses_training_episodes_recorded_with_different_settings(tmp_path):
+    dataset = _dataset(tmp_path, {"episode_000000": (3, "train"), "episode_000001": (4, "train")})
+    meta_path = dataset / "episodes" / "episode_000001" / "meta.json"
+    meta = json.loads(meta_path.read_text())
+    meta["record"]["camera_hz"] = 5.0
+    meta_path.write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"recorded with 2 different settings \(episode_000000; e"):
+        training_arenas(dataset)
+
+
+def test_recording_settings_are_the_config_they_were_written_from():
+    from litevla.sim.record import recorded_config
+
+    config = RecordConfig(camera_hz=5.0, time_limit_s=30.0, show_progress=True)
+    settings = json.loads(json.dumps(recording_settings(config)))
+    assert "show_progress" not in settings
+    assert recorded_config(settings) == RecordConfig(
+        camera_hz=5.0, time_limit_s=30.0, show_progress=False
+    )
 
 
 def test_a_round_in_benchmark_family_rooms_draws_them_again_by_their_rule(tmp_path):
@@ -117,11 +142,11 @@ def test_a_round_in_benchmark_family_rooms_draws_them_again_by_their_rule(tmp_pa
     episode = training_episodes(1, ("search",))[0]
     dataset = _dataset(tmp_path, {"episode_000000": (episode.seed, "train")})
     meta_path = dataset / "episodes" / "episode_000000" / "meta.json"
-    meta_path.write_text(json.dumps({"source": "sim", "seed": episode.seed, "family": "search"}))
-    (origin,) = training_arenas(dataset)
+    meta_path.write_text(json.dumps({**json.loads(meta_path.read_text()), "family": "search"}))
+    ((origin,), _) = training_arenas(dataset)
     assert origin == Origin(episode.seed, "search")
     assert origin.arena() == make_episode("search", episode.seed).arena
-    config = RecoveryConfig(count=1, duration_s=0.5, label_window_s=0.5, record=SMALL)
+    config = RecoveryConfig(count=1, duration_s=0.5, label_window_s=0.5)
     _, made = record_round(dataset, ConstantPolicy("turn_left_0.5_1.0s"), config)
     assert made.episodes == 1
     meta = json.loads((dataset / "episodes" / "episode_001000" / "meta.json").read_text())
