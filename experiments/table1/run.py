@@ -286,15 +286,19 @@ def precision_lines(meta: dict[str, Any], backends: list[str]) -> list[str]:
     from litevla.runtime.config import PARTS, PRECISION_BY_PART
 
     tower = meta.get("mmproj_type", "f16")
+    compute = meta.get("int8_compute", "bf16")  # runs before the choice computed in bf16
     lines = [
         f"Weights by part (`litevla.runtime.config.PRECISION_BY_PART`; the GGUF tower here "
-        f"{tower}):",
+        f"{tower}, the int8 rows computing in {compute}):",
         "",
         "| backend | " + " | ".join(PARTS) + " |",
         "| --- |" + " --- |" * len(PARTS),
     ]
     for backend in backends:
-        parts = [p.replace("f16 or bf16", tower) for p in PRECISION_BY_PART[backend]]
+        parts = [
+            p.replace("f16 or bf16", tower).replace("bf16 or fp32", compute)
+            for p in PRECISION_BY_PART[backend]
+        ]
         lines.append(f"| `{backend}` | " + " | ".join(parts) + " |")
     return lines
 

@@ -46,6 +46,7 @@ from litevla.runtime.config import (
     Backend,
     PolicyConfig,
     bf16_flags,
+    int8_compute,
     recommended_backend,
 )
 
@@ -430,6 +431,7 @@ def measure(config: BenchConfig) -> dict[str, Any]:
         f"{'Q8_0' if config.gguf_embeddings_q8_0 else config.gguf_quant} embeddings, "
         f"mmproj {mmproj_type}",
         "recommended": asdict(choice),
+        "int8_compute": int8_compute(flags),
         "bnb_bf16_repack": config.bnb_bf16_repack,
         "max_actions": max_actions,
         "frames": config.frames if scored else 0,
@@ -512,6 +514,11 @@ def print_table(measured: dict[str, Any]) -> None:
     print(
         f"recommended on this CPU: {choice['backend']}, GGUF tower {choice['mmproj_type']} "
         f"(timed here: {meta['gguf']}): {choice['why']}"
+    )
+    compute = meta["int8_compute"]
+    print(
+        f"torch-int8 and torch-int8-openvino compute in {compute} on this CPU"
+        + ("" if compute == "bf16" else ", since it has no bf16 dot products")
     )
 
 

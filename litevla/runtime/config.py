@@ -18,12 +18,12 @@ Backend = Literal[
 ]
 BACKENDS: tuple[Backend, ...] = get_args(Backend)
 """``torch``/``torch-bf16``: transformers at fp32/bf16. ``torch-int8``: int8 weights computed
-in bf16 (word embeddings at 4 bits). ``torch-int8-openvino``: the same, with the vision tower
-compiled by OpenVINO.
+in bf16, or in fp32 on a CPU without bf16 dot products (:func:`int8_compute`; word embeddings
+at 4 bits). ``torch-int8-openvino``: the same, with the vision tower compiled by OpenVINO.
 ``bnb-hybrid``: bitsandbytes NF4 backbone with the connector and lm_head in FP32 (the paper's
 hybrid). ``bnb-nf4``: every linear in NF4. ``gguf``: llama-cpp-python, no torch."""
 PARTS = ("word embeddings", "vision tower", "connector", "decoder layers", "lm_head")
-_INT8 = "int8 weights, bf16 compute"
+_INT8 = "int8 weights, bf16 or fp32 compute"
 PRECISION_BY_PART: dict[Backend, tuple[str, ...]] = {
     "torch": ("fp32",) * 5,
     "torch-bf16": ("bf16",) * 5,
@@ -38,8 +38,9 @@ the connector and lm_head at FP32; that bitsandbytes never quantizes an ``nn.Emb
 the word embeddings at FP32 in both bnb rows too, a large share of a small model's bytes. In
 every torch row the tower's patch convolution, position table and norms stay at the model's
 float precision; OpenVINO computes the int8 tower at bf16 where the CPU has it, else fp32. The
-GGUF tower's precision is chosen by :func:`recommended_backend`; ``gguf`` keeps lm_head at F32
-unless exported full. Tests check the torch rows against the loaded modules."""
+int8 rows' compute precision is chosen by :func:`int8_compute`, the GGUF tower's by
+:func:`recommended_backend`; ``gguf`` keeps lm_head at F32 unless exported full. Tests check
+the torch rows against the loaded modules."""
 
 
 BF16_FLAGS = ("avx512_bf16", "amx_bf16")
@@ -49,6 +50,18 @@ BF16_FLAGS = ("avx512_bf16", "amx_bf16")
 def bf16_flags(flags: str) -> list[str]:
     """Which of :data:`BF16_FLAGS` a CPU with matmul ``flags`` has (none: bf16 is emulated)."""
     return sorted(set(flags.split()) & set(BF16_FLAGS))
+
+
+Int8Compute = Literal["auto", "bf16", "fp32"]
+
+
+def int8_compute(flags: str, choice: Int8Compute = "auto") -> Literal["bf16", "fp32"]:
+    """The float precision the int8 backends compute in on a CPU with matmul ``flags``:
+    ``choice``, or for ``auto`` bf16 where the CPU has bf16 dot products and fp32 elsewhere,
+    where emulated bf16 runs at a quarter of fp32's speed."""
+    if choice != "auto":
+        return choice
+    return "bf16" if bf16_flags(flags) else "fp32"
 
 
 @dataclass(frozen=True)
@@ -99,6 +112,9 @@ class PolicyConfig:
     its ``policy.json`` (the grammar's longest plan where it has none). 1 keeps an untrained
     model's answer to one action's tokens."""
     limits: SafetyLimits = field(default_factory=SafetyLimits)
+    int8_compute: Int8Compute = "auto"
+    """What ``torch-int8`` and ``torch-int8-openvino`` compute in (:func:`int8_compute`);
+    ``auto`` follows the CPU's flags."""
     bnb_bf16_repack: bool = False
     """Let bitsandbytes repack 4-bit weights and compute in bf16 on AVX512-BF16 CPUs (faster
     there, whatever the compute dtype says); False keeps a true FP32-compute path."""

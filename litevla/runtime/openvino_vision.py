@@ -6,7 +6,7 @@ bf16 (docs/backends.md has the figures). Only the tower moves: the connector and
 model stay torch, since decoding needs transformers' KV cache and the grammar's step function.
 
 The tower is converted from the int8 model itself (:func:`~litevla.runtime.torch_backend.
-load_bf16`), so OpenVINO computes what ``torch-int8`` computes: it recognises an int8 weight
+load_reduced`), so OpenVINO computes what ``torch-int8`` computes: it recognises an int8 weight
 multiplied by its scale before a matmul and keeps the weight at 8 bits inside its kernels. The
 conversion takes seconds, so it runs at load and nothing is cached on disk.
 """

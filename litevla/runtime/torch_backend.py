@@ -1,4 +1,4 @@
-"""The transformers backends: fp32, bf16, int8 weights in bf16 and the bitsandbytes NF4 variants.
+"""The transformers backends: fp32, bf16, int8 weights and the bitsandbytes NF4 variants.
 
 One query is preprocess (processor), prefill (vision tower + connector, then the prompt through
 the language model, with the KV cache kept) and decode (constrained greedy, one forward pass
@@ -16,10 +16,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from litevla.hardware import cpu_flags
 from litevla.model.loading import model_folder, read_tensors
 from litevla.model.prompt import END_OF_UTTERANCE, action_question, generation_prompt, strip_answer
 from litevla.policy import Prediction, prediction_from_text
-from litevla.runtime.config import PolicyConfig
+from litevla.runtime.config import PolicyConfig, int8_compute
 from litevla.runtime.constrained import TokenTrie, greedy_decode
 
 
@@ -34,8 +35,12 @@ def load_backend(config: PolicyConfig) -> tuple[Any, Any]:
         model, processor = load_bnb(config.checkpoint, mode, config.bnb_bf16_repack)
     elif config.backend == "torch":
         model, processor = load_model(config.checkpoint)
+    elif config.backend == "torch-bf16":
+        model, processor = load_reduced(config.checkpoint, torch.bfloat16)
     else:
-        model, processor = load_bf16(config.checkpoint, config.backend.startswith("torch-int8"))
+        compute = int8_compute(cpu_flags(), config.int8_compute)
+        dtype = torch.bfloat16 if compute == "bf16" else torch.float32
+        model, processor = load_reduced(config.checkpoint, dtype, int8=True)
     if config.image_side_px:
         set_image_side(model, processor, config.image_side_px)
     if config.backend == "torch-int8-openvino":
@@ -93,12 +98,13 @@ class Int4Embedding(torch.nn.Module):
 
 class Int8Linear(torch.nn.Module):
     """A frozen linear layer with int8 weights (one scale per output row) that computes in its
-    input's dtype (bf16 here): the weights are quantized, the activations are not.
+    input's dtype (bf16, or fp32 on a CPU without bf16): the weights are quantized, the
+    activations are not.
 
     Dynamic int8 (``torch.ao``'s ``quantize_dynamic``) also rounds every activation to 8 bits
     with one scale per tensor, which the activation outliers of a real language model do not
     survive (docs/backends.md). Many rows at once (the image's patches, the prompt) run one
-    bf16 matmul on the integer weights and scale its output, nearly as fast as bf16 weights; a
+    matmul on the integer weights and scale its output, nearly as fast as float weights; a
     few rows (decoding) run torch's int8-weight kernel, which reads a quarter of fp32's bytes.
     """
 
@@ -134,18 +140,18 @@ class Int8Linear(torch.nn.Module):
         return out.reshape(*x.shape[:-1], -1)
 
 
-def load_bf16(checkpoint: str | Path, int8: bool = False) -> tuple[Any, Any]:
-    """``(model, processor)`` of ``torch-bf16``, or with ``int8`` of ``torch-int8``: every
-    ``nn.Linear`` (lm_head too) an :class:`Int8Linear` and the word embeddings an
-    :class:`Int4Embedding`, quantized from the checkpoint's weights rounded to bf16; every
-    other tensor bf16.
+def load_reduced(checkpoint: str | Path, dtype: torch.dtype, int8: bool = False) -> tuple[Any, Any]:
+    """``(model, processor)`` of ``torch-bf16`` (``dtype`` bf16), or with ``int8`` of
+    ``torch-int8``: every ``nn.Linear`` (lm_head too) an :class:`Int8Linear` and the word
+    embeddings an :class:`Int4Embedding`, quantized from the checkpoint's weights rounded to
+    ``dtype``, which every other tensor keeps and every layer computes in.
 
     The model is built without weights and each tensor is converted as it is read
     (:func:`~litevla.model.loading.read_tensors`), so loading never holds the fp32 weights,
     nor the file's pages: its peak is about the loaded model's size, not fp32's plus it. The
     word embeddings only look up the prompt's few tokens, yet at 16 bits (or 8) they would
     keep SmolVLM-256M above a quarter of fp32's bytes. The vision tower's position table,
-    convolution and norms stay bf16: every image token reads them, and they are small.
+    convolution and norms stay at ``dtype``: every image token reads them, and they are small.
     """
     from accelerate import init_empty_weights
     from transformers import AutoConfig, AutoProcessor, Idefics3ForConditionalGeneration
@@ -154,7 +160,7 @@ def load_bf16(checkpoint: str | Path, int8: bool = False) -> tuple[Any, Any]:
     processor = AutoProcessor.from_pretrained(folder)
     with init_empty_weights(include_buffers=False):
         model = Idefics3ForConditionalGeneration._from_config(
-            AutoConfig.from_pretrained(folder), dtype=torch.bfloat16
+            AutoConfig.from_pretrained(folder), dtype=dtype
         )
     embedding = model.get_input_embeddings()
     linears = {n: m for n, m in model.named_modules() if isinstance(m, torch.nn.Linear)}
@@ -166,7 +172,7 @@ def load_bf16(checkpoint: str | Path, int8: bool = False) -> tuple[Any, Any]:
             module = model.get_submodule(owner)
         except AttributeError as error:
             raise ValueError(f"{folder}: tensor {name} belongs to no module") from error
-        value = tensor.to(torch.bfloat16) if tensor.is_floating_point() else tensor
+        value = tensor.to(dtype) if tensor.is_floating_point() else tensor
         if int8 and owner in linears:
             pending.setdefault(owner, {})[leaf] = value
             if len(pending[owner]) == (2 if linears[owner].bias is not None else 1):

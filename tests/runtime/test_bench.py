@@ -109,6 +109,16 @@ def test_the_backend_and_the_gguf_tower_are_chosen_by_the_cpus_bf16_support():
         assert "no bf16 dot products" in choice.why
 
 
+def test_the_int8_backends_compute_in_bf16_only_where_the_cpu_has_bf16_dot_products():
+    from litevla.runtime.config import int8_compute
+
+    assert int8_compute("avx2 avx512f avx512_vnni avx512_bf16") == "bf16"
+    assert int8_compute("avx2 amx_bf16 amx_int8") == "bf16"
+    for flags in ("avx2", "avx2 avx512f avx512_vnni", "unknown", ""):
+        assert int8_compute(flags) == "fp32", flags
+    assert int8_compute("avx2", "bf16") == "bf16"  # asked for by hand, to measure the emulation
+
+
 def _run(totals, weight_bytes=1000, peak=100.0, answers=("forward_0.2_0.5s",)):
     timings = [dict.fromkeys(("preprocess", "vision", "prefill", "decode"), t / 4) for t in totals]
     return {

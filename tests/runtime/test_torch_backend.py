@@ -11,7 +11,7 @@ from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question
 from litevla.runtime import PolicyConfig, load_policy
 from litevla.runtime.openvino_vision import OpenVINOVisionTower
 from litevla.runtime.quantize import quantize, saved_mode, weight_bytes
-from litevla.runtime.torch_backend import Int4Embedding, Int8Linear
+from litevla.runtime.torch_backend import Int4Embedding, Int8Linear, load_backend
 from litevla.training.train import generate_answers
 
 from ..overfit import SCENES, assert_max_actions_hold, rambling_base, scene
@@ -144,19 +144,23 @@ def test_int8_quantizes_a_long_table_in_blocks_as_it_would_whole():
     assert torch.equal(table.codes[4096:], Int4Embedding(weight[4096:]).codes)
 
 
-@pytest.mark.parametrize("int8", [False, True])
-def test_bf16_loads_tensor_by_tensor_to_what_converting_the_whole_model_gives(tiny_policy, int8):
+@pytest.mark.parametrize(
+    ("dtype", "int8"), [("bfloat16", False), ("bfloat16", True), ("float32", True)]
+)
+def test_reduced_loads_tensor_by_tensor_to_what_converting_the_whole_model_gives(
+    tiny_policy, dtype, int8
+):
     from litevla.model.loading import load_model
-    from litevla.runtime.torch_backend import load_bf16
+    from litevla.runtime.torch_backend import load_reduced
 
-    reference = load_model(tiny_policy, "bfloat16")[0]
+    reference = load_model(tiny_policy, dtype)[0]
     for name, module in list(reference.named_modules()):
         if int8 and isinstance(module, torch.nn.Linear):
             parent, _, child = name.rpartition(".")
             setattr(reference.get_submodule(parent), child, Int8Linear(module.weight, module.bias))
     if int8:
         reference.set_input_embeddings(Int4Embedding(reference.get_input_embeddings().weight))
-    loaded = load_bf16(tiny_policy, int8)[0]
+    loaded = load_reduced(tiny_policy, getattr(torch, dtype), int8)[0]
     expected, found = dict(reference.named_buffers()), dict(loaded.named_buffers())
     expected |= dict(reference.named_parameters())
     found |= dict(loaded.named_parameters())
@@ -167,14 +171,14 @@ def test_bf16_loads_tensor_by_tensor_to_what_converting_the_whole_model_gives(ti
 
 def test_int8_quantizes_a_head_tied_to_the_word_embeddings_from_them(tiny_policy, tmp_path):
     from litevla.model.loading import load_model
-    from litevla.runtime.torch_backend import load_bf16
+    from litevla.runtime.torch_backend import load_reduced
 
     model, processor = load_model(tiny_policy)
     model.config.tie_word_embeddings = True
     model.lm_head.weight = model.get_input_embeddings().weight
     model.save_pretrained(tmp_path / "tied")
     processor.save_pretrained(tmp_path / "tied")
-    loaded = load_bf16(tmp_path / "tied", int8=True)[0]
+    loaded = load_reduced(tmp_path / "tied", torch.bfloat16, int8=True)[0]
     expected = Int8Linear(model.get_input_embeddings().weight.to(torch.bfloat16))
     assert torch.equal(loaded.lm_head.weight, expected.weight)
     assert torch.equal(loaded.lm_head.scale, expected.scale)
@@ -185,7 +189,7 @@ def test_int8_refuses_a_checkpoint_missing_a_tensor_naming_it(tiny_policy, tmp_p
 
     from safetensors.torch import load_file, save_file
 
-    from litevla.runtime.torch_backend import load_bf16
+    from litevla.runtime.torch_backend import load_reduced
 
     broken = tmp_path / "broken"
     shutil.copytree(tiny_policy, broken)
@@ -194,7 +198,7 @@ def test_int8_refuses_a_checkpoint_missing_a_tensor_naming_it(tiny_policy, tmp_p
     del tensors[gone]
     save_file(tensors, broken / "model.safetensors", metadata={"format": "pt"})
     with pytest.raises(ValueError, match=rf"lacks the tensors {gone}"):
-        load_bf16(broken, int8=True)
+        load_reduced(broken, torch.bfloat16, int8=True)
 
 
 def test_openvino_tower_computes_what_the_int8_tower_does_and_keeps_its_size(tiny_policy):
@@ -206,9 +210,10 @@ def test_openvino_tower_computes_what_the_int8_tower_does_and_keeps_its_size(tin
     assert isinstance(tower, OpenVINOVisionTower) and not list(tower.parameters())
     side = int8.model.config.vision_config.image_size
     pixels = torch.rand(2, 3, side, side, generator=torch.Generator().manual_seed(0)) * 2 - 1
+    pixels = pixels.to(int8.model.dtype)  # bf16, or fp32 on a CPU without bf16
     with torch.inference_mode():
-        reference = int8.model.model.vision_model(pixel_values=pixels.bfloat16())
-        out = tower(pixels.bfloat16()).last_hidden_state.float()
+        reference = int8.model.model.vision_model(pixel_values=pixels)
+        out = tower(pixels).last_hidden_state.float()
     reference = reference.last_hidden_state.float()
     assert out.shape == reference.shape
     assert float((out - reference).norm() / reference.norm()) < 0.02  # bf16 rounding apart
@@ -225,6 +230,15 @@ def test_openvino_backend_without_openvino_says_what_to_install(tiny_policy, mon
         load_policy(PolicyConfig(backend="torch-int8-openvino", checkpoint=tiny_policy))
 
 
+@pytest.mark.parametrize(("compute", "dtype"), [("fp32", "float32"), ("bf16", "bfloat16")])
+def test_int8_computes_in_the_precision_its_config_chooses(tiny_policy, compute, dtype):
+    model = load_backend(
+        PolicyConfig(backend="torch-int8", checkpoint=tiny_policy, int8_compute=compute)
+    )[0]
+    assert model.model.text_model.norm.weight.dtype == getattr(torch, dtype)
+    assert model.lm_head.scale.dtype == getattr(torch, dtype)
+
+
 def test_unknown_backend_is_named():
     with pytest.raises(ValueError, match=r"backend must be one of torch, .*not 'onnx'"):
         PolicyConfig(backend="onnx")
@@ -236,7 +250,7 @@ def test_each_backends_stated_precision_by_part_is_what_loads(tiny_policy):
     from litevla.model.loading import load_model
     from litevla.runtime.config import PARTS, PRECISION_BY_PART
     from litevla.runtime.quantize import load_bnb
-    from litevla.runtime.torch_backend import load_bf16
+    from litevla.runtime.torch_backend import load_reduced
 
     def parts(model):
         inner = model.model
@@ -255,13 +269,13 @@ def test_each_backends_stated_precision_by_part_is_what_loads(tiny_policy):
         if kind == "Int4Embedding":
             return "4-bit"
         if kind == "Int8Linear":
-            return "int8 weights, bf16 compute"
+            return "int8 weights, bf16 or fp32 compute"
         return {torch.float32: "fp32", torch.bfloat16: "bf16"}[module.weight.dtype]
 
     loaded = {
         "torch": load_model(tiny_policy, "float32")[0],
-        "torch-bf16": load_bf16(tiny_policy)[0],
-        "torch-int8": load_bf16(tiny_policy, int8=True)[0],
+        "torch-bf16": load_reduced(tiny_policy, torch.bfloat16)[0],
+        "torch-int8": load_reduced(tiny_policy, torch.float32, int8=True)[0],
         "bnb-hybrid": load_bnb(tiny_policy, "hybrid")[0],
         "bnb-nf4": load_bnb(tiny_policy, "nf4")[0],
     }
