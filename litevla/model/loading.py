@@ -81,9 +81,9 @@ SAFETENSORS_DTYPES = {
 }
 
 
-def read_tensors(folder: Path) -> Iterator[tuple[str, Any]]:
+def read_tensors(folder: Path, without: str = "") -> Iterator[tuple[str, Any]]:
     """Every tensor a ``save_pretrained`` folder holds (one file or an index of shards), one at
-    a time, each read into memory of its own.
+    a time, each read into memory of its own, except those of the module named ``without``.
 
     ``safetensors`` maps the file, and every page it touches counts in the process's resident
     set while the map lives, so a model loaded through it peaks at its weights plus the whole
@@ -98,12 +98,15 @@ def read_tensors(folder: Path) -> Iterator[tuple[str, Any]]:
         if index.exists()
         else ["model.safetensors"]
     )
+    skipped = without and without + "."
     for file in files:
         with (folder / file).open("rb") as stream:
             header_size = int.from_bytes(stream.read(8), "little")
             header = json.loads(stream.read(header_size))
             header.pop("__metadata__", None)
             for name, entry in sorted(header.items(), key=lambda item: item[1]["data_offsets"]):
+                if skipped and name.startswith(skipped):
+                    continue
                 dtype = getattr(torch, SAFETENSORS_DTYPES[entry["dtype"]])
                 begin, end = entry["data_offsets"]
                 if begin == end:
@@ -113,7 +116,10 @@ def read_tensors(folder: Path) -> Iterator[tuple[str, Any]]:
                 stream.seek(8 + header_size + begin)
                 if stream.readinto(data) != len(data):
                     raise ValueError(f"{folder / file} ends inside tensor {name}")
-                yield name, torch.frombuffer(data, dtype=dtype).reshape(entry["shape"])
+                tensor = torch.frombuffer(data, dtype=dtype).reshape(entry["shape"])
+                del data  # the tensor holds it, and the caller may drop the tensor
+                yield name, tensor
+                del tensor
 
 
 def saved_image_side(folder: Path) -> int:

@@ -205,7 +205,8 @@ def _at_size(checkpoint: Path, side: int, target: Path) -> Path:
 
 
 def _prepare(checkpoint: Path, backends: list[str], work: Path, export: Any) -> dict[str, Path]:
-    """Folder each backend loads: NF4 variants and the GGUF export, remade when stale."""
+    """Folder each backend loads: NF4 variants and the GGUF export, remade when stale (and
+    the OpenVINO tower converted into its cache)."""
     folders = {backend: checkpoint for backend in backends}
     for backend in backends:
         if backend.startswith("bnb-"):
@@ -224,6 +225,10 @@ def _prepare(checkpoint: Path, backends: list[str], work: Path, export: Any) -> 
                 print(f"exporting {checkpoint} -> GGUF {export.quant}", flush=True)
                 export_gguf(checkpoint, target, export)
             folders[backend] = target
+        if backend == "torch-int8-openvino":  # converted here, so no timed child converts
+            from litevla.runtime.openvino_vision import converted_tower
+
+            converted_tower(checkpoint, int8_compute(cpu_flags()))
     return folders
 
 

@@ -52,10 +52,11 @@ def bf16_flags(flags: str) -> list[str]:
     return sorted(set(flags.split()) & set(BF16_FLAGS))
 
 
+FloatCompute = Literal["bf16", "fp32"]
 Int8Compute = Literal["auto", "bf16", "fp32"]
 
 
-def int8_compute(flags: str, choice: Int8Compute = "auto") -> Literal["bf16", "fp32"]:
+def int8_compute(flags: str, choice: Int8Compute = "auto") -> FloatCompute:
     """The float precision the int8 backends compute in on a CPU with matmul ``flags``:
     ``choice``, or for ``auto`` bf16 where the CPU has bf16 dot products and fp32 elsewhere,
     where emulated bf16 runs at a quarter of fp32's speed."""

@@ -37,26 +37,42 @@ def load_backend(config: PolicyConfig) -> tuple[Any, Any]:
         model, processor = load_model(config.checkpoint)
     elif config.backend == "torch-bf16":
         model, processor = load_reduced(config.checkpoint, torch.bfloat16)
-    else:
+    elif config.backend == "torch-int8":
         compute = int8_compute(cpu_flags(), config.int8_compute)
         dtype = torch.bfloat16 if compute == "bf16" else torch.float32
         model, processor = load_reduced(config.checkpoint, dtype, int8=True)
+    else:
+        from litevla.runtime.openvino_vision import load_with_openvino_tower
+
+        return load_with_openvino_tower(
+            config.checkpoint,
+            int8_compute(cpu_flags(), config.int8_compute),
+            config.image_side_px,
+            config.threads or torch.get_num_threads(),
+        )
     if config.image_side_px:
         set_image_side(model, processor, config.image_side_px)
-    if config.backend == "torch-int8-openvino":
-        from litevla.runtime.openvino_vision import compile_vision_tower
-
-        model = compile_vision_tower(model, config.threads or torch.get_num_threads())
     return model, processor
 
 
 def _by_rows(
-    weight: torch.Tensor, quantize: Callable[[torch.Tensor], tuple[torch.Tensor, ...]]
+    weight: torch.Tensor,
+    quantize: Callable[[torch.Tensor], tuple[torch.Tensor, ...]],
+    dtype: torch.dtype,
 ) -> tuple[torch.Tensor, ...]:
-    """``quantize`` (a function of whole rows) on blocks of ``weight``'s rows, joined: the
-    float copies it makes stay the size of a block, not of a 49 280-row table."""
-    blocks = [quantize(block) for block in weight.split(4096)]
-    return tuple(torch.cat(parts) for parts in zip(*blocks, strict=True))
+    """``quantize`` (a function of whole rows) on blocks of ``weight``'s rows, each first
+    rounded to ``dtype``, written into outputs allocated once: the float copies it makes stay
+    the size of a block, not of a 49 280-row table, and free as one piece."""
+    blocks = weight.split(4096)
+    first = quantize(blocks[0].to(dtype))
+    outputs = tuple(part.new_empty((weight.shape[0], *part.shape[1:])) for part in first)
+    start = 0
+    for index, block in enumerate(blocks):
+        parts = first if index == 0 else quantize(block.to(dtype))
+        for output, part in zip(outputs, parts, strict=True):
+            output[start : start + len(block)] = part
+        start += len(block)
+    return outputs
 
 
 class Int4Embedding(torch.nn.Module):
@@ -68,17 +84,18 @@ class Int4Embedding(torch.nn.Module):
 
     GROUP = 32
 
-    def __init__(self, weight: torch.Tensor) -> None:
+    def __init__(self, weight: torch.Tensor, dtype: torch.dtype | None = None) -> None:
+        """``weight`` rounded to ``dtype`` (its own by default), which lookups return."""
         super().__init__()
         width = weight.shape[1]
         if width % self.GROUP:
             raise ValueError(f"embedding width {width} is not a multiple of {self.GROUP}")
-        codes, scale, low = _by_rows(weight, self._quantize)
+        self.dtype = dtype or weight.dtype
+        codes, scale, low = _by_rows(weight, self._quantize, self.dtype)
         self.register_buffer("codes", codes)
         self.register_buffer("scale", scale)
         self.register_buffer("low", low)
         self.width = width
-        self.dtype = weight.dtype
 
     @classmethod
     def _quantize(cls, rows: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -111,12 +128,20 @@ class Int8Linear(torch.nn.Module):
     FEW_ROWS = 16
     """Up to this many rows use the int8-weight kernel (faster than dequantizing there)."""
 
-    def __init__(self, weight: torch.Tensor, bias: torch.Tensor | None = None) -> None:
+    def __init__(
+        self,
+        weight: torch.Tensor,
+        bias: torch.Tensor | None = None,
+        dtype: torch.dtype | None = None,
+    ) -> None:
+        """``weight`` and ``bias`` rounded to ``dtype`` (the weight's own by default), the
+        precision of the scales, the bias and the compute."""
         super().__init__()
-        codes, scale = _by_rows(weight, self._quantize)
+        dtype = dtype or weight.dtype
+        codes, scale = _by_rows(weight, self._quantize, dtype)
         self.register_buffer("weight", codes)
         self.register_buffer("scale", scale)
-        self.register_buffer("bias", None if bias is None else bias.detach().clone())
+        self.register_buffer("bias", None if bias is None else bias.detach().to(dtype, copy=True))
         # torch's kernel crashed the process on rows of 100 and 104 values (not on 96 or 112)
         self.kernel = weight.shape[1] % 32 == 0
 
@@ -140,63 +165,67 @@ class Int8Linear(torch.nn.Module):
         return out.reshape(*x.shape[:-1], -1)
 
 
-def load_reduced(checkpoint: str | Path, dtype: torch.dtype, int8: bool = False) -> tuple[Any, Any]:
+def load_reduced(
+    checkpoint: str | Path, dtype: torch.dtype, int8: bool = False, without: str = ""
+) -> tuple[Any, Any]:
     """``(model, processor)`` of ``torch-bf16`` (``dtype`` bf16), or with ``int8`` of
     ``torch-int8``: every ``nn.Linear`` (lm_head too) an :class:`Int8Linear` and the word
     embeddings an :class:`Int4Embedding`, quantized from the checkpoint's weights rounded to
-    ``dtype``, which every other tensor keeps and every layer computes in.
+    ``dtype``, which every other tensor keeps and every layer computes in. The module named
+    ``without`` is left without weights, for the caller to replace (the OpenVINO tower).
 
     The model is built without weights and each tensor is converted as it is read
-    (:func:`~litevla.model.loading.read_tensors`), so loading never holds the fp32 weights,
-    nor the file's pages: its peak is about the loaded model's size, not fp32's plus it. The
-    word embeddings only look up the prompt's few tokens, yet at 16 bits (or 8) they would
-    keep SmolVLM-256M above a quarter of fp32's bytes. The vision tower's position table,
-    convolution and norms stay at ``dtype``: every image token reads them, and they are small.
+    (:func:`~litevla.model.loading.read_tensors`) and dropped before the next is read, so
+    loading never holds the fp32 weights, nor the file's pages, nor a float copy of a layer it
+    quantizes: its peak is the loaded model and one fp32 tensor. The word embeddings only look
+    up the prompt's few tokens, yet at 16 bits (or 8) they would keep SmolVLM-256M above a
+    quarter of fp32's bytes. The vision tower's position table, convolution and norms stay at
+    ``dtype``: every image token reads them, and they are small.
     """
     from accelerate import init_empty_weights
     from transformers import AutoConfig, AutoProcessor, Idefics3ForConditionalGeneration
 
     folder = model_folder(checkpoint)
     processor = AutoProcessor.from_pretrained(folder)
+    config = AutoConfig.from_pretrained(folder)
     with init_empty_weights(include_buffers=False):
-        model = Idefics3ForConditionalGeneration._from_config(
-            AutoConfig.from_pretrained(folder), dtype=dtype
-        )
+        model = Idefics3ForConditionalGeneration._from_config(config, dtype=dtype)
     embedding = model.get_input_embeddings()
     linears = {n: m for n, m in model.named_modules() if isinstance(m, torch.nn.Linear)}
+    tied_head = config.tie_word_embeddings and isinstance(model.lm_head, torch.nn.Linear)
+    skipped = without and without + "."
     pending: dict[str, dict[str, torch.Tensor]] = {}
-    word_embeddings = None
-    for name, tensor in read_tensors(folder):
+    for name, tensor in read_tensors(folder, without):
         owner, _, leaf = name.rpartition(".")
         try:
             module = model.get_submodule(owner)
         except AttributeError as error:
             raise ValueError(f"{folder}: tensor {name} belongs to no module") from error
-        value = tensor.to(dtype) if tensor.is_floating_point() else tensor
         if int8 and owner in linears:
-            pending.setdefault(owner, {})[leaf] = value
+            pending.setdefault(owner, {})[leaf] = tensor
             if len(pending[owner]) == (2 if linears[owner].bias is not None else 1):
                 parts = pending.pop(owner)
-                _replace(model, owner, Int8Linear(parts["weight"], parts.get("bias")))
+                layer = Int8Linear(parts["weight"], parts.get("bias"), dtype)
+                _replace(model, owner, layer)
         elif int8 and module is embedding:
-            word_embeddings = value
-            model.set_input_embeddings(Int4Embedding(value))
-        elif leaf in module._parameters:
-            module.register_parameter(leaf, torch.nn.Parameter(value, requires_grad=False))
+            model.set_input_embeddings(Int4Embedding(tensor, dtype))
+            if tied_head and model.lm_head.weight.is_meta:  # the head is these rows, saved once
+                _replace(model, "lm_head", Int8Linear(tensor, dtype=dtype))
         else:
-            module.register_buffer(leaf, value)
-    head = model.lm_head
-    if (
-        model.config.tie_word_embeddings
-        and isinstance(head, torch.nn.Linear)
-        and head.weight.is_meta
-    ):
-        # the head is the word embeddings, saved once
-        if int8:
-            _replace(model, "lm_head", Int8Linear(word_embeddings))
-        else:
-            head.weight = embedding.weight
-    missing = [n for n, t in [*model.named_parameters(), *model.named_buffers()] if t.is_meta]
+            value = tensor.to(dtype) if tensor.is_floating_point() else tensor
+            if leaf in module._parameters:
+                module.register_parameter(leaf, torch.nn.Parameter(value, requires_grad=False))
+            else:
+                module.register_buffer(leaf, value)
+        del tensor  # before the next one is read
+        release_freed_memory()  # else glibc keeps the freed copies of every layer mapped
+    if not int8 and tied_head and model.lm_head.weight.is_meta:
+        model.lm_head.weight = model.get_input_embeddings().weight
+    missing = [
+        n
+        for n, t in [*model.named_parameters(), *model.named_buffers()]
+        if t.is_meta and not (skipped and n.startswith(skipped))
+    ]
     if missing or pending:
         raise ValueError(f"{folder} lacks the tensors {', '.join(missing or list(pending))}")
     model.eval()

@@ -37,3 +37,6 @@ def test_read_tensors_gives_what_safetensors_loads_one_tensor_at_a_time(tiny_pol
     assert sorted(found) == sorted(expected)
     for name, tensor in expected.items():
         assert found[name].dtype == tensor.dtype and torch.equal(found[name], tensor), name
+    without_tower = dict(read_tensors(tiny_policy, without="model.vision_model"))
+    kept = [name for name in expected if not name.startswith("model.vision_model.")]
+    assert sorted(without_tower) == sorted(kept) and len(kept) < len(expected)

@@ -224,6 +224,44 @@ def test_openvino_tower_computes_what_the_int8_tower_does_and_keeps_its_size(tin
         tower(pixels[:1], patch_attention_mask=torch.zeros(1, 2, 2, dtype=torch.bool))
 
 
+def test_reduced_loading_leaves_the_module_it_is_told_to_without_weights(tiny_policy):
+    from litevla.runtime.torch_backend import load_reduced
+
+    model = load_reduced(tiny_policy, torch.bfloat16, int8=True, without="model.vision_model")[0]
+    tower = [t for n, t in model.named_parameters() if n.startswith("model.vision_model.")]
+    rest = [t for n, t in model.named_parameters() if not n.startswith("model.vision_model.")]
+    assert tower and all(t.is_meta for t in tower)
+    assert rest and not any(t.is_meta for t in rest)
+
+
+def test_openvino_tower_is_converted_once_per_checkpoint_in_a_child(
+    tiny_policy, tmp_path, monkeypatch
+):
+    import os
+    import shutil
+    import subprocess
+
+    from litevla.runtime import openvino_vision
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    checkpoint = tmp_path / "policy"
+    shutil.copytree(tiny_policy, checkpoint)
+    children = []
+    run = subprocess.run
+    monkeypatch.setattr(subprocess, "run", lambda *a, **k: children.append(a) or run(*a, **k))
+    folder = openvino_vision.converted_tower(checkpoint, "fp32")
+    assert len(children) == 1 and (folder / "tower.xml").exists()
+    assert openvino_vision.converted_tower(checkpoint, "fp32") == folder
+    assert len(children) == 1  # cached
+    weights = checkpoint / "model.safetensors"
+    os.utime(weights, ns=(weights.stat().st_atime_ns, weights.stat().st_mtime_ns + 1))
+    assert openvino_vision.converted_tower(checkpoint, "fp32") != folder  # retrained
+    (checkpoint / "model.safetensors").write_bytes(b"not a model")
+    with pytest.raises(RuntimeError, match=f"converting the vision tower of {checkpoint}"):
+        openvino_vision.converted_tower(checkpoint, "fp32")
+    assert not list((tmp_path / "cache" / "openvino").glob("*.partial"))
+
+
 def test_openvino_backend_without_openvino_says_what_to_install(tiny_policy, monkeypatch):
     monkeypatch.setitem(sys.modules, "openvino", None)
     with pytest.raises(ModuleNotFoundError, match=r"pip install 'litevla\[openvino\]'"):
