@@ -1,6 +1,7 @@
 """The figure, estimate and dataset experiments compute what their READMEs say."""
 
 import importlib
+import json
 from collections import Counter
 from pathlib import Path
 
@@ -70,6 +71,13 @@ def test_figure2_savings_are_shares_of_fp32():
     assert saved["torch"] == {"weights": 0.0, "peak_rss": 0.0}
     assert saved["bnb-nf4"]["weights"] == pytest.approx(0.75)
     assert saved["gguf"]["peak_rss"] == pytest.approx(0.75)
+
+
+def test_figure2_results_md_is_what_table1s_committed_results_give(tmp_path):
+    figure2 = load("figure2")
+    committed = json.loads(figure2.TABLE1_RESULTS.read_text())
+    out = figure2.render(committed, tmp_path / "RESULTS.md")
+    assert out.read_text() == (EXPERIMENTS / "figure2" / "RESULTS.md").read_text()
 
 
 def test_dataset_shares_follow_the_paper_counts():

@@ -1,8 +1,9 @@
 """Figure 2 re-drawn from measurements: memory of the FP32 model against its 4-bit variants.
 
 ``python -m experiments.figure2.run`` reads Table 1's results (run ``make reproduce-table1``
-first: SmolVLM-256M architecture, random weights, which do not change sizes) and writes
-``figure2.png`` and ``RESULTS.md`` here with the weight bytes and peak RSS of each variant.
+first: Table 1's model, SmolVLM-256M with SmolLM2-135M-Instruct's weights) and writes
+``figure2.png`` and ``RESULTS.md`` here with the weight bytes and peak RSS of each variant;
+a test checks that the committed ``RESULTS.md`` is what Table 1's committed results give.
 """
 
 from __future__ import annotations
@@ -50,11 +51,11 @@ def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
             axis.text(i + 0.2, p, f"{p:.0f}", ha="center", va="bottom", fontsize=8)
         axis.set_xticks(list(x), labels)
         axis.set_ylabel("MB")
-        axis.set_title("SmolVLM-256M architecture (random weights): FP32 vs 4-bit memory")
+        axis.set_title("SmolVLM-256M (SmolLM2-135M-Instruct's weights): FP32 vs 4-bit memory")
         axis.legend()
 
 
-def render(results: dict[str, Any]) -> Path:
+def render(results: dict[str, Any], out: Path = HERE / "RESULTS.md") -> Path:
     expected = yaml.safe_load((HERE / "expected.yaml").read_text())["memory_saving"]
     rows = {row["backend"]: row for row in results["latency"]["rows"]}
     saved = savings(rows)
@@ -91,7 +92,6 @@ def render(results: dict[str, Any]) -> Path:
         )
         + ".",
     ]
-    out = HERE / "RESULTS.md"
     out.write_text("\n".join(lines) + "\n")
     return out
 
