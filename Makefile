@@ -68,9 +68,10 @@ demo: setup
 	$(VENV)/bin/litevla demo
 
 # Everything on Kilted (.venv), then the ROS tests again on Jazzy.
+# Each run lists its slowest tests: the suite should stay well under 30 min on 2 cores.
 test: lint setup-jazzy
-	ROS_DISTRO=kilted $(PY) -m pytest
-	ROS_DISTRO=jazzy $(PY_JAZZY) -m pytest tests/ros
+	ROS_DISTRO=kilted $(PY) -m pytest --durations=15
+	ROS_DISTRO=jazzy $(PY_JAZZY) -m pytest --durations=5 tests/ros
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -3,8 +3,13 @@ system ROS 2 (here: the PyPI wheels of the ``ros`` extra), runs ``litevla-infer`
 policy against the sim bridge (which runs from this venv, as a second machine would).
 
 It needs this venv's torch only to export the GGUF, so it runs in the main venv, on Kilted.
+llama-cpp-python comes from the wheel this venv was installed from where there is one (`make
+setup` builds it from the same source distribution, for this CPU): building it again from
+source took about 7 minutes of the suite's time on 2 cores and tested nothing the set-up had
+not.
 """
 
+import importlib.metadata
 import json
 import os
 import shutil
@@ -12,6 +17,7 @@ import subprocess
 import sys
 import time
 import tomllib
+import urllib.parse
 from pathlib import Path
 
 import pytest
@@ -37,6 +43,16 @@ def robot_environment(base: dict[str, str]) -> dict[str, str]:
     return {name: value for name, value in base.items() if name not in INHERITED}
 
 
+def built_llama_cpp_wheels() -> list[str]:
+    """pip's ``--find-links`` to the folder of the llama-cpp-python wheel this venv installed,
+    if it was installed from a wheel file that is still there."""
+    direct_url = importlib.metadata.distribution("llama-cpp-python").read_text("direct_url.json")
+    url = json.loads(direct_url or "{}").get("url", "")
+    wheel = Path(urllib.parse.urlparse(url).path)
+    found = url.startswith("file:") and wheel.is_file()
+    return ["--find-links", str(wheel.parent)] if found else []
+
+
 def run(command: list, env: dict[str, str]) -> str:
     """``command`` outside the repository (``python -c`` would import the repo's copy first)."""
     result = subprocess.run(
@@ -59,7 +75,7 @@ def robot(tmp_path_factory) -> Path:
     began = time.monotonic()
     run([sys.executable, "-m", "venv", root / "venv"], env)
     pip = [root / "venv/bin/python", "-m", "pip", "install", "--quiet", "--progress-bar", "off"]
-    run([*pip, f"{source}[edge]"], env)
+    run([*pip, *built_llama_cpp_wheels(), f"{source}[edge]"], env)
     run([*pip, *PYPROJECT["project"]["optional-dependencies"]["ros"]], env)
     print(f"robot venv installed in {time.monotonic() - began:.0f} s")
     return root / "venv/bin"
