@@ -31,6 +31,7 @@ from typing import Any
 import torch
 from transformers.modeling_outputs import BaseModelOutputWithPooling
 
+from litevla.runtime import torch_backend
 from litevla.runtime.config import FloatCompute
 
 TOWER = "model.vision_model"
@@ -67,20 +68,15 @@ class _Traced(torch.nn.Module):
         return self.tower.post_layernorm(hidden).float()
 
 
-def _dtype(precision: FloatCompute) -> torch.dtype:
-    return torch.bfloat16 if precision == "bf16" else torch.float32
-
-
 def convert(checkpoint: Path, side: int, precision: FloatCompute, out: Path) -> Path:
     """Write the int8 tower of ``checkpoint`` at ``side`` px, computing in ``precision``, as an
     OpenVINO model (``tower.xml``, ``tower.bin``) and its ``tower.json`` to ``out``."""
     from litevla.model.loading import set_image_side
     from litevla.runtime.quantize import weight_bytes
-    from litevla.runtime.torch_backend import load_reduced
 
     ov = _openvino()
-    dtype = _dtype(precision)
-    model, processor = load_reduced(checkpoint, dtype, int8=True)
+    dtype = torch_backend.compute_dtype(precision)
+    model, processor = torch_backend.load_reduced(checkpoint, dtype, int8=True)
     if side != model.config.vision_config.image_size:
         set_image_side(model, processor, side)
     tower = model.model.vision_model
@@ -110,7 +106,6 @@ def converted_tower(checkpoint: Path, precision: FloatCompute, side: int = 0) ->
     """
     from litevla import cache
     from litevla.model.loading import model_folder
-    from litevla.runtime import torch_backend
 
     ov = _openvino()
     checkpoint = model_folder(checkpoint)
@@ -164,7 +159,7 @@ class OpenVINOVisionTower(torch.nn.Module):
             },
         )
         self.request = compiled.create_infer_request()
-        self.side, self.dtype = meta["side"], _dtype(meta["precision"])
+        self.side, self.dtype = meta["side"], torch_backend.compute_dtype(meta["precision"])
         self.weight_bytes = meta["weight_bytes"]
 
     def forward(
@@ -193,10 +188,9 @@ def load_with_openvino_tower(
     """``(model, processor)`` of ``torch-int8`` at ``precision`` with the tower compiled by
     OpenVINO for ``side`` px (0: the checkpoint's size); the torch tower is never loaded."""
     from litevla.model.loading import set_image_side
-    from litevla.runtime.torch_backend import load_reduced
 
     tower = OpenVINOVisionTower(converted_tower(checkpoint, precision, side), threads)
-    model, processor = load_reduced(checkpoint, _dtype(precision), int8=True, without=TOWER)
+    model, processor = torch_backend.load_reduced(checkpoint, tower.dtype, int8=True, without=TOWER)
     if tower.side != model.config.vision_config.image_size:
         set_image_side(model, processor, tower.side)  # the tower is empty: only sizes change
     model.model.vision_model = tower

@@ -20,7 +20,7 @@ from litevla.hardware import cpu_flags
 from litevla.model.loading import model_folder, read_tensors
 from litevla.model.prompt import END_OF_UTTERANCE, action_question, generation_prompt, strip_answer
 from litevla.policy import Prediction, prediction_from_text
-from litevla.runtime.config import PolicyConfig, int8_compute
+from litevla.runtime.config import FloatCompute, PolicyConfig, int8_compute
 from litevla.runtime.constrained import TokenTrie, greedy_decode
 
 
@@ -37,22 +37,24 @@ def load_backend(config: PolicyConfig) -> tuple[Any, Any]:
         model, processor = load_model(config.checkpoint)
     elif config.backend == "torch-bf16":
         model, processor = load_reduced(config.checkpoint, torch.bfloat16)
-    elif config.backend == "torch-int8":
-        compute = int8_compute(cpu_flags(), config.int8_compute)
-        dtype = torch.bfloat16 if compute == "bf16" else torch.float32
-        model, processor = load_reduced(config.checkpoint, dtype, int8=True)
     else:
-        from litevla.runtime.openvino_vision import load_with_openvino_tower
+        compute = int8_compute(cpu_flags(), config.int8_compute)
+        if config.backend == "torch-int8-openvino":
+            from litevla.runtime.openvino_vision import load_with_openvino_tower
 
-        return load_with_openvino_tower(
-            config.checkpoint,
-            int8_compute(cpu_flags(), config.int8_compute),
-            config.image_side_px,
-            config.threads or torch.get_num_threads(),
-        )
+            threads = config.threads or torch.get_num_threads()
+            return load_with_openvino_tower(
+                config.checkpoint, compute, config.image_side_px, threads
+            )
+        model, processor = load_reduced(config.checkpoint, compute_dtype(compute), int8=True)
     if config.image_side_px:
         set_image_side(model, processor, config.image_side_px)
     return model, processor
+
+
+def compute_dtype(precision: FloatCompute) -> torch.dtype:
+    """The torch dtype that computes in ``precision``."""
+    return torch.bfloat16 if precision == "bf16" else torch.float32
 
 
 def _by_rows(
