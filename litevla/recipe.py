@@ -47,7 +47,7 @@ MADE_FROM = "made_from.json"
 STARTED_FROM = "started_from.json"
 """The inputs a resumable build was started from, while it is not complete."""
 
-EpisodeSource = Literal["arenas", "suite"]
+EpisodeSource = Literal["arenas", "suite", "suite_every_colour"]
 
 
 def built(
@@ -90,7 +90,9 @@ class DatasetRecipe:
     source: EpisodeSource = "arenas"
     """``arenas``: ``episodes`` arenas drawn from seeds ``first_seed`` on (one red target);
     ``suite``: ``episodes`` of each benchmark family, from the training seeds that neither
-    benchmark split uses (:func:`litevla.sim.suite.training_episodes`), every colour named."""
+    benchmark split uses (:func:`litevla.sim.suite.training_episodes`), every colour named;
+    ``suite_every_colour``: the same rooms and starts, each driven once under every colour
+    (:func:`suite_arenas`)."""
     episodes: int = 80
     first_seed: int = 0
     record: RecordConfig = field(default_factory=lambda: RecordConfig(show_progress=False))
@@ -159,21 +161,44 @@ def record_dataset_recipe(recipe: DatasetRecipe) -> None:
     """Record and prepare ``recipe.out`` (which must not exist)."""
     from litevla.data.prepare import prepare_dataset
     from litevla.sim.record import record_arenas
-    from litevla.sim.suite import family_of, training_episodes
 
-    if recipe.source == "suite":
-        episodes = training_episodes(recipe.episodes)
-        arenas = [(episode.seed, episode.arena) for episode in episodes]
-    else:
+    if recipe.source == "arenas":
         seeds = range(recipe.first_seed, recipe.first_seed + recipe.episodes)
-        arenas = [(seed, seed) for seed in seeds]
-    summary = record_arenas(recipe.out, arenas, recipe.record, family_of)
+        arenas, meta_of = [(seed, seed) for seed in seeds], lambda seed: {}
+    else:
+        arenas, meta_of = suite_arenas(recipe)
+    summary = record_arenas(recipe.out, arenas, recipe.record, meta_of)
     print(
         f"recorded {summary.frames} frames in {summary.episodes} episodes "
         f"({summary.successes} reached; {summary.frames_per_second:.0f} frames/s)",
         flush=True,
     )
     print(prepare_dataset(recipe.out, recipe.prepare).summary(), flush=True)
+
+
+def suite_arenas(
+    recipe: DatasetRecipe,
+) -> tuple[list[tuple[int, Any]], Callable[[int], dict[str, Any]]]:
+    """The rooms of a ``suite`` or ``suite_every_colour`` dataset, with the meta.json fields
+    of each seed: its family, so that its room can be drawn again.
+
+    ``suite_every_colour`` drives every room and start once per colour. Its episodes begin
+    with the same frame under four instructions and four labels, so that only the named
+    colour tells them apart: a policy that ignores it is wrong three times in four (the
+    benchmark's instruction swap, at training time). The four share one side of the split,
+    drawn per room as :func:`~litevla.data.split.split_episodes` draws episodes, so no
+    validation room is seen in training."""
+    from litevla.data.split import split_episodes
+    from litevla.sim.suite import COLOURS, family_of, training_episodes
+
+    episodes = training_episodes(recipe.episodes)
+    if recipe.source == "suite":
+        return [(e.seed, e.arena) for e in episodes], lambda seed: {"family": family_of(seed)}
+    arenas = [(e.seed, e.named(colour).arena) for e in episodes for colour in COLOURS]
+    fraction, seed = recipe.prepare.val_fraction, recipe.prepare.split_seed
+    rooms = split_episodes([str(e.seed) for e in episodes], fraction, seed)
+    side = {int(seed): part for part, seeds in rooms.items() for seed in seeds}
+    return arenas, lambda seed: {"family": family_of(seed), "split": side[seed]}
 
 
 def ensure_dataset(recipe: DatasetRecipe) -> Path:
@@ -359,8 +384,8 @@ SWEEP_LATENCIES_S = (0.0, 0.1, 0.25, 0.5, 1.0, 2.0, 2.5, 5.0, 11.0)
 """The latencies a slow policy meets, up to the paper's Raspberry Pi 4 (11 s)."""
 SUITE_DATASET = DatasetRecipe(
     out=RUNS / "data" / "sim_suite",
-    source="suite",
-    episodes=64,
+    source="suite_every_colour",
+    episodes=32,
     record=RecordConfig(
         sim=SuiteConfig().sim,
         operator=OperatorConfig(search_turn="left"),
@@ -368,25 +393,28 @@ SUITE_DATASET = DatasetRecipe(
         show_progress=False,
     ),
 )
-"""64 episodes of each benchmark family (16 per colour), frames at 5 Hz: the operator's
-episodes there run about three times as long as the default arenas', and frames 0.1 s apart
-add little but training time. The operator searches to the left for a target out of view, a
-turn the camera can imitate, and those frames are never flipped (``Sample.mirror_action``);
-the privileged shorter turn labelled an empty view left or right by where the hidden target
-lay (docs/notes.md has both on ``dev``)."""
-SMOLLM2_TOWER = PretrainStageConfig(
+"""32 rooms and starts of each benchmark family, each driven under all four colours (512
+episodes), frames at 5 Hz: the operator's episodes there run about three times as long as
+the default arenas', and frames 0.1 s apart add little but training time. With one colour
+per room (64 rooms per family) the tiny policy collided in 69 of 100 ``dev`` episodes; on
+these rooms in 20-25, at the same success (docs/notes.md). The operator searches to the left
+for a target out of view, a turn the camera can imitate, and those frames are never flipped
+(``Sample.mirror_action``); the privileged shorter turn labelled an empty view left or right
+by where the hidden target lay."""
+PROBED_TINY_BASE = PretrainStageConfig(
     vision_steps=600, out=RUNS / "models" / "tiny-sim-pretrained-vision"
 )
-"""The tiny base whose tower the SmolLM2 policy starts from: its tower first learns where each
-colour is through the linear probe, which the caption stage alone does not teach it (a fresh
-probe on the frozen caption-only tower places 11% of visible cylinders, on this one 67%:
-docs/notes.md). Its own folder, so the default policy's tiny base stays as it is."""
+"""The tiny base the instruction policies start from (the tiny one, and the SmolLM2 one's
+tower): its tower first learns where each colour is through the linear probe, which the
+caption stage alone does not teach it (a fresh probe on the frozen caption-only tower places
+11% of visible cylinders, on this one 67%: docs/notes.md). Its own folder, so the default
+policy's tiny base stays as it is."""
 SMOLLM2_TRAIN = TrainConfig(
     base=SMOLLM2_SIM_BASE,
-    pretrain=SMOLLM2_TOWER,
+    pretrain=PROBED_TINY_BASE,
     lora=LoraConfig(train_added_tokens=True),
     optim=OptimConfig(
-        epochs=1.0,
+        epochs=0.5,
         batch_size=8,
         lr=5e-4,
         warmup_steps=50,
@@ -395,12 +423,12 @@ SMOLLM2_TRAIN = TrainConfig(
     eval_batch_size=16,
 )
 """SmolLM2-135M-Instruct's released weights behind the tiny base's tower: the paper's adapters
-on the language model, the tower, connector and SmolVLM's added token rows in full. One epoch,
-not the paper's two: two take about 2 h of 2 cores on this dataset, the recipe's limit, before
-any validation. Under bf16
-autocast where the CPU has bf16 dot products (half the fp32 step there, docs/notes.md), in
-fp32 where bf16 would be emulated; the choice is in the run's config, so a run stopped on one
-kind of CPU starts again, not resumes, on the other."""
+on the language model, the tower, connector and SmolVLM's added token rows in full. Half an
+epoch of the rooms driven under every colour, the steps of one epoch of the former data (a
+colour per room), not the paper's two epochs: those take about 4 h of 2 cores here, twice the
+recipe's limit. Under bf16 autocast where the CPU has bf16 dot products (half the fp32 step
+there, docs/notes.md), in fp32 where bf16 would be emulated; the choice is in the run's config,
+so a run stopped on one kind of CPU starts again, not resumes, on the other."""
 
 RECIPES: dict[str, Recipe] = {
     "default": _recipe(DatasetRecipe(), "tiny_sim"),
@@ -411,7 +439,9 @@ RECIPES: dict[str, Recipe] = {
         recovery=RecoveryConfig(count=150, latencies_s=SWEEP_LATENCIES_S),
     ),
     "instruction": _recipe(
-        SUITE_DATASET, "tiny_suite", replace(TrainConfig(), optim=OptimConfig(epochs=3.0))
+        SUITE_DATASET,
+        "tiny_suite",
+        replace(TrainConfig(), pretrain=PROBED_TINY_BASE, optim=OptimConfig(epochs=1.5)),
     ),
     "instruction-smollm2": _recipe(SUITE_DATASET, "smollm2_suite", SMOLLM2_TRAIN),
 }

@@ -113,7 +113,26 @@ def test_every_recipe_names_its_thread_count_and_its_own_run():
     assert all(r.train.threads == 2 and r.train.resume for r in RECIPES.values())
     shared = RECIPES["instruction"].dataset
     assert RECIPES["instruction-smollm2"].dataset == shared, "the same data for both"
-    assert shared.source == "suite"
+    assert shared.source == "suite_every_colour"
+
+
+def test_a_room_under_every_colour_is_four_episodes_on_one_side_of_the_split():
+    from litevla.sim.suite import COLOURS, FAMILIES
+
+    dataset = DatasetRecipe(source="suite_every_colour", episodes=20)
+    arenas, meta_of = recipe.suite_arenas(dataset)
+    assert len(arenas) == 20 * len(FAMILIES) * len(COLOURS)
+    rooms: dict[int, list] = {}
+    for seed, arena in arenas:
+        rooms.setdefault(seed, []).append(arena)
+    for named in rooms.values():
+        assert sorted(arena.target.colour for arena in named) == sorted(COLOURS)
+        assert len({(arena.start_pose, arena.cylinders) for arena in named}) == 1, "one room"
+    sides = [meta_of(seed)["split"] for seed in rooms]
+    assert sides.count("val") == round(len(rooms) * dataset.prepare.val_fraction)
+    assert meta_of(next(iter(rooms)))["family"] == "reach"
+    once, meta_once = recipe.suite_arenas(replace(dataset, source="suite"))
+    assert len(once) == len(rooms) and "split" not in meta_once(once[0][0])
 
 
 def test_tiny_bases_that_differ_live_in_their_own_folders():

@@ -216,7 +216,7 @@ def init_smollm2_sim(out: Path, tiny_base: Path, frames: Sequence[Any], seed: in
     CPU, and random it gives the language model nothing to read. The tiny base's tower
     (:mod:`litevla.training.tiny_base`) was pre-trained in simulation on where each of the four
     colours is, which is what an instruction-conditioned policy must see (the recipe's base
-    has it learn that through a linear probe first: :data:`litevla.recipe.SMOLLM2_TOWER`);
+    has it learn that through a linear probe first: :data:`litevla.recipe.PROBED_TINY_BASE`);
     at 224 px it costs 49 image tokens. The connector is new (random, centred on ``frames``,
     RGB training frames: :func:`centre_connector`); the recipe then grounds the image tokens
     for attention (:func:`litevla.training.tiny_base.ground_image_tokens`), and both train in

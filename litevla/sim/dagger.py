@@ -66,10 +66,12 @@ class RecoveryConfig:
 
 class Origin(NamedTuple):
     """Where an episode was recorded: its seed and, for a benchmark-family episode, its family
-    (whose rule drew the room from the seed: :func:`litevla.sim.suite.make_episode`)."""
+    (whose rule drew the room from the seed: :func:`litevla.sim.suite.make_episode`) and the
+    colour it named, which a ``suite_every_colour`` dataset varies in each room."""
 
     seed: int
     family: str | None = None
+    colour: str | None = None
 
     def arena(self) -> Arena | int:
         """The room to drive: drawn again by the family's rule, or the arena of the seed."""
@@ -77,7 +79,8 @@ class Origin(NamedTuple):
             return self.seed
         from litevla.sim.suite import make_episode
 
-        return make_episode(self.family, self.seed).arena  # type: ignore[arg-type]
+        episode = make_episode(self.family, self.seed)  # type: ignore[arg-type]
+        return episode.named(self.colour or episode.colour).arena
 
 
 class TrainingArenas(NamedTuple):
@@ -112,7 +115,8 @@ def training_arenas(dataset: Path) -> TrainingArenas:
                 f"{meta_path} does not say how it was recorded (no 'record' settings): "
                 "record the dataset again with this version (litevla sim record)"
             )
-        origins.add(Origin(meta["seed"], meta.get("family")))
+        family = meta.get("family")
+        origins.add(Origin(meta["seed"], family, family and meta["target"]["colour"]))
         settings.setdefault(json.dumps(meta["record"], sort_keys=True), []).append(name)
     if len(settings) > 1:
         groups = "; ".join(", ".join(names[:3]) for names in settings.values())
@@ -122,7 +126,7 @@ def training_arenas(dataset: Path) -> TrainingArenas:
         )
     (recorded,) = settings
     return TrainingArenas(
-        sorted(origins, key=lambda o: (o.family or "", o.seed)),
+        sorted(origins, key=lambda o: (o.family or "", o.seed, o.colour or "")),
         recorded_config(json.loads(recorded)),
     )
 

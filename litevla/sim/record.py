@@ -219,13 +219,13 @@ def record_arenas(
     out: Path,
     arenas: Sequence[tuple[int, Arena | int]],
     config: RecordConfig = RecordConfig(),
-    family: Callable[[int], str | None] = lambda seed: None,
+    meta_of: Callable[[int], dict[str, Any]] = lambda seed: {},
 ) -> RecordSummary:
     """Record one episode per (seed, arena) of `arenas` into `out/episodes/episode_XXXXXX`, in
     order: an arena given by its seed is drawn from it, a given room (a benchmark episode's)
-    is driven as it is, and the seed draws the operator's and the stamps' noise. `family`
-    names the benchmark family of an episode's seed in its meta.json, so that its room can be
-    drawn again (:func:`litevla.sim.suite.make_episode`)."""
+    is driven as it is, and the seed draws the operator's and the stamps' noise. `meta_of`
+    gives the meta.json fields an episode's seed adds: the benchmark family, so that its room
+    can be drawn again (:func:`litevla.sim.suite.make_episode`), or a split the caller fixed."""
     start = time.perf_counter()
     results: list[EpisodeResult] = []
     with tqdm(
@@ -233,9 +233,7 @@ def record_arenas(
     ) as progress:
         for i, (episode_seed, arena) in enumerate(arenas):
             with TurtleBotSim(arena, config.sim) as sim:
-                meta = episode_meta(sim, episode_seed, config)
-                if (name := family(episode_seed)) is not None:
-                    meta["family"] = name
+                meta = episode_meta(sim, episode_seed, config) | meta_of(episode_seed)
                 with EpisodeRecorder(Path(out) / "episodes" / f"episode_{i:06d}", meta) as rec:
                     results.append(drive_episode(sim, rec, episode_seed, config, progress.update))
                     rec.close(**results[-1].final_meta())

@@ -97,7 +97,7 @@ class PretrainConfig:
 @dataclass(frozen=True)
 class PretrainStageConfig:
     """The tiny base's simulator pre-training (used when ``base`` is ``tiny``, and for the
-    tower behind ``smollm2-sim``: :data:`litevla.recipe.SMOLLM2_TOWER`)."""
+    tower behind ``smollm2-sim``: :data:`litevla.recipe.PROBED_TINY_BASE`)."""
 
     captions: PretrainConfig = field(default_factory=PretrainConfig)
     vision_steps: int = 0

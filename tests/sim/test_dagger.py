@@ -136,15 +136,20 @@ def test_recording_settings_are_the_config_they_were_written_from():
     )
 
 
+def _name_family(dataset: Path, name: str, family: str, colour: str) -> None:
+    meta_path = dataset / "episodes" / name / "meta.json"
+    meta = {**json.loads(meta_path.read_text()), "family": family, "target": {"colour": colour}}
+    meta_path.write_text(json.dumps(meta))
+
+
 def test_a_round_in_benchmark_family_rooms_draws_them_again_by_their_rule(tmp_path):
     from litevla.sim.suite import make_episode, training_episodes
 
     episode = training_episodes(1, ("search",))[0]
     dataset = _dataset(tmp_path, {"episode_000000": (episode.seed, "train")})
-    meta_path = dataset / "episodes" / "episode_000000" / "meta.json"
-    meta_path.write_text(json.dumps({**json.loads(meta_path.read_text()), "family": "search"}))
+    _name_family(dataset, "episode_000000", "search", episode.colour)
     ((origin,), _) = training_arenas(dataset)
-    assert origin == Origin(episode.seed, "search")
+    assert origin == Origin(episode.seed, "search", episode.colour)
     assert origin.arena() == make_episode("search", episode.seed).arena
     config = RecoveryConfig(count=1, duration_s=0.5, label_window_s=0.5)
     _, made = record_round(dataset, ConstantPolicy("turn_left_0.5_1.0s"), config)
@@ -153,3 +158,19 @@ def test_a_round_in_benchmark_family_rooms_draws_them_again_by_their_rule(tmp_pa
     assert meta["family"] == "search" and meta["seed"] == episode.seed
     target = episode.arena.target
     assert (meta["target"]["x"], meta["target"]["y"]) == (target.x, target.y), "the family's room"
+
+
+def test_a_room_driven_under_every_colour_is_an_arena_per_colour(tmp_path):
+    """A ``suite_every_colour`` dataset drives one room once per colour: a round drives it
+    under each, not four times under the colour its seed names."""
+    from litevla.sim.suite import COLOURS, training_episodes
+
+    episode = training_episodes(1, ("choose",))[0]
+    names = {f"episode_{i:06d}": (episode.seed, "train") for i in range(len(COLOURS))}
+    dataset = _dataset(tmp_path, names)
+    for name, colour in zip(names, COLOURS, strict=True):
+        _name_family(dataset, name, "choose", colour)
+    origins, _ = training_arenas(dataset)
+    assert [origin.colour for origin in origins] == sorted(COLOURS)
+    assert [origin.arena().target.colour for origin in origins] == sorted(COLOURS)
+    assert {origin.arena().start_pose for origin in origins} == {episode.arena.start_pose}

@@ -109,7 +109,7 @@ def test_search_turns_are_marked_so_that_no_flip_reverses_them(tmp_path: Path) -
             camera_hz=5.0,
             show_progress=False,
         )
-        record_arenas(out, arenas, config, family_of)
+        record_arenas(out, arenas, config, lambda seed: {"family": family_of(seed)})
         metas = [json.loads(p.read_text()) for p in sorted(out.glob("episodes/*/meta.json"))]
         prepare_dataset(out, PrepareConfig(val_fraction=0.5))
         samples = pd.read_parquet(out / "samples.parquet")
