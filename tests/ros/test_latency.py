@@ -3,14 +3,14 @@
 The fake (``tests.ros.fakes:slow_oracle``) plans from the true pose and sleeps 1.0 s or 2.5 s
 per query; every fifth query takes twice as long and answers a ``backward`` chunk that must be
 discarded as computed on a frame older than ``max_frame_age_s``. Each execution policy runs on
-the node's own clock. Rates and jitter come from the ``TwistStamped`` stamps the node sets when
-it publishes, so they measure the node, not this listener. The rate is asserted everywhere, and
-that no gap between commands reaches the base's timeout, where it would stop. The p99 jitter
-bar (< 5 ms) is held against what the host allows: a bare process sleeping beside the nodes
-from their start (``scheduling_probe``) has periods as uneven as the host makes them, measured
-the same way, which the node may add to its 5 ms; where even that process is 5 ms off at p99
-(other tenants hold the cores of a shared host) no bar applies. The test prints the figures of
-both; ``litevla bench ros`` measures the node's.
+the node's own clock at 1 s, and ``latency_aware`` at 2.5 s too. Rates and jitter come from the
+``TwistStamped`` stamps the node sets when it publishes, so they measure the node, not this
+listener. The rate is asserted everywhere, and that no gap between commands reaches the base's
+timeout, where it would stop. The p99 jitter bar (< 5 ms) is held against what the host allows:
+a bare process sleeping beside the nodes from their start (``scheduling_probe``) has periods as
+uneven as the host makes them, measured the same way, which the node may add to its 5 ms; where
+even that process is 5 ms off at p99 (other tenants hold the cores of a shared host) no bar
+applies. The test prints the figures of both; ``litevla bench ros`` measures the node's.
 """
 
 import json
@@ -36,8 +36,13 @@ JITTER_BAR_MS = 5.0
 """The node's p99 jitter on a host that wakes a sleeping process on time."""
 
 
-@pytest.mark.parametrize("execution", EXECUTION_POLICIES)
-@pytest.mark.parametrize("latency_s", [1.0, 2.5])
+SETTINGS = [(1.0, execution) for execution in EXECUTION_POLICIES] + [(2.5, "latency_aware")]
+"""Every executor at 1 s, and at 2.5 s the one a plan policy deploys with
+(:func:`litevla.policy_spec.default_execution`): a run at 2.5 s lasts about a minute of real
+time, and the executors share the code that drops a stale answer."""
+
+
+@pytest.mark.parametrize(("latency_s", "execution"), SETTINGS)
 def test_a_slow_policy_keeps_20_hz_executes_only_fresh_chunks_and_stops_safely(
     ros, scheduling_probe, latency_s, execution
 ):
