@@ -195,9 +195,11 @@ def suite_arenas(
     if recipe.source == "suite":
         return [(e.seed, e.arena) for e in episodes], lambda seed: {"family": family_of(seed)}
     arenas = [(e.seed, e.named(colour).arena) for e in episodes for colour in COLOURS]
-    fraction, seed = recipe.prepare.val_fraction, recipe.prepare.split_seed
-    rooms = split_episodes([str(e.seed) for e in episodes], fraction, seed)
-    side = {int(seed): part for part, seeds in rooms.items() for seed in seeds}
+    prepare = recipe.prepare
+    rooms = split_episodes(
+        [str(e.seed) for e in episodes], prepare.val_fraction, prepare.split_seed
+    )
+    side = {int(room): part for part, names in rooms.items() for room in names}
     return arenas, lambda seed: {"family": family_of(seed), "split": side[seed]}
 
 

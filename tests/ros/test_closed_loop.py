@@ -36,10 +36,8 @@ SHIPPED = {"torch": "default", "gguf": "default-gguf"}
 def shipped_policy(request):
     """The backend and shipped checkpoint, once it has reached the target in ``ARENA`` in the
     synchronous sim with whole chunks and with each answer replacing the chunk as in ROS."""
-    backend, checkpoint = (
-        request.param,
-        REPO / "experiments" / "checkpoints" / SHIPPED[request.param],
-    )
+    backend = request.param
+    checkpoint = REPO / "experiments" / "checkpoints" / SHIPPED[backend]
     policy = load_policy(PolicyConfig(backend=backend, checkpoint=checkpoint, threads=1))
     configs = [EvalConfig(executor=ExecutorConfig(execution="stop_and_wait"))] + [
         EvalConfig(executor=ExecutorConfig(execution="replace_on_arrival"), latency_s=(late,))
