@@ -95,11 +95,20 @@ class DatasetRecipe:
     (:func:`suite_arenas`)."""
     episodes: int = 80
     first_seed: int = 0
+    other_colour_states: int = 0
+    """States of the training episodes from which the operator is recorded again for
+    :data:`OTHER_COLOUR_FRAMES_S`, each under a colour its episode did not name
+    (:func:`~litevla.sim.dagger.other_colour_starts`; ``suite_every_colour`` only)."""
     record: RecordConfig = field(default_factory=lambda: RecordConfig(show_progress=False))
     prepare: PrepareConfig = field(default_factory=PrepareConfig)
 
     def __post_init__(self) -> None:
         check_choices(self)
+        if self.other_colour_states and self.source != "suite_every_colour":
+            raise ValueError(
+                f"other_colour_states={self.other_colour_states} needs rooms whose split is "
+                f"fixed at recording (source 'suite_every_colour'), not {self.source!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -157,9 +166,16 @@ class Recipe:
         return replace(self, dagger_rounds=k, train=train, rounds_seed=None)
 
 
+OTHER_COLOUR_FRAMES_S = 1.0
+"""Sim seconds of frames the operator records from each other-colour state: the view it shared
+with an episode under another colour, then the turn that tells them apart (labels for the
+dataset's chunk horizon plus lookahead beyond)."""
+
+
 def record_dataset_recipe(recipe: DatasetRecipe) -> None:
     """Record and prepare ``recipe.out`` (which must not exist)."""
     from litevla.data.prepare import prepare_dataset
+    from litevla.sim.dagger import other_colour_starts, record_recoveries
     from litevla.sim.record import record_arenas
 
     if recipe.source == "arenas":
@@ -173,6 +189,16 @@ def record_dataset_recipe(recipe: DatasetRecipe) -> None:
         f"({summary.successes} reached; {summary.frames_per_second:.0f} frames/s)",
         flush=True,
     )
+    if recipe.other_colour_states:
+        episodes, count = recipe.out / "episodes", recipe.other_colour_states
+        starts = other_colour_starts(episodes, count, recipe.first_seed, recipe.record.sim)
+        window = recipe.prepare.chunk_horizon_s + recipe.prepare.lookahead_s
+        made = record_recoveries(recipe.out, starts, OTHER_COLOUR_FRAMES_S, window, recipe.record)
+        print(
+            f"recorded {made.frames} frames from {made.episodes} states under another colour "
+            f"({made.frames_per_second:.0f} frames/s)",
+            flush=True,
+        )
     print(prepare_dataset(recipe.out, recipe.prepare).summary(), flush=True)
 
 
@@ -388,6 +414,7 @@ SUITE_DATASET = DatasetRecipe(
     out=RUNS / "data" / "sim_suite",
     source="suite_every_colour",
     episodes=32,
+    other_colour_states=2000,
     record=RecordConfig(
         sim=SuiteConfig().sim,
         operator=OperatorConfig(search_turn="left"),
@@ -402,7 +429,11 @@ per room (64 rooms per family) the tiny policy collided in 69 of 100 ``dev`` epi
 these rooms in 20-25, at the same success (docs/notes.md). The operator searches to the left
 for a target out of view, a turn the camera can imitate, and those frames are never flipped
 (``Sample.mirror_action``); the privileged shorter turn labelled an empty view left or right
-by where the hidden target lay."""
+by where the hidden target lay. Trained on those episodes alone, the tiny policy reached the
+named cylinder in the instruction swap about one time in four, as a colour-blind one would:
+after the first frame, an episode can be answered without reading the colour. 2000 states of
+the training episodes are therefore driven again under another colour (one in view where
+there is one), so that one view carries two labels told apart by the colour alone."""
 PROBED_TINY_BASE = PretrainStageConfig(
     vision_steps=600, out=RUNS / "models" / "tiny-sim-pretrained-vision"
 )
@@ -416,7 +447,7 @@ SMOLLM2_TRAIN = TrainConfig(
     pretrain=PROBED_TINY_BASE,
     lora=LoraConfig(train_added_tokens=True),
     optim=OptimConfig(
-        epochs=0.5,
+        epochs=0.4,
         batch_size=8,
         lr=5e-4,
         warmup_steps=50,
@@ -425,9 +456,9 @@ SMOLLM2_TRAIN = TrainConfig(
     eval_batch_size=16,
 )
 """SmolLM2-135M-Instruct's released weights behind the tiny base's tower: the paper's adapters
-on the language model, the tower, connector and SmolVLM's added token rows in full. Half an
-epoch of the rooms driven under every colour, the steps of one epoch of the former data (a
-colour per room), not the paper's two epochs: those take about 4 h of 2 cores here, twice the
+on the language model, the tower, connector and SmolVLM's added token rows in full. 0.4
+epochs of the rooms driven under every colour and their other-colour states, the steps of one
+epoch of the former data (a colour per room), not the paper's two epochs: those take about 4 h of 2 cores here, twice the
 recipe's limit. Under bf16 autocast where the CPU has bf16 dot products (half the fp32 step
 there, docs/notes.md), in fp32 where bf16 would be emulated; the choice is in the run's config,
 so a run stopped on one kind of CPU starts again, not resumes, on the other."""
@@ -443,7 +474,7 @@ RECIPES: dict[str, Recipe] = {
     "instruction": _recipe(
         SUITE_DATASET,
         "tiny_suite",
-        replace(TrainConfig(), pretrain=PROBED_TINY_BASE, optim=OptimConfig(epochs=1.5)),
+        replace(TrainConfig(), pretrain=PROBED_TINY_BASE, optim=OptimConfig(epochs=1.2)),
     ),
     "instruction-smollm2": _recipe(SUITE_DATASET, "smollm2_suite", SMOLLM2_TRAIN),
 }

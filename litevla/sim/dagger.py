@@ -34,7 +34,7 @@ from litevla.sim.record import (
     recorded_config,
 )
 from litevla.sim.robot import Pose, TurtleBotSim
-from litevla.sim.world import Arena
+from litevla.sim.world import Arena, SimConfig, visible
 
 RECOVERY_INDEX = 1000
 """The first recovery episode's number, clear of a recorded dataset's own episodes."""
@@ -171,6 +171,44 @@ def draw_states(
         )
     rng = np.random.default_rng(seed)
     return [visited[i] for i in sorted(rng.choice(len(visited), count, replace=False))]
+
+
+def other_colour_starts(
+    episodes: Path, count: int, seed: int, sim: SimConfig
+) -> list[tuple[Origin, Pose]]:
+    """``count`` states that the operator passed in the training episodes under ``episodes``
+    (:func:`draw_states`, every camera tick a candidate), each with a colour its episode did not
+    name: the operator recorded from there labels the view it saw for another instruction.
+    Only the instruction then tells the two labels of one view apart, which the operator's own
+    episodes teach on their first frames alone; every later frame can be answered without
+    reading the colour. The colour is drawn from the other cylinders in view (``sim``'s camera)
+    where there are any, so that most such pairs choose between two cylinders in sight rather
+    than add one more search turn; from all three otherwise. The episodes are benchmark-family
+    episodes whose split was fixed at recording (``suite_every_colour``), so that no state is
+    in a validation room; recovery episodes are not drawn from."""
+    from litevla.sim.suite import COLOURS
+
+    drives = []
+    for meta_path in sorted(Path(episodes).glob("episode_*/meta.json")):
+        meta = json.loads(meta_path.read_text())
+        if "family" not in meta or "split" not in meta:
+            raise ValueError(
+                f"{meta_path} is not a benchmark-family episode with its split fixed at "
+                "recording: other-colour states are drawn from a suite_every_colour dataset"
+            )
+        if meta["split"] == "train" and "recovery" not in meta:
+            origin = Origin(meta["seed"], meta["family"], meta["target"]["colour"])
+            drives.append((origin, meta["trajectory"]))
+    rng = np.random.default_rng([seed, len(COLOURS)])
+    rooms: dict[Origin, Arena] = {}
+    starts = []
+    for origin, pose in draw_states(drives, every=1, count=count, seed=seed):
+        room = rooms.setdefault(origin, origin.arena())  # type: ignore[arg-type]
+        others = [c for c in COLOURS if c != origin.colour]
+        seen = [room.cylinders[k].colour for k in visible(room, (pose.x, pose.y, pose.yaw), sim)]
+        choices = [c for c in others if c in seen] or others
+        starts.append((origin._replace(colour=str(rng.choice(choices))), pose))
+    return starts
 
 
 def record_recoveries(
