@@ -10,6 +10,7 @@ from litevla.sim.dagger import (
     Origin,
     RecoveryConfig,
     draw_states,
+    other_colour_starts,
     record_recoveries,
     record_round,
     training_arenas,
@@ -174,3 +175,43 @@ def test_a_room_driven_under_every_colour_is_an_arena_per_colour(tmp_path):
     assert [origin.colour for origin in origins] == sorted(COLOURS)
     assert [origin.arena().target.colour for origin in origins] == sorted(COLOURS)
     assert {origin.arena().start_pose for origin in origins} == {episode.arena.start_pose}
+
+
+def _suite_episode(root: Path, name: str, episode, colour: str, split: str, **meta) -> None:
+    """A recorded benchmark-family episode's meta.json: its room named ``colour``, and a
+    trajectory that stands at its start, then turns in place there."""
+    x, y, yaw = episode.arena.start_pose
+    trajectory = [[x, y, yaw]] + [[x, y, yaw + 0.3 * tick] for tick in range(1, 21)]
+    (root / name).mkdir(parents=True)
+    fields = {"seed": episode.seed, "family": episode.family, "split": split}
+    meta = {**fields, "target": {"colour": colour}, "trajectory": trajectory, **meta}
+    (root / name / "meta.json").write_text(json.dumps(meta))
+
+
+def test_other_colour_states_are_training_views_named_for_another_cylinder(tmp_path):
+    """Each state is one the operator passed in a training episode (no validation room, no
+    recovery), with a colour that episode did not name, one in view where there is one."""
+    from litevla.sim.suite import COLOURS, training_episodes
+    from litevla.sim.world import visible
+
+    choose, reach = training_episodes(2, ("choose", "reach"))[::2]
+    _suite_episode(tmp_path, "episode_000000", choose, choose.colour, "train")
+    _suite_episode(tmp_path, "episode_000001", reach, reach.colour, "val")
+    _suite_episode(tmp_path, "episode_001000", reach, reach.colour, "train", recovery={})
+    starts = other_colour_starts(tmp_path, count=20, seed=0, sim=SMALL.sim)
+    assert starts == other_colour_starts(tmp_path, count=20, seed=0, sim=SMALL.sim)
+    assert {(o.seed, o.family) for o, _ in starts} == {(choose.seed, "choose")}
+    assert all(o.colour in COLOURS and o.colour != choose.colour for o, _ in starts)
+    room = choose.arena
+    for origin, pose in starts:
+        assert origin.arena().target.colour == origin.colour, "the room drawn again, renamed"
+        seen = {
+            room.cylinders[k].colour for k in visible(room, (pose.x, pose.y, pose.yaw), SMALL.sim)
+        }
+        if seen - {choose.colour}:
+            assert origin.colour in seen, f"{origin.colour} named, {seen} in view"
+    assert len({o.colour for o, _ in starts}) > 1, "each view's own colours"
+    (tmp_path / "episode_000002").mkdir()
+    (tmp_path / "episode_000002" / "meta.json").write_text(json.dumps({"seed": 1}))
+    with pytest.raises(ValueError, match=r"episode_000002/meta.json is not a benchmark-family"):
+        other_colour_starts(tmp_path, count=1, seed=0, sim=SMALL.sim)
