@@ -147,7 +147,10 @@ def card_contents(root: Path) -> dict[str, Any]:
         },
         "environment": _environment(metas),
         "preprocess": manifest["preprocess"],
-        "split": {key: manifest["split"][key] for key in ("seed", "val_fraction")},
+        "split": {
+            **{key: manifest["split"][key] for key in ("seed", "val_fraction")},
+            "fixed_at_recording": len(manifest["split"].get("fixed_by_source", [])),
+        },
         "problems": len(manifest["problems"]),
         "samples_sha256": manifest["samples_sha256"],
         "known_limits": _limits(samples, manifest, sources),
@@ -157,6 +160,17 @@ def card_contents(root: Path) -> dict[str, Any]:
 def _table(rows: dict[str, Any], header: tuple[str, str]) -> list[str]:
     lines = [f"| {header[0]} | {header[1]} |", "| --- | --- |"]
     return lines + [f"| {key} | {value} |" for key, value in rows.items()]
+
+
+def _fixed_sides(episodes: int) -> str:
+    """The split sentence's end when some episodes came with their side (``meta.json``)."""
+    if not episodes:
+        return ""
+    return (
+        f" {episodes} of them came with their side fixed at recording (`split` in meta.json: "
+        "the episodes of one room on one side, recovery episodes in training); the seed drew "
+        "the rest."
+    )
 
 
 def _markdown(card: dict[str, Any]) -> str:
@@ -192,7 +206,8 @@ def _markdown(card: dict[str, Any]) -> str:
             f"{card['per_split']['samples'].get(part, 0)} samples"
             for part in splits
         )
-        + ".",
+        + "."
+        + _fixed_sides(card["split"]["fixed_at_recording"]),
         "",
         "## Statistics",
         "",

@@ -34,3 +34,21 @@ def test_card_counts_classes_splits_and_environment(record_episode) -> None:
     assert "| turn_right |" in markdown
     assert "scripted teleoperator" in markdown
     assert card["samples_sha256"] in markdown
+
+
+def test_card_says_how_many_episodes_came_with_their_side(record_episode) -> None:
+    for number in range(4):
+        episode = record_episode(number)
+    root = episode.parents[1]
+    meta_path = episode / "meta.json"
+    meta_path.write_text(json.dumps({**json.loads(meta_path.read_text()), "split": "val"}))
+    prepare_dataset(root, PrepareConfig(frame_shape=(48, 64)))
+    path = write_card(root)
+    card = json.loads((root / "card.json").read_text())
+    assert card["split"]["fixed_at_recording"] == 1
+    assert "1 of them came with their side fixed at recording" in path.read_text()
+    meta_path.write_text(
+        json.dumps({k: v for k, v in json.loads(meta_path.read_text()).items() if k != "split"})
+    )
+    prepare_dataset(root, PrepareConfig(frame_shape=(48, 64)))
+    assert "fixed at recording" not in write_card(root).read_text()
