@@ -414,7 +414,6 @@ SUITE_DATASET = DatasetRecipe(
     out=RUNS / "data" / "sim_suite",
     source="suite_every_colour",
     episodes=32,
-    other_colour_states=2000,
     record=RecordConfig(
         sim=SuiteConfig().sim,
         operator=OperatorConfig(search_turn="left"),
@@ -429,11 +428,9 @@ per room (64 rooms per family) the tiny policy collided in 69 of 100 ``dev`` epi
 these rooms in 20-25, at the same success (docs/notes.md). The operator searches to the left
 for a target out of view, a turn the camera can imitate, and those frames are never flipped
 (``Sample.mirror_action``); the privileged shorter turn labelled an empty view left or right
-by where the hidden target lay. Trained on those episodes alone, the tiny policy reached the
-named cylinder in the instruction swap about one time in four, as a colour-blind one would:
-after the first frame, an episode can be answered without reading the colour. 2000 states of
-the training episodes are therefore driven again under another colour (one in view where
-there is one), so that one view carries two labels told apart by the colour alone."""
+by where the hidden target lay. No other-colour states (``other_colour_states``): 2000 of them
+did not make the tiny policy read the colour, and it reached the target less often on ``dev``
+(docs/notes.md)."""
 PROBED_TINY_BASE = PretrainStageConfig(
     vision_steps=600, out=RUNS / "models" / "tiny-sim-pretrained-vision"
 )
@@ -447,7 +444,7 @@ SMOLLM2_TRAIN = TrainConfig(
     pretrain=PROBED_TINY_BASE,
     lora=LoraConfig(train_added_tokens=True),
     optim=OptimConfig(
-        epochs=0.4,
+        epochs=0.5,
         batch_size=8,
         lr=5e-4,
         warmup_steps=50,
@@ -456,9 +453,9 @@ SMOLLM2_TRAIN = TrainConfig(
     eval_batch_size=16,
 )
 """SmolLM2-135M-Instruct's released weights behind the tiny base's tower: the paper's adapters
-on the language model, the tower, connector and SmolVLM's added token rows in full. 0.4
-epochs of the rooms driven under every colour and their other-colour states, the steps of one
-epoch of the former data (a colour per room), not the paper's two epochs: those take about 4 h of 2 cores here, twice the
+on the language model, the tower, connector and SmolVLM's added token rows in full. Half an
+epoch of the rooms driven under every colour, the steps of one epoch of the former data (a
+colour per room), not the paper's two epochs: those take about 4 h of 2 cores here, twice the
 recipe's limit. Under bf16 autocast where the CPU has bf16 dot products (half the fp32 step
 there, docs/notes.md), in fp32 where bf16 would be emulated; the choice is in the run's config,
 so a run stopped on one kind of CPU starts again, not resumes, on the other."""
@@ -474,7 +471,7 @@ RECIPES: dict[str, Recipe] = {
     "instruction": _recipe(
         SUITE_DATASET,
         "tiny_suite",
-        replace(TrainConfig(), pretrain=PROBED_TINY_BASE, optim=OptimConfig(epochs=1.2)),
+        replace(TrainConfig(), pretrain=PROBED_TINY_BASE, optim=OptimConfig(epochs=1.5)),
     ),
     "instruction-smollm2": _recipe(SUITE_DATASET, "smollm2_suite", SMOLLM2_TRAIN),
 }

@@ -228,6 +228,5 @@ def test_recovery_episodes_are_labelled_as_whole_as_the_datasets(monkeypatch, tm
 
 
 def test_other_colour_states_need_rooms_whose_split_was_fixed_at_recording():
-    assert RECIPES["instruction"].dataset.other_colour_states > 0
     with pytest.raises(ValueError, match=r"other_colour_states=10 needs rooms whose split"):
         DatasetRecipe(source="suite", other_colour_states=10)
