@@ -176,6 +176,18 @@ def _eval_sim(args: argparse.Namespace) -> None:
         print(f"updated {write_model_card(run)}")
 
 
+def _eval_sensitivity(args: argparse.Namespace) -> None:
+    from litevla.runtime import PolicyConfig, load_policy
+    from litevla.shipped import checkpoint_path
+    from litevla.sim.sensitivity import SensitivityConfig, sensitivity
+
+    config = load_config(SensitivityConfig(), args.config, args.set)
+    checkpoint = checkpoint_path(args.policy)  # a shipped checkpoint's short name works too
+    policy = load_policy(PolicyConfig(backend=args.backend, checkpoint=checkpoint))
+    print(f"{checkpoint} on {args.dataset}'s validation frames:")
+    print(sensitivity(policy, args.dataset, config).summary())
+
+
 def _eval_suite(args: argparse.Namespace) -> None:
     import sys
     import time
@@ -501,6 +513,17 @@ def build_parser() -> argparse.ArgumentParser:
     suite.add_argument("--domain-id", type=int, default=61, help="with --ros: ROS_DOMAIN_ID")
     suite.add_argument("--json", type=Path, default=None, help="results.json to write")
     add_config_arguments(suite, "BenchmarkConfig")
+
+    probe = add(
+        evaluate,
+        "sensitivity",
+        _eval_sensitivity,
+        "whether a policy's answer mirrors with the frame and changes with the named colour",
+    )
+    probe.add_argument("--policy", type=Path, required=True, help="checkpoint folder or name")
+    probe.add_argument("--dataset", type=Path, required=True, help="prepared simulated dataset")
+    probe.add_argument("--backend", default="torch", choices=BACKENDS)
+    add_config_arguments(probe, "SensitivityConfig")
 
     bench = commands.add_parser("bench", help="benchmarks that print").add_subparsers(
         dest="bench_command", required=True
