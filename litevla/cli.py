@@ -182,6 +182,11 @@ def _eval_sensitivity(args: argparse.Namespace) -> None:
     from litevla.sim.sensitivity import SensitivityConfig, sensitivity
 
     config = load_config(SensitivityConfig(), args.config, args.set)
+    if not (args.dataset / "samples.parquet").is_file():
+        raise SystemExit(
+            f"litevla eval sensitivity: {args.dataset} is not a prepared dataset (no "
+            f"samples.parquet); run `litevla data prepare {args.dataset}` first"
+        )
     checkpoint = checkpoint_path(args.policy)  # a shipped checkpoint's short name works too
     policy = load_policy(PolicyConfig(backend=args.backend, checkpoint=checkpoint))
     print(f"{checkpoint} on {args.dataset}'s validation frames:")

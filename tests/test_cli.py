@@ -84,3 +84,8 @@ def test_train_takes_a_recipe_by_name_and_refuses_an_unknown_one(capsys):
         main(["train", "--recipe", "fast"])
     with pytest.raises(SystemExit, match="--recipe takes no --config or --set"):
         main(["train", "--recipe", "plan", "--set", "seed=1"])
+
+
+def test_sensitivity_refuses_a_folder_that_is_not_a_prepared_dataset(tmp_path):
+    with pytest.raises(SystemExit, match=r"is not a prepared dataset \(no samples.parquet\)"):
+        main(["eval", "sensitivity", "--policy", "default", "--dataset", str(tmp_path)])

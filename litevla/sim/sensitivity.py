@@ -12,8 +12,8 @@ need (docs/benchmark.md):
   reads the instruction answers otherwise wherever the two cylinders call for different
   actions; one that ignores it never does.
 
-A few hundred frames take seconds with the tiny policy, where the instruction-swap runs of
-the benchmark take minutes.
+Two hundred frames per probe take under a minute with the tiny policy, where the benchmark's
+instruction-swap runs take minutes.
 """
 
 from __future__ import annotations
