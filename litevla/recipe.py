@@ -192,7 +192,7 @@ def record_dataset_recipe(recipe: DatasetRecipe) -> None:
     if recipe.other_colour_states:
         episodes, count = recipe.out / "episodes", recipe.other_colour_states
         starts = other_colour_starts(episodes, count, recipe.first_seed, recipe.record.sim)
-        window = recipe.prepare.chunk_horizon_s + recipe.prepare.lookahead_s
+        window = recipe.prepare.label_window_s
         made = record_recoveries(recipe.out, starts, OTHER_COLOUR_FRAMES_S, window, recipe.record)
         print(
             f"recorded {made.frames} frames from {made.episodes} states under another colour "
@@ -352,9 +352,7 @@ def ensure_round(recipe: Recipe, k: int, previous: Path) -> Path:
     earlier, out = recipe.round_dataset(k - 1), recipe.round_dataset(k)
     prepare = recipe.dataset.prepare
     # labelled as whole as the dataset's own episodes (recorded as they were: record_round)
-    recovery = replace(
-        recipe.recovery, label_window_s=prepare.chunk_horizon_s + prepare.lookahead_s
-    )
+    recovery = replace(recipe.recovery, label_window_s=prepare.label_window_s)
 
     def build() -> None:
         shutil.copytree(earlier / "episodes", out / "episodes")

@@ -84,6 +84,12 @@ class PrepareConfig:
     split_seed: int = 0
     """Seed of the episode shuffle behind the split."""
 
+    @property
+    def label_window_s(self) -> float:
+        """Seconds of commands a frame's label reads after it (lookahead, then one chunk): how
+        long an episode recorded for this dataset must run past its last frame."""
+        return self.chunk_horizon_s + self.lookahead_s
+
     def __post_init__(self) -> None:
         if not (self.tolerance_ms > 0 and self.command_timeout_ms > 0 and self.chunk_horizon_s > 0):
             raise ValueError(

@@ -108,13 +108,14 @@ def sensitivity(
         row_of = answers.setdefault(own, {})
         row_of[mirror] = row_of.get(mirror, 0) + 1
         mirrored += MIRRORED_VERB.get(own) == mirror
-    named = val[[_other_colour(text) is not None for text in val["instruction"]]]
+    swapped = val.assign(other=val["instruction"].map(_other_colour))
+    named = swapped[swapped["other"].notna()]
     named = named.iloc[rng.permutation(len(named))[: config.frames]]
     changed = 0
     for row in named.itertuples():
         image = np.asarray(Image.open(dataset / row.image).convert("RGB"))
         own = policy.predict(image, row.instruction).text
-        changed += policy.predict(image, str(_other_colour(row.instruction))).text != own
+        changed += policy.predict(image, row.other).text != own
     return Sensitivity(
         turn_frames=len(turns),
         mirrored=mirrored,
