@@ -11,10 +11,11 @@ carries JSON (pose, distance to the target, reached, collisions) for tests and s
 
 With ``time_limit_s`` > 0 it runs one judged benchmark episode (``litevla eval suite --ros``):
 from the first command, the success rule of the simulator's harness
-(:class:`~litevla.sim.evaluate.EpisodeJudge`) is applied each control tick to the inference
-node's command reason (read from ``/litevla/diagnostics``) and the robot's zone, and the
-episode ends at success, at a stall or at the limit: the base then stands still, and the
-status carries the outcome and the trajectory.
+(:class:`~litevla.sim.evaluate.EpisodeJudge`) is applied to the inference node's command
+reason (read from ``/litevla/diagnostics``) and the robot's zone every control tick of sim
+time, as the harness applies it: physics stops at each tick to be judged, so a host that runs
+the timers late changes no hold or stall. The episode ends at success, at a stall or at the
+limit: the base then stands still, and the status carries the outcome and the trajectory.
 
 With ``publish_clock:=true`` it publishes sim time on ``/clock`` (from 0, as Gazebo does) and
 stamps everything with it: nodes started with
@@ -48,8 +49,9 @@ from litevla.sim.robot import TurtleBotSim
 from litevla.sim.suite import seed_arena
 from litevla.sim.world import SimConfig
 
-JUDGE_RATE_HZ = 20.0
-"""Ticks per second of the episode judge: the inference node's default control rate."""
+JUDGE_RATE_HZ = 20
+"""Ticks per sim second of the episode judge: the inference node's default control rate."""
+JUDGE_PERIOD_NS = 1_000_000_000 // JUDGE_RATE_HZ
 
 
 class SimBridge(Node):
@@ -64,6 +66,7 @@ class SimBridge(Node):
         self.started = time.monotonic()
         self.command_reason = ""
         self.episode: dict[str, Any] | None = None  # the judged episode, from its first command
+        self.judge_at_ns: int | None = None  # sim time of the episode's next judged tick
         twist = twist_type(self.p.stamped)
         self.create_subscription(twist, self.p.cmd_topic, self.on_cmd, 10)
         if self.p.time_limit_s > 0:
@@ -71,7 +74,6 @@ class SimBridge(Node):
             stall = round(self.p.stall_s * JUDGE_RATE_HZ) if self.p.stall_s > 0 else None
             self.judge = EpisodeJudge(ticks, stall)
             self.create_subscription(String, DIAGNOSTICS_TOPIC, self.on_diagnostics, 10)
-            self.create_timer(1.0 / JUDGE_RATE_HZ, self.on_judge)
         self.image_pub = self.create_publisher(Image, self.p.image_topic, qos_profile_sensor_data)
         self.odom_pub = self.create_publisher(Odometry, self.p.odom_topic, 10)
         self.status_pub = self.create_publisher(String, STATUS_TOPIC, 10)
@@ -104,8 +106,9 @@ class SimBridge(Node):
         self.command, self.command_at = (linear, angular), time.monotonic()
         if self.episode is None and self.p.time_limit_s > 0:
             pose = self.sim.pose()
+            self.judge_at_ns = self.sim.time_ns + JUDGE_PERIOD_NS
             self.episode = {
-                "started_s": self.sim.time_s,
+                "started_ns": self.sim.time_ns,
                 "time_s": 0.0,
                 "outcome": None,
                 "stopped_at": None,
@@ -119,15 +122,14 @@ class SimBridge(Node):
         except (ValueError, AttributeError):
             self.get_logger().error(f"{DIAGNOSTICS_TOPIC}: not a JSON object: {msg.data[:80]!r}")
 
-    def on_judge(self) -> None:
+    def judge_tick(self) -> None:
         """One control tick of the episode: the success rule, collisions, the time limit."""
         episode = self.episode
-        if episode is None or episode["outcome"] is not None:
-            return
+        assert episode is not None and episode["outcome"] is None
         pose = self.sim.pose()
         previous = episode["trajectory"][-1]
         episode["trajectory"].append([pose.x, pose.y, pose.yaw])
-        episode["time_s"] = self.sim.time_s - episode["started_s"]
+        episode["time_s"] = (self.sim.time_ns - episode["started_ns"]) / 1e9
         episode["collision_ticks"] += self.sim.in_collision()
         stopped = self.command_reason == "stop"
         moved = max(abs(a - b) for a, b in zip((pose.x, pose.y, pose.yaw), previous, strict=True))
@@ -138,18 +140,28 @@ class SimBridge(Node):
             outcome = "timeout"
         if outcome is not None:
             episode["outcome"] = outcome
+            self.judge_at_ns = None
             self.get_logger().info(f"episode over: {outcome} after {episode['time_s']:.1f} s")
             self.on_status()
+        else:
+            self.judge_at_ns += JUDGE_PERIOD_NS
 
     def on_physics(self) -> None:
-        stale = time.monotonic() - self.command_at > self.p.cmd_timeout_s
-        over = self.episode is not None and self.episode["outcome"] is not None
-        linear, angular = (0.0, 0.0) if stale or over else self.command
-        behind = (time.monotonic() - self.started) - self.sim.time_s
-        timestep = self.sim.config.timestep_s
-        if behind >= timestep:
-            self.sim.step(linear, angular, math.floor(behind / timestep) * timestep)
+        """Advance sim time to the wall time since start, stopping at each judged tick."""
+        timestep_ns = round(self.sim.config.timestep_s * 1e9)
+        wall_ns = round((time.monotonic() - self.started) * 1e9)
+        while True:
+            until_ns = wall_ns if self.judge_at_ns is None else min(wall_ns, self.judge_at_ns)
+            if until_ns - self.sim.time_ns < timestep_ns:
+                break
+            stale = time.monotonic() - self.command_at > self.p.cmd_timeout_s
+            over = self.episode is not None and self.episode["outcome"] is not None
+            linear, angular = (0.0, 0.0) if stale or over else self.command
+            steps = (until_ns - self.sim.time_ns) // timestep_ns
+            self.sim.step(linear, angular, steps * self.sim.config.timestep_s)
             self.collisions += self.sim.in_collision()
+            if self.judge_at_ns is not None and self.sim.time_ns >= self.judge_at_ns:
+                self.judge_tick()
         if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=self.stamp()))
 
