@@ -15,6 +15,7 @@ from pathlib import Path
 from litevla.actions import check_max_actions
 from litevla.config import check_choices
 from litevla.control import ExecutionPolicy, ExecutorConfig
+from litevla.model.prompt import FramePosition
 from litevla.shipped import checkpoint_path
 
 POLICY_FILE = "policy.json"
@@ -42,6 +43,8 @@ class PolicySpec:
     execution: ExecutionPolicy
     """The executor to run it with: ``stop_and_wait`` for single actions, ``latency_aware``
     for plans (the combination ``experiments/latency`` found to keep a slow model moving)."""
+    frame_position: FramePosition = "before_question"
+    """Where the frame sat in the prompt it was trained on; every backend prompts it so."""
 
     def __post_init__(self) -> None:
         check_max_actions(self.plan_actions)
@@ -56,6 +59,13 @@ def write_policy_spec(folder: Path, spec: PolicySpec) -> Path:
     path = Path(folder) / POLICY_FILE
     path.write_text(json.dumps(asdict(spec), indent=2) + "\n")
     return path
+
+
+def trained_frame_position(folder: Path) -> FramePosition:
+    """Where the policy in ``folder`` was trained to see its frame; SmolVLM's order (before
+    the question) for a model without ``policy.json``."""
+    spec = read_policy_spec(folder)
+    return "before_question" if spec is None else spec.frame_position
 
 
 def read_policy_spec(folder: Path) -> PolicySpec | None:

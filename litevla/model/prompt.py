@@ -5,13 +5,17 @@ Conversations use SmolVLM's chat format::
     <|im_start|>User:<image>{question}<end_of_utterance>
     Assistant: {answer}<end_of_utterance>
 
+or, for a policy trained with the frame after the question (:data:`FramePosition`)::
+
+    <|im_start|>User: {question}<image><end_of_utterance>
+
 The generation prompt ends at ``Assistant:``; the template puts the space before the answer,
 so the model is trained to generate ``" " + answer + "<end_of_utterance>"``.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 DEFAULT_INSTRUCTION = "drive to the red cylinder"
 """The default task: the simulator's arenas seek the red cylinder, as the paper's robot has one
@@ -19,6 +23,11 @@ task (``litevla-infer``'s ``instruction`` parameter changes it on a robot)."""
 END_OF_UTTERANCE = "<end_of_utterance>"
 ANSWER_SEPARATOR = " "
 """What SmolVLM's template puts between ``Assistant:`` and the answer."""
+
+FramePosition = Literal["before_question", "after_question"]
+"""Where the camera frame sits in the user turn. SmolVLM's examples put it first, where under
+causal attention none of its tokens sees the instruction; after the question, every image
+token attends to the named target, so what the model makes of the frame can depend on it."""
 
 SMOLVLM_CHAT_TEMPLATE = (
     "<|im_start|>{% for message in messages %}{{message['role'] | capitalize}}"
@@ -35,19 +44,31 @@ def action_question(instruction: str) -> str:
     return f"{instruction.rstrip('.')}. What is the next action?"
 
 
-def user_message(question: str) -> dict[str, Any]:
-    """The user turn: the camera frame first, then the question."""
-    return {"role": "user", "content": [{"type": "image"}, {"type": "text", "text": question}]}
+def user_message(
+    question: str, frame_position: FramePosition = "before_question"
+) -> dict[str, Any]:
+    """The user turn: the camera frame and the question, in the order ``frame_position`` says."""
+    content = [{"type": "image"}, {"type": "text", "text": question}]
+    if frame_position == "after_question":
+        content.reverse()
+    return {"role": "user", "content": content}
 
 
-def generation_prompt(processor: Any, question: str) -> str:
+def generation_prompt(
+    processor: Any, question: str, frame_position: FramePosition = "before_question"
+) -> str:
     """Prompt text up to ``Assistant:``; the processor later expands ``<image>`` into tokens."""
-    return processor.apply_chat_template([user_message(question)], add_generation_prompt=True)
+    return processor.apply_chat_template(
+        [user_message(question, frame_position)], add_generation_prompt=True
+    )
 
 
-def render_generation_prompt(question: str) -> str:
+def render_generation_prompt(
+    question: str, frame_position: FramePosition = "before_question"
+) -> str:
     """What :func:`generation_prompt` renders, without a processor (for the edge runtime)."""
-    return f"<|im_start|>User:<image>{question}{END_OF_UTTERANCE}\nAssistant:"
+    turn = f":<image>{question}" if frame_position == "before_question" else f": {question}<image>"
+    return f"<|im_start|>User{turn}{END_OF_UTTERANCE}\nAssistant:"
 
 
 def answer_text(answer: str) -> str:

@@ -32,11 +32,13 @@ import numpy as np
 from litevla.edge.export import MANIFEST_FILE, MMPROJ_FILE, TEXT_FILE
 from litevla.model.prompt import (
     END_OF_UTTERANCE,
+    FramePosition,
     action_question,
     render_generation_prompt,
     strip_answer,
 )
 from litevla.policy import Prediction, prediction_from_text
+from litevla.policy_spec import trained_frame_position
 from litevla.runtime.config import PolicyConfig
 from litevla.runtime.constrained import TokenTrie, greedy_decode
 
@@ -46,9 +48,12 @@ IMAGE_END = "<fake_token_around_image>"
 """What the Idefics3 processor puts around one global image's tokens (no tiling)."""
 
 
-def split_prompt(question: str) -> tuple[str, str]:
+def split_prompt(
+    question: str, frame_position: FramePosition = "before_question"
+) -> tuple[str, str]:
     """The text before and after the image embeddings, image delimiters included."""
-    before, after = render_generation_prompt(action_question(question)).split(IMAGE_PLACEHOLDER)
+    prompt = render_generation_prompt(action_question(question), frame_position)
+    before, after = prompt.split(IMAGE_PLACEHOLDER)
     return before + IMAGE_START, IMAGE_END + after
 
 
@@ -66,6 +71,7 @@ class GgufPolicy:
                 f"{folder} has no {MANIFEST_FILE}; write one with `litevla export-gguf`"
             )
         self.config = config
+        self.frame_position = trained_frame_position(folder)
         self.manifest = json.loads((folder / MANIFEST_FILE).read_text())
         self.side = self.manifest["image_side_px"]
         if config.image_side_px not in (0, self.side):
@@ -169,7 +175,9 @@ class GgufPolicy:
         """
         c, mtmd, llama = self._c, self._mtmd, self.llama
         began = time.perf_counter()
-        before, after = (self._tokens(text) for text in split_prompt(instruction))
+        before, after = (
+            self._tokens(text) for text in split_prompt(instruction, self.frame_position)
+        )
         chunks, overview = self._overview_chunk(image)
         preprocessed = time.perf_counter()
         try:

@@ -7,8 +7,11 @@ model in NF4, while the vision-to-text connector (the projection into the langua
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from typing import Any, Literal, get_args
+
+from litevla.policy_spec import POLICY_FILE
 
 QuantMode = Literal["hybrid", "nf4"]
 QUANT_MODES: tuple[QuantMode, ...] = get_args(QuantMode)
@@ -69,11 +72,14 @@ def load_bnb(checkpoint: Path, mode: QuantMode, bf16_repack: bool = False) -> tu
 
 
 def quantize(checkpoint: Path, mode: QuantMode, out: Path) -> Path:
-    """Write the ``mode`` NF4 variant of ``checkpoint`` (model and processor) to ``out``."""
+    """Write the ``mode`` NF4 variant of ``checkpoint`` (model, processor and the policy's
+    ``policy.json``, so the variant is prompted and executed as the policy was trained)."""
     model, processor = load_bnb(checkpoint, mode)
     out.mkdir(parents=True, exist_ok=True)
     model.save_pretrained(out)
     processor.save_pretrained(out)
+    if (Path(checkpoint) / POLICY_FILE).is_file():
+        shutil.copyfile(Path(checkpoint) / POLICY_FILE, out / POLICY_FILE)
     return out
 
 

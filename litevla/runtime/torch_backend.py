@@ -20,6 +20,7 @@ from litevla.hardware import cpu_flags
 from litevla.model.loading import model_folder, read_tensors
 from litevla.model.prompt import END_OF_UTTERANCE, action_question, generation_prompt, strip_answer
 from litevla.policy import Prediction, prediction_from_text
+from litevla.policy_spec import trained_frame_position
 from litevla.runtime.config import FloatCompute, PolicyConfig, int8_compute
 from litevla.runtime.constrained import TokenTrie, greedy_decode
 
@@ -277,6 +278,7 @@ class TorchPolicy:
         if config.threads:
             torch.set_num_threads(config.threads)
         self.config = config
+        self.frame_position = trained_frame_position(config.checkpoint)
         self.model, self.processor = load_backend(config)
         tokenizer = self.processor.tokenizer
         self.eos_id = tokenizer.convert_tokens_to_ids(END_OF_UTTERANCE)
@@ -293,7 +295,9 @@ class TorchPolicy:
     @torch.inference_mode()
     def predict(self, image: np.ndarray, instruction: str) -> Prediction:
         began = time.perf_counter()
-        prompt = generation_prompt(self.processor, action_question(instruction))
+        prompt = generation_prompt(
+            self.processor, action_question(instruction), self.frame_position
+        )
         inputs = self.processor(text=[prompt], images=[[image]], return_tensors="pt")
         preprocessed = time.perf_counter()
         output = self.model(**inputs, use_cache=True, logits_to_keep=1)

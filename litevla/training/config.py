@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Literal
 
 from litevla.config import check_choices
+from litevla.model.prompt import FramePosition
 from litevla.runs import DEFAULT_DATASET, DEFAULT_RUN, TINY_BASE_DIR
 
 TINY_BASE = "tiny"
@@ -143,6 +144,9 @@ class TrainConfig:
     lora: LoraConfig = field(default_factory=LoraConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     pretrain: PretrainStageConfig = field(default_factory=PretrainStageConfig)
+    frame_position: FramePosition = "before_question"
+    """Where the frame sits in the prompt (:data:`~litevla.model.prompt.FramePosition`);
+    written to ``policy.json``, so every backend prompts the policy as it was trained."""
     hflip_prob: float = 0.5
     """Chance of a horizontal flip per sample and epoch (the action is mirrored with it)."""
     image_side_px: int = 0

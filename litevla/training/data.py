@@ -18,7 +18,7 @@ from PIL import Image
 
 from litevla.actions import format_plan, parse_plan
 from litevla.data.transforms import hflip
-from litevla.model.prompt import action_question, answer_text, generation_prompt
+from litevla.model.prompt import FramePosition, action_question, answer_text, generation_prompt
 
 IGNORE_INDEX = -100
 """Label value that the cross-entropy loss skips (prompt, image and padding tokens)."""
@@ -85,7 +85,10 @@ def draw_flips(samples: list[Sample], rng: np.random.Generator, flip_prob: float
 
 
 def collate(
-    processor: Any, samples: list[Sample], flips: list[bool] | None = None
+    processor: Any,
+    samples: list[Sample],
+    flips: list[bool] | None = None,
+    frame_position: FramePosition = "before_question",
 ) -> dict[str, torch.Tensor]:
     """Tokenise prompt + answer per sample; labels are -100 except on the answer tokens.
 
@@ -99,7 +102,9 @@ def collate(
         image, answer = load_image(sample, flip)
         answer_ids = processor.tokenizer(answer_text(answer), add_special_tokens=False)
         images.append([image])
-        texts.append(generation_prompt(processor, sample.question) + answer_text(answer))
+        texts.append(
+            generation_prompt(processor, sample.question, frame_position) + answer_text(answer)
+        )
         answer_lengths.append(len(answer_ids["input_ids"]))
     processor.tokenizer.padding_side = "right"
     batch = processor(text=texts, images=images, return_tensors="pt", padding=True)

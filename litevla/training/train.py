@@ -25,6 +25,7 @@ from litevla.hardware import git_revision
 from litevla.model.loading import saved_image_side
 from litevla.model.prompt import (
     END_OF_UTTERANCE,
+    FramePosition,
     action_question,
     generation_prompt,
     strip_answer,
@@ -54,7 +55,9 @@ MAX_NEW_TOKENS = 64
 spends one token per digit)."""
 
 
-def policy_spec(manifest: dict[str, Any], merged: Path) -> PolicySpec:
+def policy_spec(
+    manifest: dict[str, Any], merged: Path, frame_position: FramePosition
+) -> PolicySpec:
     """What a policy trained on the dataset of ``manifest`` knows about itself: its labels'
     plan length, horizon and lookahead, its frame side and its prompt."""
     labels = manifest["config"]
@@ -65,6 +68,7 @@ def policy_spec(manifest: dict[str, Any], merged: Path) -> PolicySpec:
         image_side_px=saved_image_side(merged),
         prompt=action_question("{instruction}"),
         execution=recommended_execution(labels["plan_actions"]),
+        frame_position=frame_position,
     )
 
 
@@ -89,7 +93,11 @@ def answer_token_hits(model: Any, batch: dict[str, torch.Tensor]) -> torch.Tenso
 
 @torch.no_grad()
 def generate_answers(
-    model: Any, processor: Any, images: list[np.ndarray], questions: list[str]
+    model: Any,
+    processor: Any,
+    images: list[np.ndarray],
+    questions: list[str],
+    frame_position: FramePosition = "before_question",
 ) -> list[str]:
     """Greedy answers (separator and end-of-utterance stripped) for a batch of frames.
 
@@ -97,7 +105,7 @@ def generate_answers(
     :mod:`litevla.runtime`, which decodes one frame at a time under the action grammar.
     """
     processor.tokenizer.padding_side = "left"
-    texts = [generation_prompt(processor, question) for question in questions]
+    texts = [generation_prompt(processor, question, frame_position) for question in questions]
     inputs = processor(
         text=texts, images=[[image] for image in images], return_tensors="pt", padding=True
     ).to(model.device)
@@ -116,13 +124,18 @@ def generate_answers(
 
 
 def score(
-    model: Any, processor: Any, samples: list[Sample], batch_size: int, actions: bool
+    model: Any,
+    processor: Any,
+    samples: list[Sample],
+    batch_size: int,
+    actions: bool,
+    frame_position: FramePosition = "before_question",
 ) -> dict[str, Any]:
     """Exact-match accuracy; for actions also per-class accuracy, confusion and parse failures."""
     model.eval()
     hits: list[bool] = []
     for start in range(0, len(samples), batch_size):
-        batch = collate(processor, samples[start : start + batch_size])
+        batch = collate(processor, samples[start : start + batch_size], None, frame_position)
         hits += answer_token_hits(model, batch).tolist()
     metrics: dict[str, Any] = {"samples": len(samples), "accuracy": float(np.mean(hits))}
     if not actions:
@@ -137,6 +150,7 @@ def score(
             processor,
             [load_image(samples[i], flip=False)[0] for i in chunk],
             [samples[i].question for i in chunk],
+            frame_position,
         )
         for i, answer in zip(chunk, answers, strict=True):
             try:
@@ -177,6 +191,7 @@ def fit(
     state_path: Path | None = None,
     accelerator: Any = None,
     save_every_s: float = SAVE_EVERY_S,
+    frame_position: FramePosition = "before_question",
 ) -> list[dict[str, Any]]:
     """Train the parameters that require grad; ``evaluate(epoch)`` returns metrics per epoch.
 
@@ -250,7 +265,9 @@ def fit(
             flips = draw_flips(picked, rng, flip_prob)
             if len(picked) < processes:  # a last batch too small to give each process one
                 continue
-            batch = collate(processor, picked[rank::processes], flips[rank::processes])
+            batch = collate(
+                processor, picked[rank::processes], flips[rank::processes], frame_position
+            )
             for group in optimizer.param_groups:
                 group["lr"] = _lr_at(step, total_steps, optim)
             with torch.autocast(accelerator.device.type, torch.bfloat16, optim.bf16_autocast):
@@ -363,9 +380,12 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
         seed=config.seed,
         flip_prob=config.hflip_prob,
         desc="LoRA fine-tune",
-        evaluate=lambda epoch: score(model, processor, val_samples, config.eval_batch_size, True),
+        evaluate=lambda epoch: score(
+            model, processor, val_samples, config.eval_batch_size, True, config.frame_position
+        ),
         state_path=state_path,
         accelerator=accelerator,
+        frame_position=config.frame_position,
     )
     if not accelerator.is_main_process:
         return {}
@@ -374,7 +394,9 @@ def train(config: TrainConfig, base: str | None = None, accelerator: Any = None)
     merged.save_pretrained(config.out / "merged")
     processor.save_pretrained(config.out / "merged")
     manifest = json.loads((config.dataset / "manifest.json").read_text())
-    write_policy_spec(config.out / "merged", policy_spec(manifest, config.out / "merged"))
+    write_policy_spec(
+        config.out / "merged", policy_spec(manifest, config.out / "merged", config.frame_position)
+    )
     metadata = {
         "base": base,
         "config": to_json(config),

@@ -52,12 +52,16 @@ def assert_same_logits(policy, hf):
         np.testing.assert_allclose(got, expected, atol=2e-3 * np.abs(expected).max())
 
 
-def test_prompt_tokens_are_the_transformers_processor_tokens(tiny_policy, exports):
+@pytest.mark.parametrize("frame_position", ["before_question", "after_question"])
+def test_prompt_tokens_are_the_transformers_processor_tokens(tiny_policy, exports, frame_position):
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=exports("F16")))
     hf = load_policy(PolicyConfig(checkpoint=tiny_policy))
-    prompt = generation_prompt(hf.processor, action_question(DEFAULT_INSTRUCTION))
+    question = action_question(DEFAULT_INSTRUCTION)
+    prompt = generation_prompt(hf.processor, question, frame_position)
     expected = hf.processor(text=[prompt], images=[[scene("red")]])["input_ids"][0]
-    before, after = (policy._tokens(text) for text in split_prompt(DEFAULT_INSTRUCTION))
+    before, after = (
+        policy._tokens(text) for text in split_prompt(DEFAULT_INSTRUCTION, frame_position)
+    )
     image_token = hf.model.config.image_token_id
     assert list(expected) == before + [image_token] * policy.manifest["image_seq_len"] + after
 
@@ -73,11 +77,13 @@ def test_the_export_carries_the_checkpoints_policy_json(tiny_policy, tmp_path):
 
     checkpoint = tmp_path / "policy"
     shutil.copytree(tiny_policy, checkpoint)
-    spec = PolicySpec(1, 0.5, 0.0, 224, "{instruction}. What is the next action?", "stop_and_wait")
+    question = "{instruction}. What is the next action?"
+    spec = PolicySpec(1, 0.5, 0.0, 224, question, "stop_and_wait", "after_question")
     write_policy_spec(checkpoint, spec)
     folder = export_gguf(checkpoint, tmp_path / "gguf", ExportConfig(quant="F16"))
     assert read_policy_spec(folder) == spec
-    assert load_policy(PolicyConfig(backend="gguf", checkpoint=folder)).config.max_actions == 1
+    policy = load_policy(PolicyConfig(backend="gguf", checkpoint=folder))
+    assert policy.config.max_actions == 1 and policy.frame_position == "after_question"
 
 
 def test_a_checkpoint_saved_at_a_smaller_image_side_exports_at_that_size(tiny_policy, tmp_path):

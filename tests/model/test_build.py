@@ -65,6 +65,15 @@ def test_prompt_and_answer_tokenise_as_the_chat_template_renders_them(tiny_dir):
     assert strip_answer("  stop<end_of_utterance>") == " stop", "only one separator is removed"
 
 
+def test_the_frame_after_the_question_renders_as_the_chat_template_does(tiny_dir):
+    processor = AutoProcessor.from_pretrained(tiny_dir)
+    question = action_question("drive to the blue cylinder")
+    prompt = generation_prompt(processor, question, "after_question")
+    assert prompt == render_generation_prompt(question, "after_question")
+    assert prompt.index(question) < prompt.index("<image>")
+    assert prompt != generation_prompt(processor, question)
+
+
 def test_normalisation_matches_the_data_pipeline(tiny_dir):
     from litevla.data.transforms import normalize
     from litevla.model.build import SIGLIP_MEAN, SIGLIP_STD

@@ -1,5 +1,6 @@
 """The transformers backends on the overfit tiny policy: same answers, grammar always holds."""
 
+import shutil
 import sys
 
 import bitsandbytes as bnb
@@ -7,8 +8,9 @@ import pytest
 import torch
 
 from litevla.actions import STOP
-from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question
-from litevla.runtime import PolicyConfig, load_policy
+from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question, generation_prompt
+from litevla.policy_spec import PolicySpec, read_policy_spec, write_policy_spec
+from litevla.runtime import PolicyConfig, load_policy, torch_backend
 from litevla.runtime.openvino_vision import OpenVINOVisionTower
 from litevla.runtime.quantize import quantize, saved_mode, weight_bytes
 from litevla.runtime.torch_backend import Int4Embedding, Int8Linear, load_backend
@@ -34,6 +36,29 @@ def test_every_backend_gives_the_learned_action_with_a_latency_split(tiny_policy
         assert prediction.parsed and prediction.text == action, (name, prediction)
     assert set(prediction.latency_s) == {"preprocess", "vision", "prefill", "decode", "total"}
     assert all(value > 0 for value in prediction.latency_s.values())
+
+
+def test_the_backend_prompts_the_frame_where_the_policy_json_says(
+    tiny_policy, tmp_path, monkeypatch
+):
+    prompts = []
+
+    def spy(*args):
+        prompts.append(generation_prompt(*args))
+        return prompts[-1]
+
+    monkeypatch.setattr(torch_backend, "generation_prompt", spy)
+    checkpoint = tmp_path / "policy"
+    shutil.copytree(tiny_policy, checkpoint)
+    question = action_question("{instruction}")
+    spec = PolicySpec(1, 0.5, 0.0, 224, question, "stop_and_wait", "after_question")
+    write_policy_spec(checkpoint, spec)
+    for folder in (tiny_policy, checkpoint):
+        load_policy(PolicyConfig(checkpoint=folder)).predict(scene("red"), DEFAULT_INSTRUCTION)
+    frame_first = [
+        prompt.index("<image>") < prompt.index(DEFAULT_INSTRUCTION) for prompt in prompts
+    ]
+    assert read_policy_spec(tiny_policy) is None and frame_first == [True, False]
 
 
 def test_constrained_and_plain_greedy_agree_when_the_model_is_valid(tiny_policy):
@@ -82,6 +107,11 @@ def test_hybrid_keeps_the_connector_and_lm_head_fp32_and_nf4_does_not(tiny_polic
 def test_quantize_saves_a_folder_that_loads_to_the_same_answers(tiny_policy, tmp_path, mode):
     out = quantize(tiny_policy, mode, tmp_path / mode)
     assert saved_mode(out) == mode and saved_mode(tiny_policy) is None
+    with_spec = tmp_path / "with_policy_json"
+    shutil.copytree(tiny_policy, with_spec)
+    spec = PolicySpec(2, 3.0, 0.0, 224, action_question("{instruction}"), "latency_aware")
+    write_policy_spec(with_spec, spec)
+    assert read_policy_spec(quantize(with_spec, mode, tmp_path / "quantized")) == spec
     on_load = load_policy(PolicyConfig(backend=f"bnb-{mode}", checkpoint=tiny_policy))
     saved = load_policy(PolicyConfig(backend=f"bnb-{mode}", checkpoint=out))
     for name in SCENES:

@@ -1,6 +1,7 @@
 """Batches put the loss on the answer only, and flips mirror the action with the image."""
 
 import numpy as np
+import pytest
 from transformers import AutoProcessor
 
 from litevla.model.prompt import answer_text
@@ -14,15 +15,21 @@ from litevla.training.data import (
 )
 
 
-def test_labels_cover_exactly_the_answer_tokens(sim_dataset, tiny_base):
+@pytest.mark.parametrize("frame_position", ["before_question", "after_question"])
+def test_labels_cover_exactly_the_answer_tokens(sim_dataset, tiny_base, frame_position):
     processor = AutoProcessor.from_pretrained(tiny_base)
     samples = action_samples(sim_dataset, "train")[:6]
-    batch = collate(processor, samples)
+    batch = collate(processor, samples, None, frame_position)
+    image_token = processor.tokenizer.convert_tokens_to_ids("<image>")
     for row, sample in enumerate(samples):
         scored = batch["labels"][row] != IGNORE_INDEX
         text = processor.tokenizer.decode(batch["input_ids"][row][scored])
         assert text == answer_text(sample.answer)
         assert (batch["labels"][row][~scored] == IGNORE_INDEX).all()
+        ids = batch["input_ids"][row].tolist()
+        question = processor.tokenizer(sample.question, add_special_tokens=False)["input_ids"]
+        question_at = next(i for i in range(len(ids)) if ids[i : i + len(question)] == question)
+        assert (question_at < ids.index(image_token)) == (frame_position == "after_question")
 
 
 def test_flip_mirrors_turns_and_the_image_but_never_captions(sim_dataset, tiny_base):

@@ -130,6 +130,7 @@ def test_train_writes_adapter_merged_model_and_metadata_then_resumes(
         out=tmp_path / "run",
         optim=OptimConfig(epochs=1, batch_size=16, warmup_steps=2),
         eval_max_samples=16,
+        frame_position="after_question",
     )
     metadata = train(config)
     assert (config.out / "adapter" / "adapter_config.json").exists()
@@ -152,6 +153,7 @@ def test_train_writes_adapter_merged_model_and_metadata_then_resumes(
     manifest_labels = json.loads((sim_dataset / "manifest.json").read_text())["config"]
     assert spec is not None and spec.plan_actions == manifest_labels["plan_actions"]
     assert spec.image_side_px == 224 and spec.execution == "stop_and_wait"
+    assert spec.frame_position == "after_question", "backends prompt it as it was trained"
     final = metadata["final"]
     assert final["samples"] == 16 and 0.0 <= final["accuracy"] <= 1.0
     assert sum(sum(row.values()) for row in final["confusion"].values()) == 16
