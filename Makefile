@@ -70,7 +70,7 @@ demo: setup
 # Everything on Kilted (.venv), then the ROS tests again on Jazzy.
 # Each run lists its slowest tests: the suite should stay well under 30 min on 2 cores.
 test: lint setup-jazzy
-	ROS_DISTRO=kilted $(PY) -m pytest --durations=15
+	ROS_DISTRO=kilted $(PY) -m pytest --durations=40
 	ROS_DISTRO=jazzy $(PY_JAZZY) -m pytest --durations=5 tests/ros
 
 lint: setup
