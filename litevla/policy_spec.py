@@ -1,7 +1,8 @@
 """``policy.json``: what a trained policy knows about itself, kept beside its weights.
 
 Training writes it into the merged checkpoint and ``litevla export-gguf`` copies it into the
-export, so the plan length, horizon, frame side, prompt and recommended executor travel with the
+export (and ``litevla quantize`` into its bnb variant), so the plan length, horizon, frame
+side, prompt (and where the frame sits in it) and recommended executor travel with the
 weights: :func:`litevla.runtime.load_policy`, the ROS node, the evaluator and the benchmark
 default to it, and a value given by hand that contradicts it is refused.
 """

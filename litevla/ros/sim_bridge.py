@@ -55,8 +55,9 @@ JUDGE_PERIOD_NS = 1_000_000_000 // JUDGE_RATE_HZ
 
 
 class SimBridge(Node):
-    def __init__(self) -> None:
-        super().__init__("litevla_sim_bridge")
+    def __init__(self, **node_options: Any) -> None:
+        """``node_options`` go to rclpy's ``Node`` (a context, parameter overrides)."""
+        super().__init__("litevla_sim_bridge", **node_options)
         self.p = declare_parameters(self, SimBridgeParameters)
         watch_parameters(self, lambda: self.p, lambda updated: "")
         self.sim = TurtleBotSim(seed_arena(self.p.seed), SimConfig())
