@@ -29,6 +29,7 @@ FramePosition = Literal["before_question", "after_question"]
 causal attention none of its tokens sees the instruction; after the question, every image
 token attends to the named target, so what the model makes of the frame can depend on it."""
 
+
 SMOLVLM_CHAT_TEMPLATE = (
     "<|im_start|>{% for message in messages %}{{message['role'] | capitalize}}"
     "{% if message['content'][0]['type'] == 'image' %}{{':'}}{% else %}{{': '}}{% endif %}"
@@ -48,10 +49,9 @@ def user_message(
     question: str, frame_position: FramePosition = "before_question"
 ) -> dict[str, Any]:
     """The user turn: the camera frame and the question, in the order ``frame_position`` says."""
-    content = [{"type": "image"}, {"type": "text", "text": question}]
-    if frame_position == "after_question":
-        content.reverse()
-    return {"role": "user", "content": content}
+    image, text = {"type": "image"}, {"type": "text", "text": question}
+    content = {"before_question": [image, text], "after_question": [text, image]}
+    return {"role": "user", "content": content[frame_position]}
 
 
 def generation_prompt(
@@ -67,7 +67,8 @@ def render_generation_prompt(
     question: str, frame_position: FramePosition = "before_question"
 ) -> str:
     """What :func:`generation_prompt` renders, without a processor (for the edge runtime)."""
-    turn = f":<image>{question}" if frame_position == "before_question" else f": {question}<image>"
+    turns = {"before_question": f":<image>{question}", "after_question": f": {question}<image>"}
+    turn = turns[frame_position]
     return f"<|im_start|>User{turn}{END_OF_UTTERANCE}\nAssistant:"
 
 

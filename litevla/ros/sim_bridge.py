@@ -13,8 +13,9 @@ With ``time_limit_s`` > 0 it runs one judged benchmark episode (``litevla eval s
 from the first command, the success rule of the simulator's harness
 (:class:`~litevla.sim.evaluate.EpisodeJudge`) is applied to the inference node's command
 reason (read from ``/litevla/diagnostics``) and the robot's zone every control tick of sim
-time, as the harness applies it: physics stops at each tick to be judged, so a host that runs
-the timers late changes no hold or stall. The episode ends at success, at a stall or at the
+time, as the harness applies it: physics stops at each tick to be judged, so the ticks are 50
+ms of sim time apart however late the timers fire (the commands are what they were when
+physics ran). The episode ends at success, at a stall or at the
 limit: the base then stands still, and the status carries the outcome and the trajectory.
 
 With ``publish_clock:=true`` it publishes sim time on ``/clock`` (from 0, as Gazebo does) and
@@ -72,7 +73,7 @@ class SimBridge(Node):
         self.create_subscription(twist, self.p.cmd_topic, self.on_cmd, 10)
         if self.p.time_limit_s > 0:
             ticks = max(1, round(self.p.success_hold_s * JUDGE_RATE_HZ))
-            stall = round(self.p.stall_s * JUDGE_RATE_HZ) if self.p.stall_s > 0 else None
+            stall = max(1, round(self.p.stall_s * JUDGE_RATE_HZ)) if self.p.stall_s > 0 else None
             self.judge = EpisodeJudge(ticks, stall)
             self.create_subscription(String, DIAGNOSTICS_TOPIC, self.on_diagnostics, 10)
         self.image_pub = self.create_publisher(Image, self.p.image_topic, qos_profile_sensor_data)
@@ -148,10 +149,15 @@ class SimBridge(Node):
             self.judge_at_ns += JUDGE_PERIOD_NS
 
     def on_physics(self) -> None:
-        """Advance sim time to the wall time since start, stopping at each judged tick."""
+        """Advance sim time to the wall time since start, stopping at each judged tick (the
+        tick falls on the physics step that reaches it)."""
         timestep_ns = round(self.sim.config.timestep_s * 1e9)
         wall_ns = round((time.monotonic() - self.started) * 1e9)
+        began_ns = self.sim.time_ns
         while True:
+            if self.judge_at_ns is not None and self.judge_at_ns - self.sim.time_ns < timestep_ns:
+                self.judge_tick()  # moves judge_at_ns a period on, or ends the episode
+                continue
             until_ns = wall_ns if self.judge_at_ns is None else min(wall_ns, self.judge_at_ns)
             if until_ns - self.sim.time_ns < timestep_ns:
                 break
@@ -160,9 +166,8 @@ class SimBridge(Node):
             linear, angular = (0.0, 0.0) if stale or over else self.command
             steps = (until_ns - self.sim.time_ns) // timestep_ns
             self.sim.step(linear, angular, steps * self.sim.config.timestep_s)
+        if self.sim.time_ns > began_ns:
             self.collisions += self.sim.in_collision()
-            if self.judge_at_ns is not None and self.sim.time_ns >= self.judge_at_ns:
-                self.judge_tick()
         if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=self.stamp()))
 

@@ -39,7 +39,12 @@ from litevla.edge.export import ExportConfig, QuantType, export_gguf, gguf_bytes
 from litevla.hardware import cpu_flags, openvino_kernels, torch_kernels
 from litevla.model.loading import load_model, saved_image_side, set_image_side
 from litevla.model.prompt import DEFAULT_INSTRUCTION, answer_text
-from litevla.policy_spec import POLICY_FILE, PolicyFileError, read_policy_spec
+from litevla.policy_spec import (
+    POLICY_FILE,
+    PolicyFileError,
+    read_policy_spec,
+    trained_frame_position,
+)
 from litevla.runs import LATENCY_WORK, SMOLVLM_SMOLLM2_DIR
 from litevla.runtime.config import (
     BACKENDS,
@@ -456,7 +461,7 @@ def _prompt_tokens(checkpoint: Path, side: int) -> int:
     tokenizer = AutoTokenizer.from_pretrained(checkpoint)
     config = json.loads((checkpoint / "config.json").read_text())
     image_tokens = (side // config["vision_config"]["patch_size"] // config["scale_factor"]) ** 2
-    text = "".join(split_prompt(DEFAULT_INSTRUCTION))
+    text = "".join(split_prompt(DEFAULT_INSTRUCTION, trained_frame_position(checkpoint)))
     return len(tokenizer(text, add_special_tokens=False)["input_ids"]) + image_tokens
 
 

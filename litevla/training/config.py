@@ -165,3 +165,6 @@ class TrainConfig:
     cpu: bool = True
     """Train on the CPU even where a GPU is visible, as the paper did; false lets accelerate
     place the model: on a GPU, or one per process under ``accelerate launch``."""
+
+    def __post_init__(self) -> None:
+        check_choices(self)

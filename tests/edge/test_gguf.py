@@ -11,7 +11,7 @@ import pytest
 
 from litevla.edge.export import MMPROJ_FILE, TEXT_FILE, ExportConfig, export_gguf
 from litevla.model.prompt import DEFAULT_INSTRUCTION, action_question, generation_prompt
-from litevla.runtime import PolicyConfig, load_policy
+from litevla.runtime import PolicyConfig, gguf_backend, load_policy
 from litevla.runtime.gguf_backend import split_prompt
 
 from ..overfit import SCENES, assert_max_actions_hold, rambling_base, scene
@@ -72,7 +72,7 @@ def test_f32_export_gives_the_transformers_logits(tiny_policy, exports):
     assert_same_logits(policy, hf)
 
 
-def test_the_export_carries_the_checkpoints_policy_json(tiny_policy, tmp_path):
+def test_the_export_carries_the_checkpoints_policy_json(tiny_policy, tmp_path, monkeypatch):
     from litevla.policy_spec import PolicySpec, read_policy_spec, write_policy_spec
 
     checkpoint = tmp_path / "policy"
@@ -83,7 +83,15 @@ def test_the_export_carries_the_checkpoints_policy_json(tiny_policy, tmp_path):
     folder = export_gguf(checkpoint, tmp_path / "gguf", ExportConfig(quant="F16"))
     assert read_policy_spec(folder) == spec
     policy = load_policy(PolicyConfig(backend="gguf", checkpoint=folder))
-    assert policy.config.max_actions == 1 and policy.frame_position == "after_question"
+    asked = []
+
+    def spy(question, frame_position):
+        asked.append(frame_position)
+        return split_prompt(question, frame_position)
+
+    monkeypatch.setattr(gguf_backend, "split_prompt", spy)
+    policy.predict(scene("red"), DEFAULT_INSTRUCTION)
+    assert policy.config.max_actions == 1 and asked == ["after_question"]
 
 
 def test_a_checkpoint_saved_at_a_smaller_image_side_exports_at_that_size(tiny_policy, tmp_path):

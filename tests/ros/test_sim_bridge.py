@@ -2,24 +2,37 @@
 
 from types import SimpleNamespace
 
+import pytest
 import rclpy
 from geometry_msgs.msg import Twist
 from rclpy.parameter import Parameter
 
-from litevla.ros import loopback_environment, sim_bridge
+from litevla.ros import OFF_LOOPBACK_VARIABLES, loopback_environment, sim_bridge
 from litevla.sim.suite import family_seeds
 
 from .conftest import claim_domain
 
 
-def test_a_physics_timer_that_fires_late_changes_no_judged_tick(monkeypatch):
+@pytest.fixture
+def context(monkeypatch):
+    """An rclpy context of this process on loopback, in a domain no other test holds."""
     domain, lock = claim_domain()
+    for name in OFF_LOOPBACK_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
     for name, value in loopback_environment(domain, {}).items():
         monkeypatch.setenv(name, value)  # loopback only, before rclpy.init
+    context = rclpy.Context()
+    try:
+        rclpy.init(context=context, domain_id=domain)
+        yield context
+    finally:
+        context.try_shutdown()
+        lock.close()
+
+
+def test_a_physics_timer_that_fires_late_changes_no_judged_tick(context, monkeypatch):
     wall = SimpleNamespace(now=0.0)
     monkeypatch.setattr(sim_bridge, "time", SimpleNamespace(monotonic=lambda: wall.now))
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
     episode = {
         "seed": family_seeds("dev", "reach").start,  # a start outside every success zone
         "time_limit_s": 4.0,
@@ -42,5 +55,3 @@ def test_a_physics_timer_that_fires_late_changes_no_judged_tick(monkeypatch):
     finally:
         bridge.shutdown()
         bridge.destroy_node()
-        context.try_shutdown()
-        lock.close()

@@ -27,9 +27,8 @@ def test_labels_cover_exactly_the_answer_tokens(sim_dataset, tiny_base, frame_po
         assert text == answer_text(sample.answer)
         assert (batch["labels"][row][~scored] == IGNORE_INDEX).all()
         ids = batch["input_ids"][row].tolist()
-        question = processor.tokenizer(sample.question, add_special_tokens=False)["input_ids"]
-        question_at = next(i for i in range(len(ids)) if ids[i : i + len(question)] == question)
-        assert (question_at < ids.index(image_token)) == (frame_position == "after_question")
+        before_image = processor.tokenizer.decode(ids[: ids.index(image_token)])
+        assert (sample.question in before_image) == (frame_position == "after_question")
 
 
 def test_flip_mirrors_turns_and_the_image_but_never_captions(sim_dataset, tiny_base):
