@@ -16,6 +16,7 @@ from litevla.policy_spec import (
     default_execution,
     read_policy_spec,
     recommended_execution,
+    trained_frame_position,
     write_policy_spec,
 )
 from litevla.runtime.config import PolicyConfig, resolve
@@ -69,6 +70,17 @@ def test_a_policy_trained_with_another_prompt_is_refused(tmp_path):
 def test_a_broken_file_is_one_error_naming_it(tmp_path, text):
     (tmp_path / POLICY_FILE).write_text(text)
     with pytest.raises(PolicyFileError, match=f"{tmp_path / POLICY_FILE} is not a valid"):
+        read_policy_spec(tmp_path)
+
+
+def test_a_file_written_before_the_frame_position_prompts_the_frame_first(tmp_path):
+    legacy = {key: value for key, value in asdict(PLAN).items() if key != "frame_position"}
+    (tmp_path / POLICY_FILE).write_text(json.dumps(legacy))
+    assert trained_frame_position(tmp_path) == "before_question"
+    write_policy_spec(tmp_path, PolicySpec(**{**legacy, "frame_position": "after_question"}))
+    assert trained_frame_position(tmp_path) == "after_question"
+    with pytest.raises(PolicyFileError, match="frame_position must be one of"):
+        (tmp_path / POLICY_FILE).write_text(json.dumps({**legacy, "frame_position": "after"}))
         read_policy_spec(tmp_path)
 
 
