@@ -10,7 +10,7 @@ default to it, and a value given by hand that contradicts it is refused.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import MISSING, astuple, dataclass, fields
 from pathlib import Path
 
 from litevla.actions import check_max_actions
@@ -57,8 +57,16 @@ def recommended_execution(plan_actions: int) -> ExecutionPolicy:
 
 
 def write_policy_spec(folder: Path, spec: PolicySpec) -> Path:
+    """Write ``spec``, leaving out the fields at their default: a field added later (with a
+    default) leaves the file of a policy that does not use it as it was, so a retraining
+    gives a shipped checkpoint's bytes again and an older install still reads it."""
+    facts = {
+        field.name: value
+        for field, value in zip(fields(spec), astuple(spec), strict=True)
+        if field.default is MISSING or value != field.default
+    }
     path = Path(folder) / POLICY_FILE
-    path.write_text(json.dumps(asdict(spec), indent=2) + "\n")
+    path.write_text(json.dumps(facts, indent=2) + "\n")
     return path
 
 

@@ -20,6 +20,7 @@ from litevla.policy_spec import (
     write_policy_spec,
 )
 from litevla.runtime.config import PolicyConfig, resolve
+from litevla.shipped import SHIPPED
 
 PLAN = PolicySpec(
     plan_actions=2,
@@ -39,6 +40,13 @@ def plan_policy(tmp_path: Path) -> Path:
 
 def test_it_reads_back_what_was_written(plan_policy):
     assert read_policy_spec(plan_policy) == PLAN
+
+
+def test_a_field_at_its_default_is_not_written_so_earlier_files_stay_byte_for_byte(tmp_path):
+    shipped = SHIPPED / "default" / POLICY_FILE
+    write_policy_spec(tmp_path, read_policy_spec(shipped.parent))
+    assert (tmp_path / POLICY_FILE).read_bytes() == shipped.read_bytes()
+    assert "frame_position" not in json.loads((tmp_path / POLICY_FILE).read_text())
 
 
 def test_open_settings_take_the_policys_values(plan_policy):
