@@ -97,7 +97,7 @@ def node_module(executable: str) -> types.ModuleType:
 
 def node_name(module: types.ModuleType) -> str:
     """The name the node gives itself (``super().__init__("...")``), read without rclpy."""
-    (name,) = re.findall(r'super\(\).__init__\("(\w+)"\)', Path(module.__file__).read_text())
+    (name,) = re.findall(r'super\(\).__init__\("(\w+)"', Path(module.__file__).read_text())
     return name
 
 
