@@ -68,7 +68,6 @@ class SimBridge(Node):
         self.started = time.monotonic()
         self.command_reason = ""
         self.episode: dict[str, Any] | None = None  # the judged episode, from its first command
-        self.judge_at_ns: int | None = None  # sim time of the episode's next judged tick
         twist = twist_type(self.p.stamped)
         self.create_subscription(twist, self.p.cmd_topic, self.on_cmd, 10)
         if self.p.time_limit_s > 0:
@@ -108,7 +107,6 @@ class SimBridge(Node):
         self.command, self.command_at = (linear, angular), time.monotonic()
         if self.episode is None and self.p.time_limit_s > 0:
             pose = self.sim.pose()
-            self.judge_at_ns = self.sim.time_ns + JUDGE_PERIOD_NS
             self.episode = {
                 "started_ns": self.sim.time_ns,
                 "time_s": 0.0,
@@ -142,11 +140,16 @@ class SimBridge(Node):
             outcome = "timeout"
         if outcome is not None:
             episode["outcome"] = outcome
-            self.judge_at_ns = None
             self.get_logger().info(f"episode over: {outcome} after {episode['time_s']:.1f} s")
             self.on_status()
-        else:
-            self.judge_at_ns += JUDGE_PERIOD_NS
+
+    def next_tick_ns(self) -> int | None:
+        """Sim time of the episode's next judged tick (its trajectory has a pose per tick,
+        after the first command's); None outside an episode."""
+        episode = self.episode
+        if episode is None or episode["outcome"] is not None:
+            return None
+        return episode["started_ns"] + len(episode["trajectory"]) * JUDGE_PERIOD_NS
 
     def on_physics(self) -> None:
         """Advance sim time to the wall time since start, stopping at each judged tick (the
@@ -155,10 +158,11 @@ class SimBridge(Node):
         wall_ns = round((time.monotonic() - self.started) * 1e9)
         began_ns = self.sim.time_ns
         while True:
-            if self.judge_at_ns is not None and self.judge_at_ns - self.sim.time_ns < timestep_ns:
-                self.judge_tick()  # moves judge_at_ns a period on, or ends the episode
+            tick_ns = self.next_tick_ns()
+            if tick_ns is not None and tick_ns - self.sim.time_ns < timestep_ns:
+                self.judge_tick()  # adds a pose, so the next tick is a period on, or ends it
                 continue
-            until_ns = wall_ns if self.judge_at_ns is None else min(wall_ns, self.judge_at_ns)
+            until_ns = wall_ns if tick_ns is None else min(wall_ns, tick_ns)
             if until_ns - self.sim.time_ns < timestep_ns:
                 break
             stale = time.monotonic() - self.command_at > self.p.cmd_timeout_s
