@@ -6,7 +6,10 @@ everything.
 
 import ast
 import functools
+import itertools
+import os
 from pathlib import Path
+from typing import IO
 
 import pytest
 from PIL import Image
@@ -64,6 +67,49 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.slow)
         if SLOW_FIXTURES.keys() & fixtures:
             item.add_marker(pytest.mark.slow)
+
+
+DOMAINS = (100 + n % 133 for n in itertools.count(os.getpid()))
+"""Candidate ROS_DOMAIN_IDs (Fast DDS allows 0-232 on Linux), one per test, offset by pid."""
+
+
+def claim_domain() -> tuple[int, IO[str]]:
+    """The next domain no other test process on this host holds, and the lock that holds it.
+
+    Two test runs side by side (several sessions share a host) otherwise hear each other's
+    nodes: a listener then counts another run's commands or timing messages."""
+    import fcntl
+
+    for domain in DOMAINS:
+        lock = open(f"/tmp/litevla-ros-domain-{domain}.lock", "w")  # noqa: SIM115
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.close()
+            continue
+        return domain, lock
+    raise AssertionError("unreachable: DOMAINS is endless")
+
+
+@pytest.fixture
+def ros_context(monkeypatch):
+    """An rclpy context of this process on loopback, in a domain no other test holds."""
+    import rclpy
+
+    from litevla.ros import OFF_LOOPBACK_VARIABLES, loopback_environment
+
+    domain, lock = claim_domain()
+    for name in OFF_LOOPBACK_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    for name, value in loopback_environment(domain, {}).items():
+        monkeypatch.setenv(name, value)  # loopback only, before rclpy.init
+    context = rclpy.Context()
+    try:
+        rclpy.init(context=context, domain_id=domain)
+        yield context
+    finally:
+        context.try_shutdown()
+        lock.close()
 
 
 @pytest.fixture(scope="session")

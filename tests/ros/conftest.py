@@ -1,7 +1,6 @@
 """Real rclpy: nodes run as separate processes on loopback, in a ROS domain of their own."""
 
 import importlib.metadata
-import itertools
 import os
 import signal
 import subprocess
@@ -9,7 +8,6 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import IO
 
 import numpy as np
 import pytest
@@ -17,27 +15,9 @@ import pytest
 from litevla.ros import OFF_LOOPBACK_VARIABLES, loopback_environment
 from litevla.ros.up import node_command
 
+from ..conftest import claim_domain
+
 REPO = Path(__file__).resolve().parents[2]
-DOMAINS = (100 + n % 133 for n in itertools.count(os.getpid()))
-"""Candidate ROS_DOMAIN_IDs (Fast DDS allows 0-232 on Linux), one per test, offset by pid."""
-
-
-def claim_domain() -> tuple[int, IO[str]]:
-    """The next domain no other test process on this host holds, and the lock that holds it.
-
-    Two test runs side by side (several sessions share a host) otherwise hear each other's
-    nodes: a listener then counts another run's commands or timing messages."""
-    import fcntl
-
-    for domain in DOMAINS:
-        lock = open(f"/tmp/litevla-ros-domain-{domain}.lock", "w")  # noqa: SIM115
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            lock.close()
-            continue
-        return domain, lock
-    raise AssertionError("unreachable: DOMAINS is endless")
 
 
 def pytest_report_header(config) -> str:

@@ -2,35 +2,14 @@
 
 from types import SimpleNamespace
 
-import pytest
-import rclpy
 from geometry_msgs.msg import Twist
 from rclpy.parameter import Parameter
 
-from litevla.ros import OFF_LOOPBACK_VARIABLES, loopback_environment, sim_bridge
+from litevla.ros import sim_bridge
 from litevla.sim.suite import family_seeds
 
-from .conftest import claim_domain
 
-
-@pytest.fixture
-def context(monkeypatch):
-    """An rclpy context of this process on loopback, in a domain no other test holds."""
-    domain, lock = claim_domain()
-    for name in OFF_LOOPBACK_VARIABLES:
-        monkeypatch.delenv(name, raising=False)
-    for name, value in loopback_environment(domain, {}).items():
-        monkeypatch.setenv(name, value)  # loopback only, before rclpy.init
-    context = rclpy.Context()
-    try:
-        rclpy.init(context=context, domain_id=domain)
-        yield context
-    finally:
-        context.try_shutdown()
-        lock.close()
-
-
-def test_a_physics_timer_that_fires_late_changes_no_judged_tick(context, monkeypatch):
+def test_a_physics_timer_that_fires_late_changes_no_judged_tick(ros_context, monkeypatch):
     wall = SimpleNamespace(now=0.0)
     monkeypatch.setattr(sim_bridge, "time", SimpleNamespace(monotonic=lambda: wall.now))
     episode = {
@@ -39,7 +18,7 @@ def test_a_physics_timer_that_fires_late_changes_no_judged_tick(context, monkeyp
         "stall_s": 1.5,
     }
     overrides = [Parameter(name, value=value) for name, value in episode.items()]
-    bridge = sim_bridge.SimBridge(context=context, parameter_overrides=overrides)
+    bridge = sim_bridge.SimBridge(context=ros_context, parameter_overrides=overrides)
     try:
         bridge.on_cmd(Twist())  # the first command starts the episode
         bridge.command_reason = "stop"
