@@ -29,11 +29,12 @@ from __future__ import annotations
 import json
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, replace
 from typing import Any
 
 from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, String
@@ -66,14 +67,19 @@ ENABLE_QOS = QoSProfile(
 )
 CLOCK_WAIT_S = 10.0
 """How long a node with ``use_sim_time`` waits for a first ``/clock`` message at start."""
-ENABLE_WAIT_S = 2.0
-"""How long the node listens for a latched ``/litevla/enable`` before it takes any frame: DDS
-discovery takes a moment, and an earlier ``false`` must win before a first query can move."""
+ENABLE_WAIT_S = 4.0
+"""How long the node listens for a publisher of ``/litevla/enable`` before it takes any frame:
+an earlier ``false`` must win before a first query can move, and a participant whose first
+announcements were missed is found at its next one (Fast DDS: every 3 s)."""
+LATCHED_WAIT_S = 8.0
+"""How long it waits for the latched state of a publisher it has found: a reliable writer whose
+first send crossed the match resends at its next heartbeat (Fast DDS: every 3 s)."""
 
 
 class InferNode(Node):
-    def __init__(self) -> None:
-        super().__init__("litevla_infer")
+    def __init__(self, **node_options: Any) -> None:
+        """``node_options`` go to rclpy's ``Node`` (a context, parameter overrides)."""
+        super().__init__("litevla_infer", **node_options)
         self.p = declare_parameters(self, InferParameters)
         self.use_sim_time = self.get_parameter("use_sim_time").value
         if self.use_sim_time:
@@ -130,26 +136,48 @@ class InferNode(Node):
         """The node's clock in seconds: the one the timer, executor and stamps share."""
         return self.get_clock().now().nanoseconds / 1e9
 
-    def _wait_for_clock(self) -> None:
-        import rclpy
+    def _spin_while(self, waiting: Callable[[], bool]) -> None:
+        """Run this node's callbacks, on its own context, while ``waiting()``: a start-up wait."""
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        try:
+            while waiting():
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            executor.remove_node(self)
+            executor.shutdown()
 
+    def _wait_for_clock(self) -> None:
         deadline = time.monotonic() + CLOCK_WAIT_S
-        while self.get_clock().now().nanoseconds == 0:
+
+        def waiting() -> bool:
             if time.monotonic() > deadline:
                 raise StartError(
                     f"use_sim_time is true but no /clock message arrived in {CLOCK_WAIT_S:.0f} "
                     "s; start the simulator with its clock (litevla-sim-bridge "
                     "publish_clock:=true) or set use_sim_time:=false"
                 )
-            rclpy.spin_once(self, timeout_sec=0.1)
+            return self.get_clock().now().nanoseconds == 0
+
+        self._spin_while(waiting)
 
     def _receive_latched_enable(self) -> None:
-        import rclpy
-
         self.enable_received = False
-        deadline = time.monotonic() + ENABLE_WAIT_S
-        while not self.enable_received and time.monotonic() < deadline:
-            rclpy.spin_once(self, timeout_sec=0.1)
+        started = time.monotonic()
+
+        def waiting() -> bool:
+            found = self.count_publishers(ENABLE_TOPIC) > 0
+            if time.monotonic() - started <= (LATCHED_WAIT_S if found else ENABLE_WAIT_S):
+                return not self.enable_received
+            if found and not self.enable_received:
+                self.get_logger().warning(
+                    f"{ENABLE_TOPIC} has a publisher but no state arrived in "
+                    f"{LATCHED_WAIT_S:.0f} s; starting "
+                    f"{'enabled' if self.worker.enabled else 'DISABLED'}"
+                )
+            return False
+
+        self._spin_while(waiting)
 
     def on_frame(self, msg: Any) -> None:
         self.worker.offer(msg, stamp_ns(msg.header.stamp) / 1e9)
