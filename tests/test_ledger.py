@@ -62,8 +62,11 @@ def _result(success, collisions, ratio, latency=0.0):
 
 
 def test_moving_while_reasoning_applies_every_check_at_every_latency_it_names():
-    operator = {"overall": {"collision_rate": 0.01}}
-    results = {"baselines": {"drivers": {"operator": operator}}}
+    def operator(collision_rate):
+        return {"drivers": {"operator": {"overall": {"collision_rate": collision_rate}}}}
+
+    # the rows are judged beside the operator under their own executor, not stop_and_wait's
+    results = {"baselines": operator(0.0), "baselines-latency_aware": operator(0.01)}
     results["plan-0s"] = _result(0.9, 0.01, 1.1)
     results["plan-1s"] = _result(0.85, 0.01, 1.3, 1.0)
     results["plan-2.5s"] = _result(0.82, 0.01, 1.4, 2.5)
@@ -80,3 +83,5 @@ def test_moving_while_reasoning_applies_every_check_at_every_latency_it_names():
     del results["plan-11s"]
     assert benchmark.claims(results)[0].verdict == "not reproduced", "a check failed where run"
     assert benchmark.claims({"baselines": {}})[0].verdict == "not run yet"
+    del results["baselines-latency_aware"]
+    assert benchmark.claims(results)[0].verdict == "not run yet", "no baselines of its executor"

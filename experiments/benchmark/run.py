@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,7 @@ from litevla.sim.suite import EPISODES_PER_FAMILY, FAMILIES, split_episodes
 HERE = Path(__file__).resolve().parent
 RESULTS_DIR = HERE.parent.parent / REPORTED_RESULTS
 BASELINES = RESULTS_DIR / "baselines.json"
+"""The baselines under the default executor; under another, ``baselines-<execution>.json``."""
 ROS_RESULTS_DIR = RESULTS_DIR.with_name("results_ros")
 """Runs of ``litevla eval suite --ros`` (the nodes, real time) and their in-process twins, each
 on a few ``test`` episodes per family with the baselines of the same episodes."""
@@ -85,10 +87,11 @@ def claims(results: dict[str, Any]) -> list[Claim]:
     entries = {f"{PLAN_ENTRY}-{x:g}s": x for x in (0.0, *CLAIM_LATENCIES_S)}
     present = {key: results[key] for key in entries if key in results}
     missing = [f"{x:g} s" for key, x in entries.items() if key not in present]
-    if f"{PLAN_ENTRY}-0s" not in present or "baselines" not in results:
+    at_zero = present.pop(f"{PLAN_ENTRY}-0s", None)
+    if at_zero is None or baselines_name(at_zero["execution"]) not in results:
         return not_run((name,), "python -m experiments.benchmark.run --policies plan-0s ...")
-    at_zero = present.pop(f"{PLAN_ENTRY}-0s")
-    operator = results["baselines"]["drivers"]["operator"]["overall"]
+    baselines = results[baselines_name(at_zero["execution"])]
+    operator = baselines["drivers"]["operator"]["overall"]
     parts, holds = [], True
     for key, result in present.items():
         checks = latency_checks(result, at_zero, operator)
@@ -110,30 +113,34 @@ def claims(results: dict[str, Any]) -> list[Claim]:
     return [Claim(name, text, holds, evidence)]
 
 
+def baselines_name(execution: str) -> str:
+    """The stem of the results of the baselines driven under ``execution``: a row is judged
+    beside the baselines of its own executor (``latency_aware`` queries on every frame, and
+    so drives the operator otherwise than ``stop_and_wait``)."""
+    default = BenchmarkConfig().executor.execution
+    return BASELINES.stem if execution == default else f"{BASELINES.stem}-{execution}"
+
+
+def split_baselines(results: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``results`` by stem, parted into the baselines (the default executor's first) and the
+    policies' rows."""
+    names = [BASELINES.stem, *(n for n in results if n.startswith(f"{BASELINES.stem}-"))]
+    bases = {name: results[name] for name in names if name in results}
+    return bases, {name: r for name, r in results.items() if name not in bases}
+
+
 def _label(split: str) -> str:
     return f"{split} split, {EPISODES_PER_FAMILY} per family"
 
 
 def run(config_file: Path, names: list[str] | None = None) -> None:
+    """The configured entries on the split, each under its ``policy.json``'s executor and
+    beside the baselines of the same episodes under it (driven first where not yet kept). An
+    entry may set ``latency_s`` and ``swap_control: false`` (the latency rows: the swap control
+    is the instruction's test, not the executor's)."""
     spec = yaml.safe_load(config_file.read_text())
     split, workers = spec["split"], spec["workers"]
-    config = BenchmarkConfig()
     episodes = split_episodes(split)
-    common = {"episodes_label": _label(split), "split": split, "config": config}
-    if not BASELINES.exists():
-        started, commit = time.perf_counter(), git_revision()
-        rows = run_suite("baseline:operator", episodes, config, workers=workers)
-        cost = run_cost(rows, time.perf_counter() - started, workers, commit)
-        write_results(
-            rows,
-            BASELINES,
-            spec="baseline:operator",
-            backend="baseline",
-            latency_s=(0.0,),
-            cost=cost,
-            **common,
-        )
-    baseline_rows = read_rows(BASELINES)
     for name, entry in spec["policies"].items():
         if names and name not in names:
             continue
@@ -142,40 +149,68 @@ def run(config_file: Path, names: list[str] | None = None) -> None:
         except ValueError as error:
             print(f"{name}: skipped, {error}")
             continue
+        config = BenchmarkConfig(swap_control=entry.get("swap_control", True))
         execution = default_execution(Path(entry["policy"]))
-        if execution != config.executor.execution:
-            raise SystemExit(
-                f"{name}: its policy.json recommends {execution}, and the shared baselines ran "
-                f"under {config.executor.execution}; give it an entry of its own"
+        config = replace(config, executor=replace(config.executor, execution=execution))
+        common = {"episodes_label": _label(split), "split": split, "config": config}
+        baselines = RESULTS_DIR / f"{baselines_name(execution)}.json"
+        if not baselines.exists():
+            _run_and_write(
+                "baseline:operator", "baseline", (0.0,), episodes, workers, baselines, common, []
             )
         latency = tuple(entry.get("latency_s", [0.0]))
-        started, commit = time.perf_counter(), git_revision()
-        rows = run_suite(
+        _run_and_write(
             entry["policy"],
-            episodes,
-            config,
-            latency,
             entry["backend"],
+            latency,
+            episodes,
             workers,
-            with_baselines=False,
-        )
-        cost = run_cost(rows, time.perf_counter() - started, workers, commit)
-        write_results(
-            [*rows, *baseline_rows],
             RESULTS_DIR / f"{name}.json",
-            spec=entry["policy"],
-            backend=entry["backend"],
-            latency_s=latency,
-            cost=cost,
-            **common,
+            common,
+            read_rows(baselines),
         )
+
+
+def _run_and_write(
+    policy: str,
+    backend: str,
+    latency: tuple[float, ...],
+    episodes: list[Any],
+    workers: int,
+    out: Path,
+    common: dict[str, Any],
+    baseline_rows: list[dict[str, Any]],
+) -> None:
+    """Drive ``policy`` (with the baselines unless their ``baseline_rows`` are given) and write
+    its result, with what the run cost, to ``out``."""
+    started, commit = time.perf_counter(), git_revision()
+    rows = run_suite(
+        policy,
+        episodes,
+        common["config"],
+        latency,
+        None if backend == "baseline" else backend,
+        workers,
+        with_baselines=not baseline_rows,
+    )
+    cost = run_cost(rows, time.perf_counter() - started, workers, commit)
+    write_results(
+        [*rows, *baseline_rows],
+        out,
+        spec=policy,
+        backend=backend,
+        latency_s=latency,
+        cost=cost,
+        **common,
+    )
 
 
 def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> Path:
     """RESULTS.md from every committed ``results/*.json``: success per family with its 95%
     interval, the baselines first, then collisions, SPL and the swap control."""
-    results = {p.stem: json.loads(p.read_text()) for p in sorted(results_dir.glob("*.json"))}
-    base = results.pop("baselines")
+    every = {p.stem: json.loads(p.read_text()) for p in sorted(results_dir.glob("*.json"))}
+    bases, results = split_baselines(every)
+    base = bases[BASELINES.stem]
     header = "| row | " + " | ".join(FAMILIES) + " | overall | collisions | SPL | choose swap |"
     lines = [
         "# Benchmark results (generated: `python -m experiments.benchmark.run --render-only`)",
@@ -188,7 +223,11 @@ def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> 
         header,
         "| --- " * (len(FAMILIES) + 5) + "|",
     ]
-    rows = [(f"baseline:{driver}", m) for driver, m in base["drivers"].items()]
+    rows = [
+        (f"baseline:{driver}" + ("" if name == BASELINES.stem else f", {r['execution']}"), m)
+        for name, r in bases.items()
+        for driver, m in r["drivers"].items()
+    ]
     rows += [(name, r["drivers"]["policy"]) for name, r in results.items()]
     for label, metrics in rows:
         families, overall = metrics["families"], metrics["overall"]
@@ -210,7 +249,7 @@ def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> 
         "| row | policy | sha256 | backend | latency | executor | commit |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for label, source in [("baselines", base), *results.items()]:
+    for label, source in [*bases.items(), *results.items()]:
         lines.append(
             f"| {label} | `{source['policy']}` | {source['policy_sha256'][:12]} | "
             f"{source['backend']} | {source['latency_label']} | {source['execution']} | "
@@ -225,7 +264,7 @@ def render(results_dir: Path = RESULTS_DIR, out: Path = HERE / "RESULTS.md") -> 
         "| row | runs | wall | runs per minute | workers | host |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
-    for label, source in [("baselines", base), *results.items()]:
+    for label, source in [*bases.items(), *results.items()]:
         cost = source["cost"]
         runs = sum(cost["runs"].values())
         lines.append(
@@ -332,9 +371,11 @@ ROW_NAMES = {
 def readme_block(results_dir: Path = RESULTS_DIR) -> str:
     """The README's results table: success per family (95% interval) of every reported
     policy and baseline, the machine named by its one id."""
-    results = {p.stem: json.loads(p.read_text()) for p in sorted(results_dir.glob("*.json"))}
-    base = results.pop("baselines")
+    every = {p.stem: json.loads(p.read_text()) for p in sorted(results_dir.glob("*.json"))}
+    bases, results = split_baselines(every)
+    base = bases[BASELINES.stem]
     order = [*(n for n in ROW_NAMES if n in results), *(n for n in results if n not in ROW_NAMES)]
+    order = [name for name in order if results[name]["latency_s"] == [0.0]]  # at once only
     rows = [(ROW_NAMES.get(name, name), results[name]["drivers"]["policy"]) for name in order]
     rows += [(f"`baseline:{d}`", m) for d, m in base["drivers"].items()]
     lines = [
@@ -344,7 +385,7 @@ def readme_block(results_dir: Path = RESULTS_DIR) -> str:
     for label, m in rows:
         cells = " | ".join(success_text(m["families"][f], counts=False) for f in FAMILIES)
         lines.append(f"| {label} | {cells} | {m['overall']['collision_rate']:.0%} |")
-    sources = sorted({r["latency_label"] + ", " + r["execution"] for r in results.values()})
+    sources = sorted({results[n]["latency_label"] + ", " + results[n]["execution"] for n in order})
     lines.append(
         f"\nSuite v{base['suite_version']}; policies answer at {'; '.join(sources)}; "
         f"host {base['host']}."

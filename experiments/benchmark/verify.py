@@ -19,7 +19,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
-from experiments.benchmark.run import RESULTS_DIR
+from experiments.benchmark.run import BASELINES, RESULTS_DIR
 from litevla.hardware import git_revision
 from litevla.shipped import SHIPPED, read_manifest
 from litevla.sim.benchmark import (
@@ -83,7 +83,7 @@ def main() -> None:
     held = []
     for path in sorted(RESULTS_DIR.glob("*.json")):
         result = json.loads(path.read_text())
-        if path.stem == "baselines":
+        if path.stem.startswith(BASELINES.stem):
             held += check(path.stem, result, "baseline:operator", ["stop", "nearest", "operator"])
             continue
         folder = by_sha.get(result["policy_sha256"])
