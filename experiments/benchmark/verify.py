@@ -2,13 +2,14 @@
 committed results.
 
 For every committed result, the first :data:`EPISODES_PER_FAMILY` episodes of each family of
-the ``test`` split are driven again by the same driver (the shipped checkpoint with the result's
-``policy_sha256``, or the baselines) under the result's settings, without the swap control. A
-result holds when at least :data:`MIN_AGREEMENT` of those episodes end as they did in the
-committed run (success or not) and the success rate on them is within :data:`TOLERANCE`: the
-simulator is deterministic, and what can differ between hosts is the policy's arithmetic (torch's
-and llama.cpp's kernels). One line per result; exit 1 if any does not hold. The run looks at
-``test``, so it is appended to ``test_log.jsonl``.
+the ``test`` split (:data:`SLOW_EPISODES_PER_FAMILY` for the latency rows) are driven again by
+the same driver (the shipped checkpoint with the result's ``policy_sha256``, or the baselines)
+under the result's settings, without the swap control. A result holds when at least
+:data:`MIN_AGREEMENT` of those episodes end as they did in the committed run (success or not)
+and the success rate on them is within :data:`TOLERANCE`: the simulator is deterministic, and
+what can differ between hosts is the policy's arithmetic (torch's and llama.cpp's kernels). One
+line per result; exit 1 if any does not hold. The run looks at ``test``, so it is appended to
+``test_log.jsonl``.
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ from litevla.sim.benchmark import (
 from litevla.sim.suite import FAMILIES, family_seeds, make_episode
 
 EPISODES_PER_FAMILY = 10
+SLOW_EPISODES_PER_FAMILY = 3
+"""For a row that answers late or runs under another executor than the default (the plan
+policy's latency rows and the baselines beside them): so that ``make verify`` keeps within
+20 min."""
 MIN_AGREEMENT = 0.9
 TOLERANCE = 0.10
 WORKERS = 2
@@ -41,10 +46,13 @@ WORKERS = 2
 
 def check(name: str, result: dict[str, Any], spec: str, drivers: list[str]) -> list[bool]:
     """Drive ``spec`` again on the stated episodes; one line per driver; whether each held."""
+    default = BenchmarkConfig().executor.execution
+    slow = result["latency_s"] != [0.0] or result["execution"] != default
+    count = SLOW_EPISODES_PER_FAMILY if slow else EPISODES_PER_FAMILY
     episodes = [
         make_episode(family, seed)
         for family in FAMILIES
-        for seed in family_seeds("test", family, EPISODES_PER_FAMILY)
+        for seed in family_seeds("test", family, count)
     ]
     config = replace(BenchmarkConfig(), swap_control=False)
     config = replace(config, executor=replace(config.executor, execution=result["execution"]))
@@ -70,7 +78,7 @@ def check(name: str, result: dict[str, Any], spec: str, drivers: list[str]) -> l
             "policy": spec,
             "date": time.strftime("%Y-%m-%dT%H:%M:%S+00:00", time.gmtime()),
             "commit": cost["commit"],
-            "episodes_label": f"make verify: first {EPISODES_PER_FAMILY} per family of test",
+            "episodes_label": f"make verify: first {count} per family of test",
             "host": cost["host"],
         }
     )
