@@ -19,3 +19,26 @@ policies:
   default-int8-openvino:    # the default policy on the backend recommended for this CPU (Table 1)
     policy: experiments/checkpoints/default
     backend: torch-int8-openvino
+  # Moving while reasoning (paper/CLAIMS.md): the shipped plan policy under its policy.json's
+  # latency_aware, each answer arriving latency_s sim seconds after its frame, beside the
+  # baselines under latency_aware; 11 s is the paper's Pi 4. No swap control: it tests the
+  # instruction, not the executor.
+  plan-0s:
+    policy: experiments/checkpoints/plan
+    backend: torch
+    swap_control: false
+  plan-1s:
+    policy: experiments/checkpoints/plan
+    backend: torch
+    latency_s: [1.0]
+    swap_control: false
+  plan-2.5s:
+    policy: experiments/checkpoints/plan
+    backend: torch
+    latency_s: [2.5]
+    swap_control: false
+  plan-11s:
+    policy: experiments/checkpoints/plan
+    backend: torch
+    latency_s: [11.0]
+    swap_control: false
