@@ -75,7 +75,8 @@ def test_moving_while_reasoning_applies_every_check_at_every_latency_it_names():
     results["plan-11s"] = _result(0.81, 0.01, 1.6, 11.0)
     (row,) = benchmark.claims(results)
     assert row.verdict == "not reproduced", "time 1.6x the operator's at 11 s"
-    assert "11 s: success" in row.measured and "1.60x the operator's <= 1.5x NO" in row.measured
+    assert "11 s (`latency_aware`): success" in row.measured
+    assert "1.60x the operator's <= 1.5x NO" in row.measured
     results["plan-11s"] = _result(0.81, 0.01, 1.45, 11.0)
     assert benchmark.claims(results)[0].verdict == "reproduced"
     results["plan-2.5s"] = _result(0.82, 0.02, 1.4, 2.5)

@@ -23,9 +23,10 @@ policies:
   # latency_aware, each answer arriving latency_s sim seconds after its frame, beside the
   # baselines under latency_aware; 11 s is the paper's Pi 4. No swap control: it tests the
   # instruction, not the executor.
-  plan-0s:
-    policy: experiments/checkpoints/plan
+  plan-0s:                  # at once, each plan executed in full: latency_aware would query
+    policy: experiments/checkpoints/plan  # on every frame, ~40 s a run here (3 h for 400)
     backend: torch
+    execution: stop_and_wait
     swap_control: false
   plan-1s:
     policy: experiments/checkpoints/plan

@@ -88,21 +88,25 @@ def claims(results: dict[str, Any]) -> list[Claim]:
     present = {key: results[key] for key in entries if key in results}
     missing = [f"{x:g} s" for key, x in entries.items() if key not in present]
     at_zero = present.pop(f"{PLAN_ENTRY}-0s", None)
-    if at_zero is None or baselines_name(at_zero["execution"]) not in results:
+    operators = {
+        r["execution"]: results.get(baselines_name(r["execution"]))
+        for r in (at_zero or {}, *present.values())
+        if r
+    }
+    if at_zero is None or None in operators.values():
         return not_run((name,), "python -m experiments.benchmark.run --policies plan-0s ...")
-    baselines = results[baselines_name(at_zero["execution"])]
-    operator = baselines["drivers"]["operator"]["overall"]
     parts, holds = [], True
     for key, result in present.items():
+        operator = operators[result["execution"]]["drivers"]["operator"]["overall"]
         checks = latency_checks(result, at_zero, operator)
         holds = holds and all(ok for _, ok in checks)
         parts.append(
-            f"{entries[key]:g} s: "
+            f"{entries[key]:g} s (`{result['execution']}`): "
             + ", ".join(f"{text} {'yes' if ok else 'NO'}" for text, ok in checks)
         )
     zero = at_zero["drivers"]["policy"]["overall"]
     text = (
-        f"`{at_zero['policy']}`, `{at_zero['execution']}`, test split: 0 s "
+        f"`{at_zero['policy']}`, test split: 0 s (`{at_zero['execution']}`) "
         f"{success_text(zero, counts=False)}; " + "; ".join(parts)
     )
     evidence = f"simulated, suite v{at_zero['suite_version']}, host {at_zero['host']}"
@@ -134,10 +138,10 @@ def _label(split: str) -> str:
 
 
 def run(config_file: Path, names: list[str] | None = None) -> None:
-    """The configured entries on the split, each under its ``policy.json``'s executor and
-    beside the baselines of the same episodes under it (driven first where not yet kept). An
-    entry may set ``latency_s`` and ``swap_control: false`` (the latency rows: the swap control
-    is the instruction's test, not the executor's)."""
+    """The configured entries on the split, each under its ``policy.json``'s executor (or the
+    entry's ``execution``) and beside the baselines of the same episodes under it (driven first
+    where not yet kept). An entry may set ``latency_s`` and ``swap_control: false`` (the latency
+    rows: the swap control is the instruction's test, not the executor's)."""
     spec = yaml.safe_load(config_file.read_text())
     split, workers = spec["split"], spec["workers"]
     episodes = split_episodes(split)
@@ -150,7 +154,7 @@ def run(config_file: Path, names: list[str] | None = None) -> None:
             print(f"{name}: skipped, {error}")
             continue
         config = BenchmarkConfig(swap_control=entry.get("swap_control", True))
-        execution = default_execution(Path(entry["policy"]))
+        execution = entry.get("execution") or default_execution(Path(entry["policy"]))
         config = replace(config, executor=replace(config.executor, execution=execution))
         common = {"episodes_label": _label(split), "split": split, "config": config}
         baselines = RESULTS_DIR / f"{baselines_name(execution)}.json"
