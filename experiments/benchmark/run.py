@@ -369,7 +369,7 @@ ROW_NAMES = {
     "default-gguf-q8_0": "its GGUF export, decoder at Q8_0",
     "default-int8-openvino": "it on `torch-int8-openvino`",
     "instruction-torch": "tiny policy on the families, torch fp32",
-    "plan-0s": "plan policy, torch fp32, `latency_aware`",
+    "plan-0s": "plan policy (two actions within 3 s), torch fp32",
 }
 
 
