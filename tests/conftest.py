@@ -91,18 +91,25 @@ def claim_domain() -> tuple[int, IO[str]]:
     raise AssertionError("unreachable: DOMAINS is endless")
 
 
-@pytest.fixture
-def ros_context(monkeypatch):
-    """An rclpy context of this process on loopback, in a domain no other test holds."""
-    import rclpy
-
+def claim_loopback_domain(monkeypatch: pytest.MonkeyPatch) -> tuple[int, IO[str]]:
+    """:func:`claim_domain`, with this process's environment put on loopback in it (before
+    rclpy.init reads it)."""
     from litevla.ros import OFF_LOOPBACK_VARIABLES, loopback_environment
 
     domain, lock = claim_domain()
     for name in OFF_LOOPBACK_VARIABLES:
         monkeypatch.delenv(name, raising=False)
     for name, value in loopback_environment(domain, {}).items():
-        monkeypatch.setenv(name, value)  # loopback only, before rclpy.init
+        monkeypatch.setenv(name, value)
+    return domain, lock
+
+
+@pytest.fixture
+def ros_context(monkeypatch):
+    """An rclpy context of this process on loopback, in a domain no other test holds."""
+    import rclpy
+
+    domain, lock = claim_loopback_domain(monkeypatch)
     context = rclpy.Context()
     try:
         rclpy.init(context=context, domain_id=domain)

@@ -88,12 +88,9 @@ def claims(results: dict[str, Any]) -> list[Claim]:
     present = {key: results[key] for key in entries if key in results}
     missing = [f"{x:g} s" for key, x in entries.items() if key not in present]
     at_zero = present.pop(f"{PLAN_ENTRY}-0s", None)
-    operators = {
-        r["execution"]: results.get(baselines_name(r["execution"]))
-        for r in (at_zero or {}, *present.values())
-        if r
-    }
-    if at_zero is None or None in operators.values():
+    rows = [] if at_zero is None else [at_zero, *present.values()]
+    operators = {r["execution"]: results.get(baselines_name(r["execution"])) for r in rows}
+    if not rows or None in operators.values():
         return not_run((name,), "python -m experiments.benchmark.run --policies plan-0s ...")
     parts, holds = [], True
     for key, result in present.items():

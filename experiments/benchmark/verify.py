@@ -20,7 +20,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
-from experiments.benchmark.run import BASELINES, RESULTS_DIR
+from experiments.benchmark.run import RESULTS_DIR, split_baselines
 from litevla.hardware import git_revision
 from litevla.shipped import SHIPPED, read_manifest
 from litevla.sim.benchmark import (
@@ -89,18 +89,18 @@ def main() -> None:
     manifest = read_manifest()
     by_sha = {entry["sha256"]: SHIPPED / name for name, entry in manifest.items()}
     held = []
-    for path in sorted(RESULTS_DIR.glob("*.json")):
-        result = json.loads(path.read_text())
-        if path.stem.startswith(BASELINES.stem):
-            held += check(path.stem, result, "baseline:operator", ["stop", "nearest", "operator"])
-            continue
+    every = {p.stem: json.loads(p.read_text()) for p in sorted(RESULTS_DIR.glob("*.json"))}
+    bases, results = split_baselines(every)
+    for name, result in bases.items():
+        held += check(name, result, "baseline:operator", ["stop", "nearest", "operator"])
+    for name, result in results.items():
         folder = by_sha.get(result["policy_sha256"])
         if folder is None:
-            print(f"{path.stem}: no shipped checkpoint has its sha256: DOES NOT HOLD")
+            print(f"{name}: no shipped checkpoint has its sha256: DOES NOT HOLD")
             held.append(False)
             continue
         assert policy_sha256(str(folder)) == result["policy_sha256"]
-        held += check(path.stem, result, str(folder), ["policy"])
+        held += check(name, result, str(folder), ["policy"])
     print(f"{sum(held)} of {len(held)} results hold")
     sys.exit(0 if all(held) else 1)
 

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from litevla.ros import OFF_LOOPBACK_VARIABLES, loopback_environment
+from litevla.ros import loopback_environment
 from litevla.ros.up import node_command
 
-from ..conftest import claim_domain
+from ..conftest import claim_loopback_domain
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -201,11 +201,7 @@ def scheduling_probe():
 
 @pytest.fixture
 def ros(tmp_path, monkeypatch):
-    domain, lock = claim_domain()
-    for name in OFF_LOOPBACK_VARIABLES:
-        monkeypatch.delenv(name, raising=False)
-    for name, value in loopback_environment(domain, {}).items():
-        monkeypatch.setenv(name, value)  # this process's listener: loopback only, too
+    domain, lock = claim_loopback_domain(monkeypatch)  # this process's listener too
     harness = Harness(domain, tmp_path)
     yield harness
     harness.close()
